@@ -1,0 +1,247 @@
+# svla — one GNU Makefile for the host build, the aarch64 cross build, sanitizers, tests, benchmarks
+# and fuzzers. No other build system.
+#
+#   make                      release build of every library and binary into build/ (binaries in build/bin/)
+#   make test                 build and run every test; the last line is "N passed, N failed[, N skipped]"
+#   make demo                 the closed loop on the simulated HAL with a bundled model
+#   make bench                kernel and end-to-end benchmarks (svla-bench)
+#   make fuzz                 libFuzzer targets (clang), FUZZ_SECONDS each
+#   make CROSS=aarch64-linux-gnu-        the same tree for aarch64 into build/aarch64/
+#   make test-aarch64         cross build, then the tests under qemu-aarch64-static
+#   make SAN=address,undefined test      sanitizer build into build/san/
+#   make MODE=debug           -O0 -g build into build/debug/
+#
+# Sources are found by folder: every .cpp under a library folder belongs to its library, every
+# tools/<name>/main.cpp is the binary svla-<name>, every tests/**/*_test.cpp is a test binary.
+# Files whose name ends in an ISA suffix (_avx2, _avxvnni, _avx512vnni, _neon, _dotprod, _i8mm) are
+# compiled only for their architecture, with that ISA enabled for that file alone; the dispatch table
+# picks the variant at run time. A folder may add rules and flags in its own module.mk.
+
+.DEFAULT_GOAL := all
+SHELL := /bin/bash
+# Parallel by default: one job per core unless the caller chose (-j).
+ifeq ($(filter -j%,$(MAKEFLAGS)),)
+  MAKEFLAGS += -j$(shell nproc)
+endif
+
+CROSS ?=
+SAN   ?=
+MODE  ?= release
+V     ?= 0
+
+# ---------------------------------------------------------------------------------------------------
+# Configuration: which compiler, which architecture, which build folder.
+
+ifeq ($(CROSS),)
+  ARCH := $(shell uname -m)
+else
+  ARCH := $(patsubst %-linux-gnu-,%,$(CROSS))
+endif
+
+CXX := $(CROSS)g++
+CC  := $(CROSS)gcc
+AR  := $(CROSS)ar
+
+ifneq ($(CROSS),)
+  BUILD := build/$(ARCH)
+else ifneq ($(SAN),)
+  BUILD := build/san
+else ifeq ($(MODE),debug)
+  BUILD := build/debug
+else
+  BUILD := build
+endif
+
+OBJ := $(BUILD)/obj
+LIB := $(BUILD)/lib
+BIN := $(BUILD)/bin
+TST := $(BUILD)/tests
+GEN := $(BUILD)/gen
+
+# Cross builds take their third-party headers and libraries from a sysroot of Debian arm64 packages
+# (extracted, never installed: tools/deps/cross-sysroot.sh) and link statically so that
+# qemu-aarch64-static runs the binaries without a target root file system.
+SYSROOT := build/sysroot-$(ARCH)
+
+CPPFLAGS := -I. -I$(GEN) -MMD -MP
+CXXFLAGS := -std=c++20 -Wall -Wextra -Wno-missing-field-initializers -pthread -fno-strict-aliasing
+LDFLAGS  := -pthread -Wl,--as-needed
+
+ifeq ($(MODE),debug)
+  CXXFLAGS += -O0 -g
+else
+  CXXFLAGS += -O2 -g1
+endif
+ifneq ($(SAN),)
+  CXXFLAGS += -O1 -g -fsanitize=$(SAN) -fno-omit-frame-pointer -fno-sanitize-recover=all
+  LDFLAGS  += -fsanitize=$(SAN)
+endif
+
+ifeq ($(ARCH),x86_64)
+  CXXFLAGS += -march=x86-64-v2 -mtune=znver3
+  ISA_SUFFIXES := avx2 avxvnni avx512vnni
+else ifeq ($(ARCH),aarch64)
+  CXXFLAGS += -march=armv8-a
+  ISA_SUFFIXES := neon dotprod i8mm
+endif
+
+ifneq ($(CROSS),)
+  CPPFLAGS += -isystem $(SYSROOT)/usr/include -isystem $(SYSROOT)/usr/include/$(ARCH)-linux-gnu \
+              -isystem $(SYSROOT)/usr/include/eigen3
+  LDFLAGS  += -static -L$(SYSROOT)/usr/lib/$(ARCH)-linux-gnu
+else
+  CPPFLAGS += -isystem /usr/include/eigen3
+endif
+
+# Per-file ISA flags: only the file that holds a variant is compiled with its instructions.
+ISAFLAGS_avx2       := -mavx2 -mfma -mf16c
+ISAFLAGS_avxvnni    := -mavx2 -mfma -mf16c -mavxvnni
+ISAFLAGS_avx512vnni := -mavx512f -mavx512bw -mavx512dq -mavx512vl -mavx512vnni -mfma -mf16c
+ISAFLAGS_neon       := -march=armv8.2-a
+ISAFLAGS_dotprod    := -march=armv8.2-a+dotprod
+ISAFLAGS_i8mm       := -march=armv8.6-a+dotprod+i8mm
+
+ALL_ISA_SUFFIXES := avx2 avxvnni avx512vnni neon dotprod i8mm
+OTHER_ISA_SUFFIXES := $(filter-out $(ISA_SUFFIXES),$(ALL_ISA_SUFFIXES))
+
+# Third-party libraries, from Debian packages (tools/deps/*.packages). Module fragments append.
+EXT_LIBS       := -lturbojpeg -lonig -lutf8proc -lyaml-cpp
+EXT_LIBS_TEST  := -lgmock -lgtest_main -lgtest
+EXT_LIBS_BENCH :=
+
+# ---------------------------------------------------------------------------------------------------
+# Sources by folder.
+
+find_cpp = $(shell find $(1) -name '*.cpp' 2>/dev/null | sort)
+drop_other_isa = $(filter-out $(foreach s,$(OTHER_ISA_SUFFIXES),%_$(s).cpp),$(1))
+
+LIBS := kernels quant runtime hal firmware tools
+# Library order for linking: users first, what they use last.
+LINK_ORDER := tools firmware hal runtime quant kernels
+
+# Extra sources per library (generated code), extra exclusions; module.mk files may set these.
+EXTRA_SRCS_hal :=
+EXCLUDE_SRCS   :=
+
+# Main programs live in tools/<name>/main.cpp and firmware/main.cpp; they are not library members.
+TOOL_MAINS  := $(sort $(wildcard tools/*/main.cpp))
+FW_MAIN     := $(wildcard firmware/main.cpp)
+MAIN_SRCS   := $(TOOL_MAINS) $(FW_MAIN)
+
+-include $(sort $(wildcard */module.mk */*/module.mk))
+
+lib_srcs = $(filter-out $(MAIN_SRCS) $(EXCLUDE_SRCS),$(call drop_other_isa,$(call find_cpp,$(1)))) $(EXTRA_SRCS_$(1))
+$(foreach l,$(LIBS),$(eval SRCS_$(l) := $(call lib_srcs,$(l))))
+$(foreach l,$(LIBS),$(eval OBJS_$(l) := $(patsubst %.cpp,$(OBJ)/%.o,$(patsubst $(GEN)/%,gen/%,$(SRCS_$(l))))))
+LIB_FILES := $(foreach l,$(LINK_ORDER),$(if $(SRCS_$(l)),$(LIB)/libsvla_$(l).a))
+
+BIN_NAMES := $(patsubst tools/%/main.cpp,svla-%,$(TOOL_MAINS)) $(if $(FW_MAIN),svla-run)
+BINS      := $(addprefix $(BIN)/,$(BIN_NAMES))
+
+TEST_SUPPORT_SRCS := $(filter-out %_test.cpp,$(call find_cpp,tests/support))
+TEST_SRCS  := $(filter-out tests/fuzz/%,$(call drop_other_isa,$(shell find tests -name '*_test.cpp' 2>/dev/null | sort)))
+TEST_BINS  := $(patsubst tests/%.cpp,$(TST)/%,$(TEST_SRCS))
+TEST_SUPPORT_OBJS := $(patsubst %.cpp,$(OBJ)/%.o,$(TEST_SUPPORT_SRCS))
+
+ifeq ($(V),1)
+  Q :=
+else
+  Q := @
+endif
+
+# ---------------------------------------------------------------------------------------------------
+# Rules.
+
+.PHONY: all libs bins tests deps test test-aarch64 test-vm bench fuzz demo clean help docs-check
+
+all: libs bins tests $(BUILD)/.arch
+
+# Intermediate objects are kept; a partial rebuild relinks only what changed.
+.SECONDARY:
+
+# The Debian packages are checked (and installed when root) once per build folder and whenever a
+# package list changes; every object waits for that.
+DEPS_STAMP := $(BUILD)/.deps-ok
+DEPS_GROUPS := build $(if $(CROSS),cross)
+$(DEPS_STAMP): $(foreach g,$(DEPS_GROUPS),tools/deps/$(g).packages)
+	@tools/deps/install.sh --check $(DEPS_GROUPS)
+	@mkdir -p $(@D) && touch $@
+
+$(BUILD)/.arch:
+	@mkdir -p $(@D) && echo $(ARCH) > $@
+
+libs: $(LIB_FILES)
+bins: $(BINS)
+tests: $(TEST_BINS)
+
+define lib_rule
+$(LIB)/libsvla_$(1).a: $(OBJS_$(1))
+	@mkdir -p $$(@D)
+	@echo "  AR      $$@"
+	$(Q)rm -f $$@ && $(AR) rcs $$@ $$^
+endef
+$(foreach l,$(LIBS),$(if $(SRCS_$(l)),$(eval $(call lib_rule,$(l)))))
+
+isa_of = $(firstword $(foreach s,$(ALL_ISA_SUFFIXES),$(if $(filter %_$(s),$(basename $(notdir $(1)))),$(s))))
+
+$(OBJ)/%.o: %.cpp | $(DEPS_STAMP)
+	@mkdir -p $(@D)
+	@echo "  CXX     $<"
+	$(Q)$(CXX) $(CPPFLAGS) $(CXXFLAGS) $(ISAFLAGS_$(call isa_of,$<)) $(CXXFLAGS_$(subst /,_,$(basename $<))) -c $< -o $@
+
+$(OBJ)/gen/%.o: $(GEN)/%.cpp | $(DEPS_STAMP)
+	@mkdir -p $(@D)
+	@echo "  CXX     $<"
+	$(Q)$(CXX) $(CPPFLAGS) $(CXXFLAGS) -Wno-unused-parameter -c $< -o $@
+
+$(BIN)/svla-run: $(OBJ)/firmware/main.o $(LIB_FILES)
+	@mkdir -p $(@D)
+	@echo "  LD      $@"
+	$(Q)$(CXX) $(LDFLAGS) $^ $(EXT_LIBS) -o $@
+
+$(BIN)/svla-%: $(OBJ)/tools/%/main.o $(LIB_FILES)
+	@mkdir -p $(@D)
+	@echo "  LD      $@"
+	$(Q)$(CXX) $(LDFLAGS) $^ $(EXT_LIBS) $(EXT_LIBS_BENCH) -o $@
+
+$(TST)/%: $(OBJ)/tests/%.o $(TEST_SUPPORT_OBJS) $(LIB_FILES)
+	@mkdir -p $(@D)
+	@echo "  LD      $@"
+	$(Q)$(CXX) $(LDFLAGS) $^ $(EXT_LIBS_TEST) $(EXT_LIBS) -o $@
+
+# Tests know where the sources and the build are (tests/support/test_paths.h).
+$(OBJ)/tests/%.o: CPPFLAGS += -DSVLA_SOURCE_DIR='"$(CURDIR)"' -DSVLA_BUILD_DIR='"$(CURDIR)/$(BUILD)"'
+
+# Dependencies: install what is missing when root, otherwise say what to install.
+deps:
+	tools/deps/install.sh all
+
+test: all
+	@tests/run.sh $(BUILD)
+
+test-aarch64:
+	@tools/deps/install.sh --check build cross
+	$(MAKE) CROSS=aarch64-linux-gnu- all
+	@QEMU_CPUS="max cortex-a76" tests/run.sh build/aarch64
+
+test-vm: all
+	@tests/run.sh $(BUILD) --only vm
+
+bench: all
+	$(BIN)/svla-bench $(BENCH_ARGS)
+
+FUZZ_SECONDS ?= 60
+fuzz:
+	@tools/deps/install.sh --check fuzz
+	$(MAKE) -f tests/fuzz/fuzz.mk FUZZ_SECONDS=$(FUZZ_SECONDS) run
+
+demo: all
+	tools/demo/run-demo.sh $(if $(MODEL),--model $(MODEL))
+
+clean:
+	rm -rf build
+
+help:
+	@sed -n '2,20p' Makefile | sed 's/^# \{0,1\}//'
+
+-include $(shell find $(OBJ) -name '*.d' 2>/dev/null)
