@@ -27,6 +27,7 @@ endif
 CROSS ?=
 SAN   ?=
 MODE  ?= release
+FUZZ  ?=
 V     ?= 0
 
 # ---------------------------------------------------------------------------------------------------
@@ -42,7 +43,16 @@ CXX := $(CROSS)g++
 CC  := $(CROSS)gcc
 AR  := $(CROSS)ar
 
-ifneq ($(CROSS),)
+# The fuzz build: clang with libFuzzer, AddressSanitizer and UBSan, into build/fuzz/.
+ifneq ($(FUZZ),)
+  CXX := clang++
+  AR  := ar
+  SAN := address,undefined
+endif
+
+ifneq ($(FUZZ),)
+  BUILD := build/fuzz
+else ifneq ($(CROSS),)
   BUILD := build/$(ARCH)
 else ifneq ($(SAN),)
   BUILD := build/san
@@ -75,6 +85,9 @@ endif
 ifneq ($(SAN),)
   CXXFLAGS += -O1 -g -fsanitize=$(SAN) -fno-omit-frame-pointer -fno-sanitize-recover=all
   LDFLAGS  += -fsanitize=$(SAN)
+endif
+ifneq ($(FUZZ),)
+  CXXFLAGS += -fsanitize=fuzzer-no-link
 endif
 
 ifeq ($(ARCH),x86_64)
@@ -143,6 +156,10 @@ TEST_SRCS  := $(filter-out tests/fuzz/%,$(call drop_other_isa,$(shell find tests
 TEST_BINS  := $(patsubst tests/%.cpp,$(TST)/%,$(TEST_SRCS))
 TEST_SUPPORT_OBJS := $(patsubst %.cpp,$(OBJ)/%.o,$(TEST_SUPPORT_SRCS))
 
+# Fuzz targets: tests/fuzz/<name>_fuzz.cpp defines LLVMFuzzerTestOneInput; seeds in tests/fuzz/corpus/<name>/.
+FUZZ_SRCS := $(sort $(wildcard tests/fuzz/*_fuzz.cpp))
+FUZZ_BINS := $(patsubst tests/fuzz/%.cpp,$(BUILD)/fuzz/%,$(FUZZ_SRCS))
+
 ifeq ($(V),1)
   Q :=
 else
@@ -152,7 +169,7 @@ endif
 # ---------------------------------------------------------------------------------------------------
 # Rules.
 
-.PHONY: all libs bins tests deps test test-aarch64 test-vm bench fuzz demo clean help docs-check
+.PHONY: all libs bins tests fuzzers deps test test-aarch64 test-vm bench fuzz demo clean help docs-check
 
 all: libs bins tests $(BUILD)/.arch
 
@@ -162,7 +179,7 @@ all: libs bins tests $(BUILD)/.arch
 # The Debian packages are checked (and installed when root) once per build folder and whenever a
 # package list changes; every object waits for that.
 DEPS_STAMP := $(BUILD)/.deps-ok
-DEPS_GROUPS := build $(if $(CROSS),cross)
+DEPS_GROUPS := build $(if $(CROSS),cross) $(if $(FUZZ),fuzz)
 $(DEPS_STAMP): $(foreach g,$(DEPS_GROUPS),tools/deps/$(g).packages)
 	@tools/deps/install.sh --check $(DEPS_GROUPS)
 	@mkdir -p $(@D) && touch $@
@@ -212,6 +229,13 @@ $(TST)/%: $(OBJ)/tests/%.o $(TEST_SUPPORT_OBJS) $(LIB_FILES)
 # Tests know where the sources and the build are (tests/support/test_paths.h).
 $(OBJ)/tests/%.o: CPPFLAGS += -DSVLA_SOURCE_DIR='"$(CURDIR)"' -DSVLA_BUILD_DIR='"$(CURDIR)/$(BUILD)"'
 
+$(BUILD)/fuzz/%_fuzz: $(OBJ)/tests/fuzz/%_fuzz.o $(LIB_FILES)
+	@mkdir -p $(@D)
+	@echo "  LD      $@"
+	$(Q)$(CXX) $(LDFLAGS) -fsanitize=fuzzer $^ $(EXT_LIBS) -o $@
+
+fuzzers: $(FUZZ_BINS)
+
 # Dependencies: install what is missing when root, otherwise say what to install.
 deps:
 	tools/deps/install.sh all
@@ -230,10 +254,12 @@ test-vm: all
 bench: all
 	$(BIN)/svla-bench $(BENCH_ARGS)
 
+# Every fuzz target for FUZZ_SECONDS (default 60) on its seed corpus; crashes land in build/fuzz/crashes/.
 FUZZ_SECONDS ?= 60
 fuzz:
 	@tools/deps/install.sh --check fuzz
-	$(MAKE) -f tests/fuzz/fuzz.mk FUZZ_SECONDS=$(FUZZ_SECONDS) run
+	$(MAKE) FUZZ=1 fuzzers
+	@tests/fuzz/run-fuzzers.sh build/fuzz $(FUZZ_SECONDS)
 
 demo: all
 	tools/demo/run-demo.sh $(if $(MODEL),--model $(MODEL))
