@@ -135,6 +135,7 @@ LINK_ORDER := tools firmware hal runtime quant kernels
 # Extra sources per library (generated code), extra exclusions; module.mk files may set these.
 EXTRA_SRCS_hal :=
 EXCLUDE_SRCS   :=
+EXCLUDE_TESTS  :=
 
 # Main programs live in tools/<name>/main.cpp and firmware/main.cpp; they are not library members.
 TOOL_MAINS  := $(sort $(wildcard tools/*/main.cpp))
@@ -152,7 +153,7 @@ BIN_NAMES := $(patsubst tools/%/main.cpp,svla-%,$(TOOL_MAINS)) $(if $(FW_MAIN),s
 BINS      := $(addprefix $(BIN)/,$(BIN_NAMES))
 
 TEST_SUPPORT_SRCS := $(filter-out %_test.cpp,$(call find_cpp,tests/support))
-TEST_SRCS  := $(filter-out tests/fuzz/%,$(call drop_other_isa,$(shell find tests -name '*_test.cpp' 2>/dev/null | sort)))
+TEST_SRCS  := $(filter-out tests/fuzz/% $(EXCLUDE_TESTS),$(call drop_other_isa,$(shell find tests -name '*_test.cpp' 2>/dev/null | sort)))
 TEST_BINS  := $(patsubst tests/%.cpp,$(TST)/%,$(TEST_SRCS))
 TEST_SUPPORT_OBJS := $(patsubst %.cpp,$(OBJ)/%.o,$(TEST_SUPPORT_SRCS))
 

@@ -1,0 +1,19 @@
+// svla tests — a private network namespace for tests that open sockets (DDS, TCP peers).
+//
+// enter_private_network() moves the calling process (call it from the main thread before any other
+// thread or socket exists) into a new network namespace with only the loopback device, up, with
+// multicast on and 224.0.0.0/4 routed to it — so DDS discovery works with its defaults and no packet
+// can leave the test. It is ROBOT-IO.md §4.2's `unshare -n; ip link set lo up; ip link set lo
+// multicast on; ip route add 224.0.0.0/4 dev lo`, done with syscalls. Needs root (CAP_SYS_ADMIN);
+// returns false with the reason otherwise, and the caller skips.
+#pragma once
+
+#include <string>
+
+namespace svla::test {
+
+bool enter_private_network(std::string* why_not);
+// True once enter_private_network() succeeded in this process (or an ancestor put us in one).
+bool in_private_network();
+
+}  // namespace svla::test
