@@ -56,28 +56,21 @@ const char* qos_profile_name(QosProfile profile) {
     return "unknown";
 }
 
-fdds::DataWriterQos writer_qos(QosProfile profile) {
+// Readers and writers take the same policies; both QoS classes have the same accessors.
+template <class EndpointQos>
+EndpointQos endpoint_qos(EndpointQos qos, QosProfile profile) {
     const QosParts p = qos_parts(profile);
-    fdds::DataWriterQos qos = fdds::DATAWRITER_QOS_DEFAULT;
     qos.reliability().kind = p.reliability;
     qos.durability().kind = p.durability;
     qos.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
     qos.history().depth = p.depth;
-    // Samples are reused in place; the writer's history keeps its payloads preallocated.
+    // Samples are reused in place; the endpoint's history keeps its payloads preallocated.
     qos.endpoint().history_memory_policy = eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
     return qos;
 }
 
-fdds::DataReaderQos reader_qos(QosProfile profile) {
-    const QosParts p = qos_parts(profile);
-    fdds::DataReaderQos qos = fdds::DATAREADER_QOS_DEFAULT;
-    qos.reliability().kind = p.reliability;
-    qos.durability().kind = p.durability;
-    qos.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
-    qos.history().depth = p.depth;
-    qos.endpoint().history_memory_policy = eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
-    return qos;
-}
+fdds::DataWriterQos writer_qos(QosProfile profile) { return endpoint_qos(fdds::DataWriterQos(fdds::DATAWRITER_QOS_DEFAULT), profile); }
+fdds::DataReaderQos reader_qos(QosProfile profile) { return endpoint_qos(fdds::DataReaderQos(fdds::DATAREADER_QOS_DEFAULT), profile); }
 
 Status dds_status(const ReturnCode_t& rc, const char* what, const std::string& topic) {
     if (rc == ReturnCode_t::RETCODE_OK) return Status();

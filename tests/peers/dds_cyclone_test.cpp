@@ -37,23 +37,7 @@ namespace svla::hal::dds {
 namespace {
 
 using namespace std::chrono_literals;
-
-#define REQUIRE_PRIVATE_NETWORK()                                                      \
-    do {                                                                               \
-        static std::string why;                                                        \
-        static const bool isolated = test::enter_private_network(&why);                \
-        if (!isolated) GTEST_SKIP() << "no private network namespace (" << why << ")"; \
-    } while (0)
-
-template <class F>
-bool wait_until(F&& condition, std::chrono::milliseconds timeout) {
-    const auto until = std::chrono::steady_clock::now() + timeout;
-    while (!condition()) {
-        if (std::chrono::steady_clock::now() > until) return false;
-        std::this_thread::sleep_for(2ms);
-    }
-    return true;
-}
+using test::wait_until;
 
 // RELIABLE, KEEP_LAST depth (ROS 2's default profile has depth 10; the reader keeps all 25 samples so
 // the test can read them after the writer is done).
@@ -79,7 +63,7 @@ std::vector<std::vector<std::uint8_t>> bridge_frames() {
 double joint_value(int k, int i) { return 0.123456789 * k - 0.987654321 * i + 1e-13 * k * i; }
 
 TEST(DdsInterop, FastDdsJointStatesReachCycloneIntact) {
-    REQUIRE_PRIVATE_NETWORK();
+    SVLA_REQUIRE_PRIVATE_NETWORK();
     auto participant = Participant::create({.name = "svla-fastdds"});
     ASSERT_TRUE(participant.ok()) << participant.message();
     auto pub = Publisher<JointStateType>::create(**participant, kJointStatesTopic);
@@ -141,7 +125,7 @@ TEST(DdsInterop, FastDdsJointStatesReachCycloneIntact) {
 }
 
 TEST(DdsInterop, CycloneCompressedImagesReachFastDdsIntact) {
-    REQUIRE_PRIVATE_NETWORK();
+    SVLA_REQUIRE_PRIVATE_NETWORK();
     const auto frames = bridge_frames();
     ASSERT_EQ(frames.size(), 10u);
     ASSERT_GT(frames[0].size(), 1000u);
@@ -257,7 +241,7 @@ const int replier_exit = [] {
 class DdsRequestReply : public ::testing::TestWithParam<bool> {};
 
 TEST_P(DdsRequestReply, AcrossProcessesWithDeadlines) {
-    REQUIRE_PRIVATE_NETWORK();
+    SVLA_REQUIRE_PRIVATE_NETWORK();
     const bool udp = GetParam();
     // The child inherits the network namespace; the role and transport go by environment.
     std::vector<std::string> env_strings;

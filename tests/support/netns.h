@@ -8,7 +8,9 @@
 // returns false with the reason otherwise, and the caller skips.
 #pragma once
 
+#include <chrono>
 #include <string>
+#include <thread>
 
 namespace svla::test {
 
@@ -16,4 +18,23 @@ bool enter_private_network(std::string* why_not);
 // True once enter_private_network() succeeded in this process (or an ancestor put us in one).
 bool in_private_network();
 
+// Polls `condition` every 2 ms until it holds or `timeout` passes (discovery, delivery).
+template <class F>
+bool wait_until(F&& condition, std::chrono::milliseconds timeout) {
+    const auto until = std::chrono::steady_clock::now() + timeout;
+    while (!condition()) {
+        if (std::chrono::steady_clock::now() > until) return false;
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    return true;
+}
+
 }  // namespace svla::test
+
+// In a GoogleTest body: enter the private network once per process, or skip the test saying why.
+#define SVLA_REQUIRE_PRIVATE_NETWORK()                                                            \
+    do {                                                                                          \
+        static std::string svla_netns_why;                                                        \
+        static const bool svla_netns_ok = ::svla::test::enter_private_network(&svla_netns_why);   \
+        if (!svla_netns_ok) GTEST_SKIP() << "no private network namespace (" << svla_netns_why << ")"; \
+    } while (0)

@@ -16,25 +16,15 @@ namespace svla::hal::camera {
 namespace {
 
 using namespace std::chrono_literals;
+using test::wait_until;
 
 std::vector<std::uint8_t> read_all(const std::string& path) {
     std::ifstream f(path, std::ios::binary);
     return {std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
 }
 
-template <class F>
-bool wait_until(F&& condition, std::chrono::milliseconds timeout) {
-    const auto until = std::chrono::steady_clock::now() + timeout;
-    while (!condition()) {
-        if (std::chrono::steady_clock::now() > until) return false;
-        std::this_thread::sleep_for(2ms);
-    }
-    return true;
-}
-
 TEST(DdsImageSource, DeliversNewestFramesAndRefusesBadOnes) {
-    std::string why;
-    if (!test::enter_private_network(&why)) GTEST_SKIP() << "no private network namespace (" << why << ")";
+    SVLA_REQUIRE_PRIVATE_NETWORK();
     auto participant = dds::Participant::create({.name = "svla-camera"});
     ASSERT_TRUE(participant.ok()) << participant.message();
     auto source = DdsImageSource::create(**participant, dds::kWristCameraTopic, 16 * 1024, dds::QosProfile::kDefault);

@@ -16,23 +16,7 @@ namespace svla::hal::dds {
 namespace {
 
 using namespace std::chrono_literals;
-
-#define REQUIRE_PRIVATE_NETWORK()                                                          \
-    do {                                                                                   \
-        static std::string why;                                                            \
-        static const bool isolated = test::enter_private_network(&why);                    \
-        if (!isolated) GTEST_SKIP() << "no private network namespace (" << why << ")";     \
-    } while (0)
-
-template <class F>
-bool wait_until(F&& condition, std::chrono::milliseconds timeout) {
-    const auto until = std::chrono::steady_clock::now() + timeout;
-    while (!condition()) {
-        if (std::chrono::steady_clock::now() > until) return false;
-        std::this_thread::sleep_for(2ms);
-    }
-    return true;
-}
+using test::wait_until;
 
 TEST(LatestValue, ConsumerSeesOnlyNewerValuesAndTheLastOne) {
     LatestValue<std::uint64_t> latest;
@@ -60,7 +44,7 @@ TEST(LatestValue, ConsumerSeesOnlyNewerValuesAndTheLastOne) {
 }
 
 TEST(Dds, JointStatesArriveIntactThroughFastDds) {
-    REQUIRE_PRIVATE_NETWORK();
+    SVLA_REQUIRE_PRIVATE_NETWORK();
     auto participant = Participant::create({.name = "svla-test"});
     ASSERT_TRUE(participant.ok()) << participant.message();
     auto pub = Publisher<JointStateType>::create(**participant, kJointStatesTopic);
@@ -91,7 +75,7 @@ TEST(Dds, JointStatesArriveIntactThroughFastDds) {
 }
 
 TEST(Dds, BestEffortWriterDoesNotMatchReliableReaderAsInRos2) {
-    REQUIRE_PRIVATE_NETWORK();
+    SVLA_REQUIRE_PRIVATE_NETWORK();
     auto participant = Participant::create({.name = "svla-qos"});
     ASSERT_TRUE(participant.ok()) << participant.message();
     auto pub = Publisher<CompressedImageType>::create(**participant, kFrontCameraTopic, QosProfile::kSensorData);
@@ -105,7 +89,7 @@ TEST(Dds, BestEffortWriterDoesNotMatchReliableReaderAsInRos2) {
 }
 
 TEST(Dds, ATopicKeepsItsType) {
-    REQUIRE_PRIVATE_NETWORK();
+    SVLA_REQUIRE_PRIVATE_NETWORK();
     auto participant = Participant::create({.name = "svla-types"});
     ASSERT_TRUE(participant.ok());
     auto pub = Publisher<JointStateType>::create(**participant, "rt/mixed");
@@ -118,7 +102,7 @@ TEST(Dds, ATopicKeepsItsType) {
 
 // In one process (Fast DDS delivers intra-process); the two-process run is in tests/peers.
 TEST(Dds, RequestReplyMatchesRepliesToRequestsAndTimesOut) {
-    REQUIRE_PRIVATE_NETWORK();
+    SVLA_REQUIRE_PRIVATE_NETWORK();
     auto participant = Participant::create({.name = "svla-service"});
     ASSERT_TRUE(participant.ok());
     auto replier = Replier<InferPolicyRequestType, InferPolicyResponseType>::create(**participant, kInferPolicyService);
