@@ -69,8 +69,8 @@ TST := $(BUILD)/tests
 GEN := $(BUILD)/gen
 
 # Cross builds take their third-party headers and libraries from a sysroot of Debian arm64 packages
-# (extracted, never installed: tools/deps/cross-sysroot.sh) and link statically so that
-# qemu-aarch64-static runs the binaries without a target root file system.
+# (unpacked, never installed: tools/deps/cross.post.sh). tests/run.sh runs the binaries under
+# qemu-aarch64-static with the cross toolchain's libc and the sysroot's libraries.
 SYSROOT := build/sysroot-$(ARCH)
 
 CPPFLAGS := -I. -I$(GEN) -MMD -MP
@@ -101,7 +101,7 @@ endif
 ifneq ($(CROSS),)
   CPPFLAGS += -isystem $(SYSROOT)/usr/include -isystem $(SYSROOT)/usr/include/$(ARCH)-linux-gnu \
               -isystem $(SYSROOT)/usr/include/eigen3
-  LDFLAGS  += -static -L$(SYSROOT)/usr/lib/$(ARCH)-linux-gnu
+  LDFLAGS  += -L$(SYSROOT)/usr/lib/$(ARCH)-linux-gnu -Wl,-rpath-link,$(SYSROOT)/usr/lib/$(ARCH)-linux-gnu
 else
   CPPFLAGS += -isystem /usr/include/eigen3
 endif
@@ -153,6 +153,10 @@ BINS      := $(addprefix $(BIN)/,$(BIN_NAMES))
 
 TEST_SUPPORT_SRCS := $(filter-out %_test.cpp,$(call find_cpp,tests/support))
 TEST_SRCS  := $(filter-out tests/fuzz/%,$(call drop_other_isa,$(shell find tests -name '*_test.cpp' 2>/dev/null | sort)))
+# Peers (PyTorch, KDL, Cyclone DDS, npm) and the VM harness run on the build host only.
+ifneq ($(CROSS),)
+  TEST_SRCS := $(filter-out tests/peers/% tests/vm/%,$(TEST_SRCS))
+endif
 TEST_BINS  := $(patsubst tests/%.cpp,$(TST)/%,$(TEST_SRCS))
 TEST_SUPPORT_OBJS := $(patsubst %.cpp,$(OBJ)/%.o,$(TEST_SUPPORT_SRCS))
 
@@ -180,7 +184,7 @@ all: libs bins tests $(BUILD)/.arch
 # package list changes; every object waits for that.
 DEPS_STAMP := $(BUILD)/.deps-ok
 DEPS_GROUPS := build $(if $(CROSS),cross) $(if $(FUZZ),fuzz)
-$(DEPS_STAMP): $(foreach g,$(DEPS_GROUPS),tools/deps/$(g).packages)
+$(DEPS_STAMP): $(foreach g,$(DEPS_GROUPS),tools/deps/$(g).packages) $(if $(CROSS),tools/deps/cross-sysroot.list)
 	@tools/deps/install.sh --check $(DEPS_GROUPS)
 	@mkdir -p $(@D) && touch $@
 

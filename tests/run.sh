@@ -67,9 +67,13 @@ run_job() {  # kind name cmd...
     local log=$logs/${name//\//_}.log
     local start=$SECONDS
     if [[ $kind == gtest ]]; then
-        export QEMU_LD_PREFIX=/usr/$arch-linux-gnu
-        export LD_LIBRARY_PATH=$root/build/sysroot-$arch/usr/lib/$arch-linux-gnu
-        [[ $cross == 1 ]] || unset QEMU_LD_PREFIX LD_LIBRARY_PATH
+        if [[ $cross == 1 ]]; then
+            # The test binary and any tool it starts run under qemu-user with the cross libc and the
+            # sysroot's libraries; $2 of the command line is the CPU model.
+            export QEMU_LD_PREFIX=/usr/$arch-linux-gnu
+            export LD_LIBRARY_PATH=$root/build/sysroot-$arch/usr/lib/$arch-linux-gnu
+            export SVLA_TOOL_PREFIX="qemu-$arch-static -cpu ${name##*@}"
+        fi
         SVLA_BUILD=$build SVLA_ROOT=$root "$@" --gtest_color=no > "$log" 2>&1
     else
         SVLA_BUILD=$build SVLA_ROOT=$root "$@" > "$log" 2>&1

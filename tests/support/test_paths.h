@@ -20,5 +20,13 @@ inline std::string build_dir() {
     return SVLA_BUILD_DIR;
 }
 inline std::string bin_path(const std::string& name) { return build_dir() + "/bin/" + name; }
+// A shell command prefix that runs one of the build's binaries, e.g. tool_command("svla-convert") + " --help".
+// In a cross build the runner sets $SVLA_TOOL_PREFIX (qemu-aarch64-static -cpu …), since the kernel here
+// cannot exec foreign binaries by itself.
+inline std::string tool_command(const std::string& name) {
+    std::string prefix;
+    if (const char* p = std::getenv("SVLA_TOOL_PREFIX"); p && *p) prefix = std::string(p) + " ";
+    return prefix + "'" + bin_path(name) + "'";
+}
 
 }  // namespace svla::test
