@@ -3,9 +3,9 @@
 # fastddsgen writes .cxx; the copies are named .cpp so the Makefile's generated-code rule
 # ($(OBJ)/gen/%.o, which relaxes -Wunused-parameter for generated files only) compiles them.
 #
-# SVLA_DDS=0 leaves DDS out (hal/dds, the DDS camera source and their tests). It is the default for
-# cross builds: Debian ships Fast DDS as shared libraries only, and the cross build links statically.
-SVLA_DDS ?= $(if $(CROSS),0,1)
+# SVLA_DDS=0 leaves DDS out (hal/dds, the DDS camera source and their tests), for targets without a
+# Fast DDS (the aarch64 cross build gets Debian's arm64 Fast DDS from the sysroot, so it has one).
+SVLA_DDS ?= 1
 
 DDS_SRCS       := $(wildcard hal/dds/*.cpp) hal/camera/dds_source.cpp
 DDS_TESTS      := $(wildcard tests/hal/dds/*_test.cpp tests/hal/camera/dds_*_test.cpp tests/peers/dds_*_test.cpp)
@@ -31,7 +31,9 @@ $(DDS_GEN_SRCS) $(DDS_GEN_HDRS): $(DDS_GEN_DIR)/.generated ;
 $(patsubst %.cpp,$(OBJ)/%.o,$(DDS_SRCS) $(DDS_TESTS)): | $(DDS_GEN_HDRS)
 
 # The Cyclone DDS peer (tests/peers/dds_cyclone_test.cpp): the same IDL through Cyclone's idlc (C),
-# compiled as C and linked into that test alone, with -lddsc (pkg-config CycloneDDS).
+# compiled as C and linked into that test alone, with -lddsc (pkg-config CycloneDDS). Peers are
+# host-only, like the Makefile's tests/peers.
+ifeq ($(CROSS),)
 CYCLONE_GEN_DIR := $(GEN)/tests/peers/cyclone
 $(CYCLONE_GEN_DIR)/svla_msgs.c $(CYCLONE_GEN_DIR)/svla_msgs.h: $(DDS_IDL) | $(BUILD)/.deps-ok
 	@mkdir -p $(@D)
@@ -44,6 +46,7 @@ $(OBJ)/gen/tests/peers/cyclone/svla_msgs.o: $(CYCLONE_GEN_DIR)/svla_msgs.c
 $(OBJ)/tests/peers/dds_cyclone_test.o: | $(CYCLONE_GEN_DIR)/svla_msgs.h
 $(TST)/peers/dds_cyclone_test: $(OBJ)/gen/tests/peers/cyclone/svla_msgs.o
 EXT_LIBS_TEST  += -lddsc
+endif
 else
 EXCLUDE_SRCS   += $(DDS_SRCS)
 EXCLUDE_TESTS  += $(DDS_TESTS)

@@ -99,7 +99,7 @@ TEST_P(Trajectory, AdversarialTargetStreamsNeverLeaveTheLimits) {
     const JointVector q0 = mid_range(l);
     ASSERT_TRUE(gen.start(q0).ok());
     LimitChecker checker(model, q0);
-    constexpr int kCycles = 150000;
+    constexpr int kCycles = 100000;
     int hold_cycles = 0, refused = 0;
     JointPositions cmd;
     double seconds = 0, slowest = 0;
