@@ -96,7 +96,7 @@ bool valid_utf8(const uint8_t* s, uint64_t n) {
 // the end; the caller turns that into an error naming the entry.
 class Cursor {
 public:
-    Cursor(const uint8_t* base, uint64_t begin, uint64_t size) : base_(base), begin_(begin), end_(begin + size), pos_(begin) {}
+    Cursor(const uint8_t* base, uint64_t begin, uint64_t size) : base_(base), end_(begin + size), pos_(begin) {}
     uint64_t pos() const { return pos_; }
     uint64_t remaining() const { return end_ - pos_; }
     bool take(uint64_t n, const uint8_t** out) {
@@ -123,7 +123,7 @@ public:
 
 private:
     const uint8_t* base_;
-    uint64_t begin_, end_, pos_;
+    uint64_t end_, pos_;
 };
 
 // A piece of the data section, for the overlap check.

@@ -4,6 +4,9 @@
 
 #include <cmath>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <functional>
 #include <set>
 #include <string>
@@ -11,6 +14,7 @@
 
 #include "runtime/model_image.h"
 #include "runtime/sha256.h"
+#include "tests/support/test_paths.h"
 
 namespace svla::runtime {
 namespace {
@@ -363,6 +367,19 @@ TEST(ModelImage, ChecksumsCanBeSkippedButStructureCannot) {
     EXPECT_TRUE(ModelImage::from_memory(b.data(), b.size(), lax).ok());
     b[0] = 'X';
     EXPECT_FALSE(ModelImage::from_memory(b.data(), b.size(), lax).ok());
+}
+
+TEST(ModelImage, FuzzSeedsAreValidImages) {
+    const std::string dir = test::repo_root() + "/tests/fuzz/corpus/model_image";
+    int n = 0;
+    for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+        std::ifstream in(entry.path(), std::ios::binary);
+        const std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        auto img = ModelImage::from_memory(bytes.data(), bytes.size());
+        EXPECT_TRUE(img.ok()) << entry.path() << ": " << img.message();
+        n++;
+    }
+    EXPECT_GE(n, 3);
 }
 
 TEST(Tensor, HalfFloatConversionsAreExact) {
