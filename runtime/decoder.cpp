@@ -1,0 +1,385 @@
+// The decoder, in the order a token flows through it. Each layer is
+//
+//   h = x + Wo · attention(rope(Wq · norm(x)), rope(Wk · norm(x)) → cache, Wv · norm(x) → cache)
+//   x = h + Wdown · (silu(Wgate · norm(h)) ⊙ Wup · norm(h))
+//
+// for a batch of m tokens at consecutive positions; then the head maps the last token's final norm
+// to logits. Every product goes through linear(); every other operation is a kernel of the active
+// table, so the numbers are the kernels' numbers (the scalar references reproduce llama2.c's run.c).
+#include "runtime/decoder.h"
+
+#include <cinttypes>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+
+namespace svla::runtime {
+
+// ---------------------------------------------------------------------------------------------------
+// Memory plan.
+
+namespace {
+
+// The steps of one forward pass, for the buffers' lifetimes. A layer runs steps kAttnNorm..kFfnAdd
+// and the layers run one after another, so a buffer made inside a layer needs only its steps there;
+// a buffer made before the layers and read inside them (the residual, the rotary angles) must live
+// until the end of the layer program, kFfnAdd, since every layer reads it again.
+enum Step : int {
+    kEmbed = 0, kAttnNorm, kQkv, kRope, kAttend, kWo, kAttnAdd, kFfnNorm, kGateUp, kSiluMul, kDown, kFfnAdd,
+    kFinalNorm, kHead, kReturn
+};
+
+struct ActivationLayout {
+    std::vector<BufferRequest> requests;
+};
+
+ActivationLayout activation_requests(const LlamaConfig& c, int m) {
+    const uint64_t f = sizeof(float), M = static_cast<uint64_t>(m);
+    ActivationLayout l;
+    l.requests = {
+        {"x (residual)", M * c.dim * f, kEmbed, kFinalNorm},
+        {"rope cos/sin", M * c.head_dim * f, kEmbed, kFfnAdd},
+        {"attn_in", M * c.dim * f, kAttnNorm, kQkv},
+        {"q", M * c.q_dim() * f, kQkv, kAttend},
+        {"attn_out", M * c.q_dim() * f, kAttend, kWo},
+        {"attn_proj", M * c.dim * f, kWo, kAttnAdd},
+        {"ffn_in", M * c.dim * f, kFfnNorm, kGateUp},
+        {"gate", M * c.hidden_dim * f, kGateUp, kDown},
+        {"up", M * c.hidden_dim * f, kGateUp, kSiluMul},
+        {"ffn_out", M * c.dim * f, kDown, kFfnAdd},
+        {"final_in", c.dim * f, kFinalNorm, kHead},
+        {"logits", static_cast<uint64_t>(c.vocab_size) * f, kHead, kReturn},
+    };
+    return l;
+}
+
+uint64_t align64(uint64_t v) { return (v + kArenaAlignment - 1) / kArenaAlignment * kArenaAlignment; }
+
+// Scratch per worker: attention scores over the whole context, and dequantised weight rows when any
+// weight is not fp32.
+uint64_t scratch_floats_per_worker(int max_context, int64_t dequant_floats) {
+    return align64(static_cast<uint64_t>(max_context) * sizeof(float)) / sizeof(float) +
+           align64(static_cast<uint64_t>(dequant_floats) * sizeof(float)) / sizeof(float);
+}
+
+}  // namespace
+
+static Result<MemoryPlan> make_plan(const LlamaConfig& c, const DecoderOptions& o, uint64_t weights_bytes,
+                                    int64_t dequant_floats) {
+    MemoryPlan p;
+    p.max_context = o.max_context > 0 ? o.max_context : c.max_seq_len;
+    if (p.max_context > kMaxSeqLen)
+        return Error::make(ErrorCode::kInvalidArgument, "context of %d positions is above the limit of %d", p.max_context, kMaxSeqLen);
+    p.max_batch = o.max_batch;
+    if (p.max_batch < 1 || p.max_batch > 4096)
+        return Error::make(ErrorCode::kInvalidArgument, "prefill batch of %d tokens (1 to 4096 allowed)", p.max_batch);
+    p.workers = o.parallel.workers < 1 ? 1 : o.parallel.workers;
+    p.weights_bytes = weights_bytes;
+    p.kv_bytes_per_position = 2ull * c.n_layers * c.kv_dim() * sizeof(float);
+    p.kv_cache_bytes = p.kv_bytes_per_position * p.max_context;
+    const ActivationLayout layout = activation_requests(c, p.max_batch);
+    p.activation_bytes = plan_buffers(layout.requests, &p.activations);
+    for (const BufferRequest& r : layout.requests) p.activation_unshared_bytes += r.bytes;
+    p.scratch_bytes = scratch_floats_per_worker(p.max_context, dequant_floats) * sizeof(float) * p.workers;
+    p.arena_bytes = align64(p.kv_cache_bytes) + align64(p.activation_bytes) + align64(p.scratch_bytes);
+    return p;
+}
+
+std::string MemoryPlan::describe(const std::vector<Arena::Region>* used) const {
+    std::string out;
+    char line[256];
+    auto add = [&](const char* name, uint64_t planned, const char* note, int region) {
+        std::string u = used && region >= 0 && region < static_cast<int>(used->size()) ? format_bytes((*used)[region].used) : "";
+        std::snprintf(line, sizeof line, "  %-22s %14s %14s  %s\n", name, format_bytes(planned).c_str(), u.c_str(), note);
+        out += line;
+    };
+    std::snprintf(line, sizeof line, "memory plan for %d positions, prefill batch %d, %d worker%s\n", max_context, max_batch,
+                  workers, workers == 1 ? "" : "s");
+    out += line;
+    std::snprintf(line, sizeof line, "  %-22s %14s %14s\n", "region", "planned", used ? "used" : "");
+    out += line;
+    add("weights", weights_bytes, "mapped from the model image (not in the arena)", -1);
+    char note[128];
+    std::snprintf(note, sizeof note, "%s per position", format_bytes(kv_bytes_per_position).c_str());
+    add("kv_cache", kv_cache_bytes, note, 0);
+    std::snprintf(note, sizeof note, "%zu buffers, %s without lifetime sharing", activations.size(),
+                  format_bytes(activation_unshared_bytes).c_str());
+    add("activations", activation_bytes, note, 1);
+    add("scratch", scratch_bytes, "attention scores and dequantised weight rows, per worker", 2);
+    add("arena total", arena_bytes, "reserved once at start-up", -1);
+    out += "  activation buffers (offset, size, live steps):\n";
+    for (const PlannedBuffer& b : activations) {
+        std::snprintf(line, sizeof line, "    %-14s @ %10" PRIu64 "  %12s  steps %2d..%2d\n", b.name, b.offset,
+                      format_bytes(b.bytes).c_str(), b.first, b.last);
+        out += line;
+    }
+    return out;
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Start-up: bind the weights, check their shapes and dtypes, reserve the arena.
+
+Status Decoder::bind_weights(const ModelImage& img) {
+    auto bind = [&](LlamaTensor kind, int layer, bool matrix, const TensorView** out) -> Status {
+        const std::string name = llama_tensor_name(kind, layer);
+        SVLA_ASSIGN_OR_RETURN(const TensorView* t, img.tensor(name));
+        const TensorShape want = config_.shape_of(kind);
+        bool same = t->spec.shape.n_dims == want.n_dims;
+        for (int d = 0; same && d < want.n_dims; d++) same = t->spec.shape.dims[d] == want.dims[d];
+        if (!same)
+            return Error::make(ErrorCode::kCorrupt, "tensor '%s' has shape [%lld, %lld], the configuration needs [%lld, %lld]",
+                               name.c_str(), static_cast<long long>(t->spec.shape.dims[0]),
+                               static_cast<long long>(t->spec.shape.dims[1]), static_cast<long long>(want.dims[0]),
+                               static_cast<long long>(want.dims[1]));
+        if (matrix ? !linear_supports(t->spec) : t->spec.dtype != DType::kF32)
+            return Error::make(ErrorCode::kUnsupported, "tensor '%s' is %s/%s/%s, which the decoder cannot %s", name.c_str(),
+                               dtype_name(t->spec.dtype), scheme_name(t->spec.scheme), packing_name(t->spec.packing),
+                               matrix ? "multiply by" : "use as a norm weight (f32 only)");
+        if (t->spec.dtype == DType::kF32 && reinterpret_cast<uintptr_t>(t->data) % alignof(float) != 0)
+            return Error::make(ErrorCode::kInvalidArgument, "tensor '%s' is not aligned in memory", name.c_str());
+        *out = t;
+        return {};
+    };
+    SVLA_TRY(bind(LlamaTensor::kEmbedding, 0, true, &embedding_));
+    SVLA_TRY(bind(LlamaTensor::kFinalNorm, 0, false, &final_norm_));
+    if (config_.tied_embeddings) {
+        if (img.find_tensor(llama_tensor_name(LlamaTensor::kOutput)))
+            return Error::make(ErrorCode::kCorrupt, "arch.tied_embeddings is true but the image also holds lm_head.weight");
+        output_ = embedding_;
+    } else {
+        SVLA_TRY(bind(LlamaTensor::kOutput, 0, true, &output_));
+    }
+    layers_.resize(static_cast<size_t>(config_.n_layers));
+    for (int l = 0; l < config_.n_layers; l++) {
+        Layer& L = layers_[static_cast<size_t>(l)];
+        SVLA_TRY(bind(LlamaTensor::kAttnNorm, l, false, &L.attn_norm));
+        SVLA_TRY(bind(LlamaTensor::kWq, l, true, &L.wq));
+        SVLA_TRY(bind(LlamaTensor::kWk, l, true, &L.wk));
+        SVLA_TRY(bind(LlamaTensor::kWv, l, true, &L.wv));
+        SVLA_TRY(bind(LlamaTensor::kWo, l, true, &L.wo));
+        SVLA_TRY(bind(LlamaTensor::kFfnNorm, l, false, &L.ffn_norm));
+        SVLA_TRY(bind(LlamaTensor::kGate, l, true, &L.gate));
+        SVLA_TRY(bind(LlamaTensor::kUp, l, true, &L.up));
+        SVLA_TRY(bind(LlamaTensor::kDown, l, true, &L.down));
+    }
+    return {};
+}
+
+static int64_t dequant_floats_needed(const ModelImage& img) {
+    int64_t most = 0;
+    for (const TensorView& t : img.tensors())
+        if (t.spec.shape.n_dims == 2) most = std::max(most, linear_scratch_floats(t.spec));
+    return most;
+}
+
+Result<MemoryPlan> Decoder::plan(const ModelImage& image, const DecoderOptions& options) {
+    SVLA_ASSIGN_OR_RETURN(LlamaConfig c, LlamaConfig::from_image(image));
+    return make_plan(c, options, image.tensor_bytes(), dequant_floats_needed(image));
+}
+
+Status Decoder::reserve_memory() {
+    const uint64_t budget = options_.memory_budget ? options_.memory_budget : plan_.arena_bytes;
+    if (budget < plan_.arena_bytes)
+        return Error::make(ErrorCode::kOutOfMemory, "memory budget of %s is below the %s the plan needs for %d positions",
+                           format_bytes(budget).c_str(), format_bytes(plan_.arena_bytes).c_str(), plan_.max_context);
+    SVLA_ASSIGN_OR_RETURN(arena_, Arena::reserve(budget));
+    SVLA_ASSIGN_OR_RETURN(Arena::Carved kv, arena_.carve("kv_cache", plan_.kv_cache_bytes));
+    SVLA_ASSIGN_OR_RETURN(Arena::Carved act, arena_.carve("activations", plan_.activation_bytes));
+    SVLA_ASSIGN_OR_RETURN(Arena::Carved scratch, arena_.carve("scratch", plan_.scratch_bytes));
+    kv_region_ = kv.region;
+    act_region_ = act.region;
+    scratch_region_ = scratch.region;
+    key_cache_ = kv.as<float>();
+    value_cache_ = key_cache_ + static_cast<size_t>(config_.n_layers) * plan_.max_context * config_.kv_dim();
+    float** slots[] = {&act_.x, &act_.rope, &act_.attn_in, &act_.q, &act_.attn_out, &act_.attn_proj, &act_.ffn_in,
+                       &act_.gate, &act_.up, &act_.ffn_out, &act_.final_in, &act_.logits};
+    static_assert(sizeof slots / sizeof slots[0] == 12, "one slot per activation request");
+    for (size_t i = 0; i < plan_.activations.size(); i++)
+        *slots[i] = reinterpret_cast<float*>(act.ptr + plan_.activations[i].offset);
+    // Scratch: for each worker, scores then dequantised rows.
+    const uint64_t per_worker = scratch_floats_per_worker(plan_.max_context, dequant_floats_needed_);
+    scores_ = scratch.as<float>();
+    linear_.scratch = scores_ + align64(static_cast<uint64_t>(plan_.max_context) * sizeof(float)) / sizeof(float);
+    linear_.scratch_floats_per_worker = static_cast<int64_t>(per_worker);
+    return {};
+}
+
+Result<Decoder> Decoder::create(const ModelImage& image, const DecoderOptions& options) {
+    Decoder d;
+    SVLA_ASSIGN_OR_RETURN(d.config_, LlamaConfig::from_image(image));
+    d.options_ = options;
+    SVLA_TRY(d.bind_weights(image));
+    d.dequant_floats_needed_ = dequant_floats_needed(image);
+    SVLA_ASSIGN_OR_RETURN(d.plan_, make_plan(d.config_, options, image.tensor_bytes(), d.dequant_floats_needed_));
+    SVLA_TRY(d.reserve_memory());
+    d.linear_.parallel = options.parallel;
+    return d;
+}
+
+void Decoder::set_parallel(const ParallelFor& p) {
+    linear_.parallel = p;
+    if (linear_.parallel.workers > plan_.workers) linear_.parallel.workers = plan_.workers;
+}
+
+Status Decoder::set_output_mask(const TokenMask* mask) {
+    if (mask && mask->vocab_size() != config_.vocab_size)
+        return Error::make(ErrorCode::kInvalidArgument, "output mask is for a vocabulary of %d, the model's is %d",
+                           mask->vocab_size(), config_.vocab_size);
+    if (mask && mask->empty()) return Error::make(ErrorCode::kInvalidArgument, "output mask allows no token");
+    output_mask_ = mask;
+    return {};
+}
+
+// ---------------------------------------------------------------------------------------------------
+// The forward pass.
+
+Result<float*> Decoder::prefill(const int32_t* tokens, int n) {
+    if (n < 1) return Error::make(ErrorCode::kInvalidArgument, "prefill of %d tokens", n);
+    for (int done = 0; done < n; done += plan_.max_batch) {
+        const int m = std::min(plan_.max_batch, n - done);
+        SVLA_TRY(forward(tokens + done, m, done + m == n));
+    }
+    return act_.logits;
+}
+
+Result<float*> Decoder::decode(int32_t token) {
+    SVLA_TRY(forward(&token, 1, true));
+    return act_.logits;
+}
+
+Status Decoder::rewind(int pos) {
+    if (pos < 0 || pos > pos_)
+        return Error::make(ErrorCode::kInvalidArgument, "cannot rewind to position %d; the cache holds %d", pos, pos_);
+    pos_ = pos;
+    return {};
+}
+
+Status Decoder::forward(const int32_t* tokens, int m, bool want_logits) {
+    const LlamaConfig& c = config_;
+    if (pos_ + m > plan_.max_context)
+        return Error::make(ErrorCode::kOutOfMemory, "context full: %d positions cached, %d more do not fit in %d", pos_, m,
+                           plan_.max_context);
+    for (int t = 0; t < m; t++)
+        if (tokens[t] < 0 || tokens[t] >= c.vocab_size)
+            return Error::make(ErrorCode::kInvalidArgument, "token id %d is outside the vocabulary of %d", tokens[t], c.vocab_size);
+    const kernels::Table& k = kernels::active();
+    linear_.kernels = &k;
+    const int dim = c.dim, hd = c.head_dim, half = hd / 2, qd = c.q_dim(), kvd = c.kv_dim(), hidden = c.hidden_dim;
+    Activations& a = act_;
+
+    // Embedding rows, and the rotary angles of each position: pair i turns by pos · θ^(−2i/head_dim),
+    // computed as llama2.c does (fp32 powf, then the product with the integer position).
+    for (int t = 0; t < m; t++) {
+        dequantize_rows(*embedding_, tokens[t], 1, a.x + static_cast<size_t>(t) * dim);
+        float* cs = a.rope + static_cast<size_t>(t) * hd;  // cos[half] then sin[half]
+        for (int i = 0; i < half; i++) {
+            const float freq = 1.0f / std::pow(c.rope_theta, static_cast<float>(2 * i) / static_cast<float>(hd));
+            const float angle = static_cast<float>(pos_ + t) * freq;
+            cs[i] = std::cos(angle);
+            cs[half + i] = std::sin(angle);
+        }
+    }
+
+    for (int l = 0; l < c.n_layers; l++) {
+        const Layer& L = layers_[static_cast<size_t>(l)];
+        // This layer's cache rows for the batch: keys and values go straight into the cache.
+        float* k_rows = key_cache_ + (static_cast<size_t>(l) * plan_.max_context + pos_) * kvd;
+        float* v_rows = value_cache_ + (static_cast<size_t>(l) * plan_.max_context + pos_) * kvd;
+
+        for (int t = 0; t < m; t++)
+            k.rmsnorm_f32(a.attn_in + static_cast<size_t>(t) * dim, a.x + static_cast<size_t>(t) * dim, L.attn_norm->f32(), dim,
+                          c.norm_eps);
+        linear(a.q, qd, a.attn_in, m, *L.wq, 0, qd, linear_);
+        linear(k_rows, kvd, a.attn_in, m, *L.wk, 0, kvd, linear_);
+        linear(v_rows, kvd, a.attn_in, m, *L.wv, 0, kvd, linear_);
+        for (int t = 0; t < m; t++) {
+            const float* cs = a.rope + static_cast<size_t>(t) * hd;
+            k.rope_f32(a.q + static_cast<size_t>(t) * qd, c.n_heads, hd, cs, cs + half, c.rope_layout);
+            k.rope_f32(k_rows + static_cast<size_t>(t) * kvd, c.n_kv_heads, hd, cs, cs + half, c.rope_layout);
+        }
+        attention(l, m);
+        linear(a.attn_proj, dim, a.attn_out, m, *L.wo, 0, dim, linear_);
+        for (size_t i = 0; i < static_cast<size_t>(m) * dim; i++) a.x[i] += a.attn_proj[i];
+
+        for (int t = 0; t < m; t++)
+            k.rmsnorm_f32(a.ffn_in + static_cast<size_t>(t) * dim, a.x + static_cast<size_t>(t) * dim, L.ffn_norm->f32(), dim,
+                          c.norm_eps);
+        linear(a.gate, hidden, a.ffn_in, m, *L.gate, 0, hidden, linear_);
+        linear(a.up, hidden, a.ffn_in, m, *L.up, 0, hidden, linear_);
+        k.silu_mul_f32(a.gate, a.gate, a.up, m * hidden);
+        linear(a.ffn_out, dim, a.gate, m, *L.down, 0, dim, linear_);
+        for (size_t i = 0; i < static_cast<size_t>(m) * dim; i++) a.x[i] += a.ffn_out[i];
+    }
+    pos_ += m;
+    largest_batch_ = std::max(largest_batch_, m);
+    arena_.note_used(kv_region_, static_cast<uint64_t>(pos_) * plan_.kv_bytes_per_position);
+    if (want_logits) {
+        k.rmsnorm_f32(a.final_in, a.x + static_cast<size_t>(m - 1) * dim, final_norm_->f32(), dim, c.norm_eps);
+        output_head();
+    }
+    return {};
+}
+
+namespace {
+struct AttentionTask {
+    const kernels::Table* k;
+    const LlamaConfig* c;
+    const float *q, *keys, *values;  // q: [m][q_dim]; keys/values: this layer's cache from position 0
+    float* out;                      // [m][q_dim]
+    float* scores;                   // per worker
+    int64_t scores_stride;
+    int pos0;                        // position of the batch's first token
+};
+
+// Items [begin, end) are (token, head) pairs: token = item / n_heads. Query head h reads KV head
+// h / (n_heads / n_kv_heads) (grouped-query attention) over positions 0 .. its own.
+void attend(void* arg, int begin, int end, int worker) {
+    const AttentionTask& t = *static_cast<const AttentionTask*>(arg);
+    const LlamaConfig& c = *t.c;
+    const int hd = c.head_dim, group = c.n_heads / c.n_kv_heads, kvd = c.kv_dim();
+    const float scale = 1.0f / std::sqrt(static_cast<float>(hd));
+    float* scores = t.scores + worker * t.scores_stride;
+    for (int item = begin; item < end; item++) {
+        const int tok = item / c.n_heads, h = item % c.n_heads, kvh = h / group;
+        const size_t q_at = static_cast<size_t>(tok) * c.q_dim() + static_cast<size_t>(h) * hd;
+        t.k->attention_f32(t.out + q_at, t.q + q_at, t.keys + static_cast<size_t>(kvh) * hd,
+                           t.values + static_cast<size_t>(kvh) * hd, t.pos0 + tok + 1, hd, kvd, scale, scores);
+    }
+}
+}  // namespace
+
+void Decoder::attention(int layer, int m) {
+    const size_t layer_at = static_cast<size_t>(layer) * plan_.max_context * config_.kv_dim();
+    AttentionTask task{linear_.kernels, &config_, act_.q, key_cache_ + layer_at, value_cache_ + layer_at, act_.attn_out,
+                       scores_, linear_.scratch_floats_per_worker, pos_};
+    linear_.parallel(m * config_.n_heads, 1, attend, &task);
+}
+
+void Decoder::output_head() {
+    const int vocab = config_.vocab_size;
+    if (!output_mask_) {
+        linear(act_.logits, vocab, act_.final_in, 1, *output_, 0, vocab, linear_);
+        return;
+    }
+    for (const TokenRange& r : output_mask_->ranges())
+        linear(act_.logits, vocab, act_.final_in, 1, *output_, r.begin, r.end, linear_);
+    output_mask_->apply(act_.logits);
+}
+
+std::string Decoder::memory_report() const {
+    // Activations used: the plan for the largest batch actually run.
+    std::vector<Arena::Region> used = arena_.regions();
+    if (largest_batch_ > 0) {
+        std::vector<PlannedBuffer> planned;
+        used[static_cast<size_t>(act_region_)].used = plan_buffers(activation_requests(config_, largest_batch_).requests, &planned);
+    }
+    // Scratch: scores for the positions reached, dequant rows if any weight needed them, per worker in use.
+    const uint64_t scores = align64(static_cast<uint64_t>(pos_) * sizeof(float));
+    const uint64_t rows = static_cast<uint64_t>(linear_.scratch_floats_per_worker) * sizeof(float) -
+                          align64(static_cast<uint64_t>(plan_.max_context) * sizeof(float));
+    used[static_cast<size_t>(scratch_region_)].used = pos_ > 0 ? (scores + rows) * static_cast<uint64_t>(linear_.parallel.workers) : 0;
+    return plan_.describe(&used);
+}
+
+}  // namespace svla::runtime

@@ -1,0 +1,115 @@
+// svla runtime — the Llama-architecture decoder: token embedding, RMSNorm, RoPE (either layout),
+// grouped-query attention over a KV cache, SwiGLU MLP, final norm, tied or untied head; prefill of
+// a whole prompt in batches and single-token decode.
+//
+//   auto image = ModelImage::open("model.svm");
+//   auto dec = Decoder::create(*image, {.max_context = 512});
+//   float* logits = *dec->prefill(prompt.data(), prompt.size());
+//   int next = *sampler.sample(logits, &mask);
+//   logits = *dec->decode(next);
+//
+// Memory is fixed at create(): one arena holds the KV cache, the activations (offsets planned from
+// their lifetimes) and the scratch; prefill() and decode() allocate nothing. The weights stay in the
+// mapped model image, which must outlive the decoder.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "runtime/arena.h"
+#include "runtime/linear.h"
+#include "runtime/llama_config.h"
+#include "runtime/model_image.h"
+#include "runtime/parallel.h"
+#include "runtime/sampler.h"
+
+namespace svla::runtime {
+
+struct DecoderOptions {
+    int max_context = 0;          // positions the KV cache holds; 0: the model's arch.max_seq_len
+    int max_batch = 32;           // prompt tokens per prefill step (the m of the prefill GEMMs)
+    uint64_t memory_budget = 0;   // arena bytes; 0: exactly what the plan needs. Too small: an error.
+    ParallelFor parallel;         // default: everything on the caller's thread
+};
+
+// What the decoder needs, by region, for given options (svla-inspect prints it).
+struct MemoryPlan {
+    int max_context = 0, max_batch = 0, workers = 1;
+    uint64_t weights_bytes = 0;             // mapped from the model image, not in the arena
+    uint64_t kv_cache_bytes = 0;
+    uint64_t kv_bytes_per_position = 0;
+    std::vector<PlannedBuffer> activations;  // offsets within the activation region
+    uint64_t activation_bytes = 0;           // the planned region
+    uint64_t activation_unshared_bytes = 0;  // the sum of all activation buffers (without the plan)
+    uint64_t scratch_bytes = 0;              // per-worker attention scores and dequantised weight rows
+    uint64_t arena_bytes = 0;                // what the arena must hold (regions, each 64-aligned)
+
+    // A table of the plan; with `used`, a column of what has been used so far.
+    std::string describe(const std::vector<Arena::Region>* used = nullptr) const;
+};
+
+class Decoder {
+public:
+    static Result<Decoder> create(const ModelImage& image, const DecoderOptions& options = {});
+    // The plan create() would make, without reserving anything.
+    static Result<MemoryPlan> plan(const ModelImage& image, const DecoderOptions& options = {});
+
+    Decoder(Decoder&&) noexcept = default;
+    Decoder& operator=(Decoder&&) noexcept = default;
+
+    const LlamaConfig& config() const { return config_; }
+    int position() const { return pos_; }           // tokens in the KV cache
+    int max_context() const { return plan_.max_context; }
+    int vocab_size() const { return config_.vocab_size; }
+
+    // Runs n tokens at positions position() .. position() + n − 1 (in batches of max_batch) and
+    // returns the logits after the last one: vocab_size floats, valid until the next call.
+    Result<float*> prefill(const int32_t* tokens, int n);
+    // One token at position(); its logits.
+    Result<float*> decode(int32_t token);
+    // Forgets positions ≥ pos, so a shared prefix (an instruction) stays cached.
+    Status rewind(int pos);
+
+    // Computes only the head rows the mask allows (the rest of the logits are -inf): a constrained
+    // decode of a few thousand ids then skips most of the vocabulary. Null: all rows. The mask must
+    // outlive its use.
+    Status set_output_mask(const TokenMask* mask);
+
+    void set_parallel(const ParallelFor& p);  // workers must not exceed the planned count
+    const MemoryPlan& memory_plan() const { return plan_; }
+    // The plan with the bytes actually used so far (KV positions reached, largest batch run).
+    std::string memory_report() const;
+
+private:
+    Decoder() = default;
+    struct Layer {
+        const TensorView *attn_norm, *wq, *wk, *wv, *wo, *ffn_norm, *gate, *up, *down;
+    };
+    // The activation buffers of one forward pass (pointers into the arena).
+    struct Activations {
+        float *x, *rope, *attn_in, *q, *attn_out, *attn_proj, *ffn_in, *gate, *up, *ffn_out, *final_in, *logits;
+    };
+    Status bind_weights(const ModelImage& image);
+    Status reserve_memory();
+    Status forward(const int32_t* tokens, int m, bool want_logits);
+    void attention(int layer, int m);
+    void output_head();
+
+    LlamaConfig config_;
+    DecoderOptions options_;
+    MemoryPlan plan_;
+    const TensorView *embedding_ = nullptr, *final_norm_ = nullptr, *output_ = nullptr;
+    std::vector<Layer> layers_;
+    Arena arena_;
+    Activations act_{};
+    float *key_cache_ = nullptr, *value_cache_ = nullptr, *scores_ = nullptr;
+    int kv_region_ = 0, act_region_ = 0, scratch_region_ = 0;
+    LinearContext linear_;
+    const TokenMask* output_mask_ = nullptr;
+    int64_t dequant_floats_needed_ = 0;
+    int pos_ = 0;
+    int largest_batch_ = 0;
+};
+
+}  // namespace svla::runtime

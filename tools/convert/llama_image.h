@@ -1,0 +1,49 @@
+// svla tools — assembling a Llama-architecture model image from a converter's source tensors.
+//
+// Each converter maps its checkpoint's names to LlamaTensor kinds and hands over the tensors as
+// they lie in the (mapped) source file; the builder checks each shape against the configuration,
+// keeps matrix bytes exactly (f32, f16, bf16, q8_0 — quantised blocks are never requantised),
+// widens norm weights to f32 (exact), and refuses anything else with the tensor's name.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "runtime/llama_config.h"
+#include "runtime/model_image.h"
+
+namespace svla::tools {
+
+// A tensor as the source file holds it; the bytes must stay valid until write().
+struct SourceTensor {
+    std::string source_name;  // the checkpoint's own name, for messages
+    runtime::TensorSpec spec;
+    const uint8_t* data = nullptr;
+    uint64_t size = 0;
+};
+
+struct ConvertOptions {
+    bool weights_to_f32 = false;  // widen every matrix to f32 (faster reference path, 2-4× the size)
+};
+
+class LlamaImageBuilder {
+public:
+    LlamaImageBuilder(const runtime::LlamaConfig& config, const ConvertOptions& options = {});
+
+    runtime::ModelImageWriter& writer() { return writer_; }
+    const runtime::LlamaConfig& config() const { return config_; }
+
+    Status add(runtime::LlamaTensor kind, int layer, const SourceTensor& src);
+    // Checks that every tensor the configuration needs is there, then writes the image.
+    Status write(const std::string& path);
+
+private:
+    runtime::LlamaConfig config_;
+    ConvertOptions options_;
+    runtime::ModelImageWriter writer_;
+};
+
+// "[a, b, c]"
+std::string shape_string(const runtime::TensorShape& s);
+
+}  // namespace svla::tools
