@@ -4,7 +4,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
-#include <new>
+#include <cstdlib>
 
 namespace svla::runtime {
 namespace {
@@ -46,7 +46,8 @@ uint64_t plan_buffers(const std::vector<BufferRequest>& requests, std::vector<Pl
 
 Result<Arena> Arena::reserve(uint64_t bytes) {
     const uint64_t size = align_up(bytes ? bytes : kArenaAlignment, kArenaAlignment);
-    void* p = ::operator new(static_cast<size_t>(size), std::align_val_t(kArenaAlignment), std::nothrow);
+    // aligned_alloc, not aligned operator new: the one allocation must be able to fail as a value.
+    void* p = std::aligned_alloc(kArenaAlignment, static_cast<size_t>(size));
     if (!p) return Error::make(ErrorCode::kOutOfMemory, "cannot reserve an arena of %s", format_bytes(size).c_str());
     std::memset(p, 0, static_cast<size_t>(size));
     Arena a;
@@ -59,7 +60,7 @@ Arena::Arena(Arena&& o) noexcept { *this = std::move(o); }
 
 Arena& Arena::operator=(Arena&& o) noexcept {
     if (this == &o) return *this;
-    if (base_) ::operator delete(base_, std::align_val_t(kArenaAlignment));
+    std::free(base_);
     base_ = o.base_;
     capacity_ = o.capacity_;
     cursor_ = o.cursor_;
@@ -69,9 +70,7 @@ Arena& Arena::operator=(Arena&& o) noexcept {
     return *this;
 }
 
-Arena::~Arena() {
-    if (base_) ::operator delete(base_, std::align_val_t(kArenaAlignment));
-}
+Arena::~Arena() { std::free(base_); }
 
 Result<Arena::Carved> Arena::carve(const std::string& name, uint64_t bytes) {
     const uint64_t at = align_up(cursor_, kArenaAlignment);

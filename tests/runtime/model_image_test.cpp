@@ -221,7 +221,7 @@ T peek(const std::vector<uint8_t>& b, uint64_t at) {
 }
 
 // Header field offsets (docs/model-image.md).
-constexpr uint64_t kVersion = 8, kHeaderSize = 12, kFileSize = 16, kMetaOffset = 24, kMetaSize = 32, kMetaCount = 40,
+constexpr uint64_t kVersion = 8, kHeaderSize = 12, kMetaOffset = 24, kMetaSize = 32, kMetaCount = 40,
                    kBlobCount = 44, kBlobOffset = 48, kTensorCount = 64, kFlags = 68, kTensorOffset = 72, kTensorSize = 80,
                    kDataOffset = 88, kDataSize = 96;
 
@@ -291,6 +291,7 @@ TEST(ModelImage, RefusesEveryKindOfDamageWithItsOwnError) {
         {"array count", [](auto& b) { poke<uint64_t>(b, meta_at(b, "test.ids") + 2, uint64_t(1) << 60); }, "cannot fit in the"},
         {"duplicate key", [](auto& b) { const uint64_t at = meta_at(b, "test.neg"); b[at - 2] = 'i'; b[at - 3] = 'b'; },
          "appears twice"},
+        {"one blob entry too many", [](auto& b) { poke<uint32_t>(b, kBlobCount, 2); }, "cut off by the end of the blob table"},
         {"blob past the data", [](auto& b) { poke<uint64_t>(b, blob_at(b, "tokenizer.test") + 8, uint64_t(1) << 40); },
          "blob 'tokenizer.test': bytes"},
         {"blob unaligned", [](auto& b) { poke<uint64_t>(b, blob_at(b, "tokenizer.test"), 1); }, "blob 'tokenizer.test': offset 1"},

@@ -53,7 +53,9 @@ TEST(Sha256, AgreesWithSystemSha256sum) {
         for (auto& b : data) b = uint8_t(rng());
         FILE* f = std::fopen(path.c_str(), "wb");
         ASSERT_NE(f, nullptr);
-        ASSERT_EQ(std::fwrite(data.data(), 1, n, f), n);
+        if (n) {
+            ASSERT_EQ(std::fwrite(data.data(), 1, n, f), n);
+        }
         std::fclose(f);
         FILE* p = popen(("sha256sum " + path).c_str(), "r");
         ASSERT_NE(p, nullptr);

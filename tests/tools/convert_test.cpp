@@ -362,5 +362,17 @@ TEST(ConvertHf, ConvertsATinyLlamaAndRefusesWhatItCannotRun) {
     }
 }
 
+TEST(FuzzSeeds, AreValidInputsOfTheirParsers) {
+    const std::vector<uint8_t> g = read_bytes(test::repo_root() + "/tests/fuzz/corpus/gguf/tiny.gguf");
+    auto gguf = GgufFile::parse(g.data(), g.size());
+    ASSERT_TRUE(gguf.ok()) << gguf.message();
+    EXPECT_EQ(gguf->tensors().size(), 2u);
+    EXPECT_EQ(gguf->tensors()[1].ggml_type, 8u);
+    const std::vector<uint8_t> st = read_bytes(test::repo_root() + "/tests/fuzz/corpus/safetensors/tiny.safetensors");
+    auto f = SafetensorsFile::parse(st.data(), st.size());
+    ASSERT_TRUE(f.ok()) << f.message();
+    EXPECT_EQ(f->tensors().size(), 2u);
+}
+
 }  // namespace
 }  // namespace svla::tools
