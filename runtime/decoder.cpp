@@ -243,6 +243,12 @@ Result<float*> Decoder::prefill(const int32_t* tokens, int n) {
     return act_.logits;
 }
 
+Status Decoder::append(const int32_t* tokens, int n) {
+    if (n < 0) return Error::make(ErrorCode::kInvalidArgument, "append of %d tokens", n);
+    for (int done = 0; done < n; done += plan_.max_batch) SVLA_TRY(forward(tokens + done, std::min(plan_.max_batch, n - done), false));
+    return {};
+}
+
 Result<float*> Decoder::decode(int32_t token) {
     SVLA_TRY(forward(&token, 1, true));
     return act_.logits;

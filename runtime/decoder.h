@@ -66,6 +66,9 @@ public:
     // Runs n tokens at positions position() .. position() + n − 1 (in batches of max_batch) and
     // returns the logits after the last one: vocab_size floats, valid until the next call.
     Result<float*> prefill(const int32_t* tokens, int n);
+    // The same without the head: fills the KV cache only (a shared prefix, an image block whose
+    // logits nobody reads), skipping the vocab × dim product.
+    Status append(const int32_t* tokens, int n);
     // One token at position(); its logits.
     Result<float*> decode(int32_t token);
     // Forgets positions ≥ pos, so a shared prefix (an instruction) stays cached.

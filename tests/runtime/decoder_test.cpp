@@ -165,6 +165,19 @@ TEST(Decoder, RewindKeepsThePrefix) {
     EXPECT_FALSE(m.decoder.rewind(100).ok());
 }
 
+TEST(Decoder, AppendFillsTheCacheLikePrefill) {
+    Loaded ref = load(llama2c_image());
+    auto want = ref.decoder.prefill(kPrompt.data(), static_cast<int>(kPrompt.size()));
+    ASSERT_TRUE(want.ok());
+    const std::vector<float> last(*want, *want + ref.decoder.vocab_size());
+    Loaded m = load(llama2c_image());
+    ASSERT_TRUE(m.decoder.append(kPrompt.data(), static_cast<int>(kPrompt.size()) - 1).ok());
+    EXPECT_EQ(m.decoder.position(), static_cast<int>(kPrompt.size()) - 1);
+    auto got = m.decoder.decode(kPrompt.back());
+    ASSERT_TRUE(got.ok());
+    for (int i = 0; i < m.decoder.vocab_size(); i++) ASSERT_NEAR((*got)[i], last[i], 1e-5f * (1 + std::fabs(last[i])));
+}
+
 TEST(Decoder, OutputMaskComputesOnlyAllowedRows) {
     Loaded ref = load(llama2c_image());
     const std::vector<float> full = all_decode_logits(ref.decoder, kPrompt);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -370,17 +371,65 @@ TEST(ModelImage, ChecksumsCanBeSkippedButStructureCannot) {
     EXPECT_FALSE(ModelImage::from_memory(b.data(), b.size(), lax).ok());
 }
 
-TEST(ModelImage, FuzzSeedsAreValidImages) {
+// The seed corpus of tests/fuzz/model_image_fuzz.cpp: small valid images of every section kind.
+// The committed files must be exactly what the writer makes now; SVLA_WRITE_FUZZ_SEEDS=1 rewrites them
+// (after a format change).
+std::vector<std::pair<std::string, ModelImageWriter>> fuzz_seeds() {
+    std::vector<std::pair<std::string, ModelImageWriter>> seeds;
+    seeds.emplace_back("empty.svm", ModelImageWriter());
+    ModelImageWriter m;
+    m.set_u32("arch.n_layers", 2);
+    m.set_i32("vocab.bos_id", 1);
+    m.set_i64("test.i64", -3);
+    m.set_u64("test.u64", 7);
+    m.set_f32("norm.eps", 1e-5f);
+    m.set_f64("test.f64", 0.25);
+    m.set_bool("arch.tied_embeddings", false);
+    m.set_string("rope.layout", "interleaved");
+    m.set_i32_array("test.ids", {1, 2, 3});
+    m.set_f32_array("test.f", {0.5f});
+    m.set_string_array("test.s", {"a", "\xc3\xa9", ""});
+    seeds.emplace_back("metadata.svm", std::move(m));
+    ModelImageWriter t;
+    std::vector<uint8_t> blob(40, 9);
+    EXPECT_TRUE(t.add_blob("tokenizer.llama2c", blob.data(), blob.size()).ok());
+    std::vector<float> f(12, 1.5f);
+    EXPECT_TRUE(t.add_f32("model.norm.weight", {12}, f.data()).ok());
+    EXPECT_TRUE(t.add_f32("model.embed_tokens.weight", {3, 4}, f.data()).ok());
+    const int8_t q[8] = {1, -1, 2, -2, 3, -3, 4, -4};
+    const float row_scales[2] = {0.5f, 2.0f}, group_scales[4] = {1, 2, 3, 4};
+    EXPECT_TRUE(t.add_tensor_copy("w.i8", spec_of(DType::kI8, {2, 4}, QuantScheme::kPerRowSymmetric), q, 8, row_scales, 8).ok());
+    EXPECT_TRUE(t.add_tensor_copy("w.g8", spec_of(DType::kI8, {2, 4}, QuantScheme::kGroupSymmetric, 2), q, 8, group_scales, 16).ok());
+    std::vector<uint8_t> block(34, 3);
+    EXPECT_TRUE(t.add_tensor_copy("w.q8", spec_of(DType::kQ8_0, {32}), block.data(), 34).ok());
+    const uint16_t halves[6] = {0x3c00, 0, 0x7c00, 0x8001, 0x3555, 0xfbff};
+    EXPECT_TRUE(t.add_tensor_copy("w.f16", spec_of(DType::kF16, {1, 2, 3}), halves, 12).ok());
+    EXPECT_TRUE(t.add_tensor_copy("w.bf16", spec_of(DType::kBF16, {1, 2, 3, 1}), halves, 12).ok());
+    const int32_t ints[6] = {1, 2, 3, 4, 5, 6};
+    EXPECT_TRUE(t.add_tensor_copy("w.i32", spec_of(DType::kI32, {1, 2, 3}), ints, 24).ok());
+    t.set_string("general.architecture", "test");
+    seeds.emplace_back("tensors.svm", std::move(t));
+    return seeds;
+}
+
+TEST(ModelImage, FuzzSeedsAreWhatTheWriterWrites) {
     const std::string dir = test::repo_root() + "/tests/fuzz/corpus/model_image";
-    int n = 0;
-    for (const auto& entry : std::filesystem::directory_iterator(dir)) {
-        std::ifstream in(entry.path(), std::ios::binary);
-        const std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-        auto img = ModelImage::from_memory(bytes.data(), bytes.size());
-        EXPECT_TRUE(img.ok()) << entry.path() << ": " << img.message();
-        n++;
+    const bool rewrite = std::getenv("SVLA_WRITE_FUZZ_SEEDS") != nullptr;
+    const auto files = static_cast<size_t>(
+        std::distance(std::filesystem::directory_iterator(dir), std::filesystem::directory_iterator()));
+    for (auto& [name, writer] : fuzz_seeds()) {
+        auto bytes = writer.write_to_memory();
+        ASSERT_TRUE(bytes.ok()) << name;
+        ASSERT_TRUE(ModelImage::from_memory(bytes->data(), bytes->size()).ok()) << name;
+        const std::string path = dir + "/" + name;
+        if (rewrite) {
+            ASSERT_TRUE(writer.write(path).ok());
+        }
+        std::ifstream in(path, std::ios::binary);
+        const std::vector<uint8_t> committed((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        EXPECT_EQ(committed, *bytes) << name << " differs from what the writer makes; rerun with SVLA_WRITE_FUZZ_SEEDS=1";
     }
-    EXPECT_GE(n, 3);
+    EXPECT_EQ(files, fuzz_seeds().size()) << "every file in " << dir << " is a seed made here";
 }
 
 TEST(Tensor, HalfFloatConversionsAreExact) {

@@ -296,7 +296,7 @@ TEST(Safetensors, ReadsTensorsAndRefusesDamage) {
 }
 
 // A tiny Llama folder, changed by `edit`, converted: the converter's verdict.
-Status convert_tiny_hf(const std::function<void(json&, std::vector<StEntry>&)>& edit) {
+Status convert_tiny_hf(const std::function<void(json&, std::vector<StEntry>&)>& edit, const ConvertOptions& options = {}) {
     json cfg = {{"model_type", "llama"}, {"hidden_size", 8}, {"intermediate_size", 16}, {"num_hidden_layers", 1},
                 {"num_attention_heads", 2}, {"num_key_value_heads", 1}, {"vocab_size", 10}, {"max_position_embeddings", 16},
                 {"rms_norm_eps", 1e-5}, {"rope_theta", 10000.0}, {"tie_word_embeddings", false}, {"hidden_act", "silu"}};
@@ -321,7 +321,47 @@ Status convert_tiny_hf(const std::function<void(json&, std::vector<StEntry>&)>& 
     std::filesystem::create_directories(dir);
     std::ofstream(dir + "/config.json") << cfg.dump();
     write_bytes(dir + "/model.safetensors", safetensors_bytes(t));
-    return convert_hf(dir, tmp("tiny_hf.svm"));
+    return convert_hf(dir, tmp("tiny_hf.svm"), options);
+}
+
+TEST(ConvertHf, WideningToF32KeepsTheNumbers) {
+    // bf16 weights, converted as stored and widened with --f32: the same logits, bit for bit.
+    auto to_bf16 = [](json&, std::vector<StEntry>& t) {
+        for (StEntry& e : t) {
+            if (e.dtype != "F32") continue;
+            std::vector<uint8_t> h;
+            for (size_t i = 0; i < e.data.size(); i += 4) {
+                float f;
+                std::memcpy(&f, e.data.data() + i, 4);
+                f *= static_cast<float>(1 + (i / 4) % 7);  // not all equal
+                const uint16_t b = f32_to_bf16(f);
+                h.push_back(uint8_t(b));
+                h.push_back(uint8_t(b >> 8));
+            }
+            e.dtype = "BF16";
+            e.data = h;
+        }
+    };
+    ASSERT_TRUE(convert_tiny_hf(to_bf16).ok());
+    std::filesystem::copy_file(tmp("tiny_hf.svm"), tmp("tiny_bf16.svm"), std::filesystem::copy_options::overwrite_existing);
+    ConvertOptions widen;
+    widen.weights_to_f32 = true;
+    ASSERT_TRUE(convert_tiny_hf(to_bf16, widen).ok());
+    auto a = ModelImage::open(tmp("tiny_bf16.svm"));
+    auto b = ModelImage::open(tmp("tiny_hf.svm"));
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a->find_tensor("model.layers.0.mlp.up_proj.weight")->spec.dtype, DType::kBF16);
+    EXPECT_EQ(b->find_tensor("model.layers.0.mlp.up_proj.weight")->spec.dtype, DType::kF32);
+    EXPECT_EQ(a->find_tensor("model.norm.weight")->spec.dtype, DType::kF32);
+    auto da = Decoder::create(*a);
+    auto db = Decoder::create(*b);
+    ASSERT_TRUE(da.ok() && db.ok());
+    for (int32_t tok : {1, 5, 9, 2}) {
+        auto la = da->decode(tok);
+        auto lb = db->decode(tok);
+        ASSERT_TRUE(la.ok() && lb.ok());
+        EXPECT_EQ(std::vector<float>(*la, *la + 10), std::vector<float>(*lb, *lb + 10));
+    }
 }
 
 TEST(ConvertHf, ConvertsATinyLlamaAndRefusesWhatItCannotRun) {
