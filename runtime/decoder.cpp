@@ -217,9 +217,12 @@ Result<Decoder> Decoder::create(const ModelImage& image, const DecoderOptions& o
     return d;
 }
 
-void Decoder::set_parallel(const ParallelFor& p) {
+Status Decoder::set_parallel(const ParallelFor& p) {
+    if (p.workers < 1 || p.workers > plan_.workers)
+        return Error::make(ErrorCode::kInvalidArgument, "a pool of %d workers; the decoder's scratch was planned for %d (DecoderOptions::parallel)",
+                           p.workers, plan_.workers);
     linear_.parallel = p;
-    if (linear_.parallel.workers > plan_.workers) linear_.parallel.workers = plan_.workers;
+    return {};
 }
 
 Status Decoder::set_output_mask(const TokenMask* mask) {

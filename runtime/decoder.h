@@ -79,7 +79,9 @@ public:
     // outlive its use.
     Status set_output_mask(const TokenMask* mask);
 
-    void set_parallel(const ParallelFor& p);  // workers must not exceed the planned count
+    // A thread pool for the column / head splits. Its workers must not exceed DecoderOptions::parallel
+    // .workers at create(), which sized the per-worker scratch.
+    Status set_parallel(const ParallelFor& p);
     const MemoryPlan& memory_plan() const { return plan_; }
     // The plan with the bytes actually used so far (KV positions reached, largest batch run).
     std::string memory_report() const;

@@ -152,6 +152,9 @@ TEST(Decoder, ResultsDoNotDependOnHowTheWorkIsSplit) {
     o.parallel = ParallelFor{&pool, FakePool::run, 3};
     Loaded m = load(llama2c_image(), o);
     EXPECT_EQ(all_decode_logits(m.decoder, kPrompt), inline_logits);  // bit for bit
+    FakePool bigger{4};
+    EXPECT_FALSE(m.decoder.set_parallel(ParallelFor{&bigger, FakePool::run, 4}).ok()) << "scratch is planned for 3 workers";
+    EXPECT_TRUE(m.decoder.set_parallel(ParallelFor{}).ok());
 }
 
 TEST(Decoder, RewindKeepsThePrefix) {
