@@ -1,0 +1,100 @@
+// svla FAST — decoding generated FAST ids into an action chunk, once per policy step.
+//
+// ids → bytes (HF ByteLevel decoder, raw-alphabet tokens included) → strict UTF-8 → code points
+//     → coefficients q = code point + min_token → frequency-major K×D → ÷ scale → inverse DCT-II (ortho)
+// giving the chunk in normalised units ([−1, 1] for a well-formed sequence, before q01/q99; see
+// action_postprocess.h for un-normalising and the gripper).
+//
+// Where the reference (UniVLA's UniversalActionProcessor.decode over HF tokenizers) quietly produces
+// something, svla reports a DecodeFault and writes nothing to the output:
+//   - ids outside the vocab (including the off-by-one id V that UniVLA's logits mask allows): the
+//     reference skips them; svla: kUnknownId.
+//   - bytes that are not UTF-8: the reference substitutes U+FFFD (coefficient ≈ 65 000, a huge action);
+//     svla: kStrayContinuationByte / kDanglingLeadByte / kMalformedUtf8.
+//   - a coefficient outside ±coefficient_limit(): valid UTF-8 can still spell a code point far from any
+//     chunk in [−1, 1] (|X_k| ≤ √K for such a chunk, so |q| ≤ ⌈√K · scale⌉); svla: kCoefficientOutOfRange.
+//     (This also makes transformers' clean_up_tokenization_spaces moot: it only rewrites text holding
+//     a space, code point 32, which is out of range for every UniVLA tokenizer.)
+//   - the wrong number of coefficients: the original HF processor returns zeros, UniVLA's copy pads
+//     with zero coefficients or truncates. svla by default: kTooFewCoefficients / kTooManyCoefficients;
+//     LengthPolicy::kRelaxed reproduces UniVLA's pad/truncate exactly.
+//   - no ids at all: the reference gives an all-zero chunk (the midpoint action); svla: kEmpty, in both
+//     length policies.
+//
+// decode() makes no heap allocation: everything it touches is sized in create().
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "kernels/base/status.h"
+#include "runtime/fast/dct.h"
+#include "runtime/fast/fast_tokenizer.h"
+
+namespace svla::fast {
+
+enum class DecodeFault : uint8_t {
+    kNone = 0,
+    kEmpty,                  // no ids
+    kUnknownId,              // an id ≥ vocab size
+    kStrayContinuationByte,  // UTF-8: a continuation byte where a character should start
+    kDanglingLeadByte,       // UTF-8: a lead byte without its continuation bytes (cut off or interrupted)
+    kMalformedUtf8,          // UTF-8: C0/C1/F5..FF, overlong, surrogate or above U+10FFFF
+    kCoefficientOutOfRange,  // |q| > coefficient_limit()
+    kTooFewCoefficients,     // strict: fewer than K·D
+    kTooManyCoefficients,    // strict: more than K·D
+    kOutputSize,             // the caller's output span is not K·D values
+};
+
+// Stable lower-case names ("unknown-id", …), used by svla-fast and the peer tests.
+const char* decode_fault_name(DecodeFault fault);
+
+enum class LengthPolicy : uint8_t {
+    kStrict,   // exactly K·D coefficients, or an error
+    kRelaxed,  // UniVLA: truncate to K·D or pad with zero coefficients
+};
+
+struct [[nodiscard]] DecodeStatus {
+    DecodeFault fault = DecodeFault::kNone;
+    Status status;  // the message names the position, id, byte or value at fault
+
+    bool ok() const { return fault == DecodeFault::kNone; }
+    const Error& error() const { return status.error(); }
+    const char* message() const { return status.message(); }
+};
+
+class FastDecoder {
+public:
+    // `tokenizer` must outlive the decoder. The shape is fixed per policy (UniVLA: LIBERO/CALVIN 10×7,
+    // Bridge 5×7).
+    static Result<FastDecoder> create(const FastTokenizer& tokenizer, ChunkShape shape,
+                                      LengthPolicy lengths = LengthPolicy::kStrict);
+
+    // Decodes FAST ids (not LM ids; see lm_ids.h) into `chunk` (K·D values, row-major, t outer). On a
+    // fault `chunk` is left untouched. No heap allocation.
+    DecodeStatus decode(std::span<const uint32_t> fast_ids, std::span<double> chunk);
+
+    // The K·D integer coefficients (frequency-major: k outer, d inner); meaningful after a decode that
+    // succeeded, partly overwritten by one that failed.
+    std::span<const int32_t> coefficients() const { return coefficients_; }
+    // How many code points the last decode's bytes held (before any pad/truncate).
+    uint32_t decoded_count() const { return decoded_count_; }
+    int32_t coefficient_limit() const { return limit_; }
+    ChunkShape shape() const { return shape_; }
+    LengthPolicy length_policy() const { return lengths_; }
+
+private:
+    DecodeStatus fail(DecodeFault fault, const Error& error);
+
+    const FastTokenizer* tokenizer_ = nullptr;
+    ChunkShape shape_;
+    LengthPolicy lengths_ = LengthPolicy::kStrict;
+    int32_t limit_ = 0;
+    DctBasis basis_;
+    std::vector<int32_t> coefficients_;
+    std::vector<double> scaled_;
+    uint32_t decoded_count_ = 0;
+};
+
+}  // namespace svla::fast
