@@ -18,22 +18,15 @@ DctBasis::DctBasis(uint32_t n) : n_(n), basis_(size_t{n} * n) {
     }
 }
 
-void DctBasis::forward(const double* x, uint32_t dim, double* X) const {
-    for (uint32_t k = 0; k < n_; k++) {
+void DctBasis::multiply(const double* in, uint32_t dim, double* out, bool transpose) const {
+    for (uint32_t i = 0; i < n_; i++) {
         for (uint32_t d = 0; d < dim; d++) {
             double s = 0;
-            for (uint32_t t = 0; t < n_; t++) s += basis_[size_t{k} * n_ + t] * x[size_t{t} * dim + d];
-            X[size_t{k} * dim + d] = s;
-        }
-    }
-}
-
-void DctBasis::inverse(const double* X, uint32_t dim, double* x) const {
-    for (uint32_t t = 0; t < n_; t++) {
-        for (uint32_t d = 0; d < dim; d++) {
-            double s = 0;
-            for (uint32_t k = 0; k < n_; k++) s += basis_[size_t{k} * n_ + t] * X[size_t{k} * dim + d];
-            x[size_t{t} * dim + d] = s;
+            for (uint32_t j = 0; j < n_; j++) {
+                double b = transpose ? basis_[size_t{j} * n_ + i] : basis_[size_t{i} * n_ + j];
+                s += b * in[size_t{j} * dim + d];
+            }
+            out[size_t{i} * dim + d] = s;
         }
     }
 }

@@ -17,11 +17,14 @@ public:
 
     uint32_t size() const { return n_; }
     // x: n rows (time) × dim columns, row-major. X: n rows (frequency) × dim.
-    void forward(const double* x, uint32_t dim, double* X) const;
-    // X: n rows (frequency) × dim. x: n rows (time) × dim.
-    void inverse(const double* X, uint32_t dim, double* x) const;
+    void forward(const double* x, uint32_t dim, double* X) const { multiply(x, dim, X, false); }
+    // X: n rows (frequency) × dim. x: n rows (time) × dim. The basis is orthonormal: the inverse is its
+    // transpose.
+    void inverse(const double* X, uint32_t dim, double* x) const { multiply(X, dim, x, true); }
 
 private:
+    void multiply(const double* in, uint32_t dim, double* out, bool transpose) const;
+
     uint32_t n_ = 0;
     std::vector<double> basis_;  // basis_[k*n + t] = f_k cos(πk(2t+1)/(2n))
 };

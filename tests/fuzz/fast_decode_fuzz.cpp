@@ -10,14 +10,13 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
 #include <memory>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "runtime/fast/fast_decoder.h"
 #include "runtime/fast/fast_tokenizer.h"
+#include "tests/fuzz/fuzz_data.h"
 
 namespace {
 
@@ -28,26 +27,14 @@ struct Codec {
     fast::ChunkShape shape;
 };
 
-std::string read(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) {
-        std::fprintf(stderr, "fast_decode_fuzz: cannot read %s (set SVLA_ROOT)\n", path.c_str());
-        std::abort();
-    }
-    std::ostringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
-
 std::vector<std::unique_ptr<Codec>>& codecs() {
     static std::vector<std::unique_ptr<Codec>> all = [] {
-        const char* root = std::getenv("SVLA_ROOT");
-        std::string dir = std::string(root ? root : SVLA_SOURCE_DIR) + "/tests/data/fast_tokenizers/";
+        const std::string dir = "fast_tokenizers/";
         std::vector<std::unique_ptr<Codec>> v;
         for (auto [name, horizon] : {std::pair{"fast", 10u}, std::pair{"fast_bridge_t5_s50", 5u},
                                      std::pair{"fast_calvin_norm_a10_s50", 10u}}) {
-            auto tok = fast::FastTokenizer::load(read(dir + name + "/tokenizer.json"),
-                                                 read(dir + name + "/processor_config.json"));
+            auto tok = fast::FastTokenizer::load(fuzz::read_data(dir + name + "/tokenizer.json"),
+                                                 fuzz::read_data(dir + name + "/processor_config.json"));
             if (!tok.ok()) std::abort();
             v.push_back(std::make_unique<Codec>(Codec{std::move(tok).value(), {horizon, 7}}));
         }

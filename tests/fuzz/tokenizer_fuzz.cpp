@@ -10,31 +10,17 @@
 // Real data comes from $SVLA_ROOT/tests/data. Any violation aborts.
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "runtime/fast/fast_tokenizer.h"
 #include "runtime/text/qwen_tokenizer.h"
 #include "runtime/text/utf8.h"
+#include "tests/fuzz/fuzz_data.h"
 
 namespace {
 
 using namespace svla;
-
-std::string data_file(const char* rel) {
-    const char* root = std::getenv("SVLA_ROOT");
-    std::string path = std::string(root ? root : SVLA_SOURCE_DIR) + "/tests/data/" + rel;
-    std::ifstream in(path, std::ios::binary);
-    if (!in) {
-        std::fprintf(stderr, "tokenizer_fuzz: cannot read %s (set SVLA_ROOT)\n", path.c_str());
-        std::abort();
-    }
-    std::ostringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
 
 void require(bool ok, const char* what) {
     if (!ok) {
@@ -45,7 +31,7 @@ void require(bool ok, const char* what) {
 
 const text::QwenTokenizer& qwen() {
     static const text::QwenTokenizer tok = [] {
-        auto r = text::QwenTokenizer::load_emu3(data_file("qwen_tiktoken/qwen.tiktoken"));
+        auto r = text::QwenTokenizer::load_emu3(fuzz::read_data("qwen_tiktoken/qwen.tiktoken"));
         require(r.ok(), "loading the Qwen ranks");
         return std::move(r).value();
     }();
@@ -54,8 +40,8 @@ const text::QwenTokenizer& qwen() {
 
 const fast::FastTokenizer& fast_plus() {
     static const fast::FastTokenizer tok = [] {
-        auto r = fast::FastTokenizer::load(data_file("fast_tokenizers/fast/tokenizer.json"),
-                                           data_file("fast_tokenizers/fast/processor_config.json"));
+        auto r = fast::FastTokenizer::load(fuzz::read_data("fast_tokenizers/fast/tokenizer.json"),
+                                           fuzz::read_data("fast_tokenizers/fast/processor_config.json"));
         require(r.ok(), "loading FAST+");
         return std::move(r).value();
     }();
