@@ -245,7 +245,13 @@ fuzzers: $(FUZZ_BINS)
 deps:
 	tools/deps/install.sh all
 
-test: all
+# The tests' own peers and harnesses (Python, npm, qemu, the VM kernel), checked like the build's.
+TEST_DEPS_STAMP := $(BUILD)/.test-deps-ok
+$(TEST_DEPS_STAMP): tools/deps/test.packages tools/deps/vm.packages $(wildcard tools/deps/test.post.sh tools/deps/vm.post.sh tests/peers/package-lock.json)
+	@tools/deps/install.sh --check test vm
+	@mkdir -p $(@D) && touch $@
+
+test: all $(TEST_DEPS_STAMP)
 	@tests/run.sh $(BUILD)
 
 test-aarch64:
@@ -253,7 +259,7 @@ test-aarch64:
 	$(MAKE) CROSS=aarch64-linux-gnu- all
 	@QEMU_CPUS="max cortex-a76" tests/run.sh build/aarch64
 
-test-vm: all
+test-vm: all $(TEST_DEPS_STAMP)
 	@tests/run.sh $(BUILD) --only vm
 
 bench: all

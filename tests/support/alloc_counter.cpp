@@ -94,6 +94,16 @@ void* operator new(size_t n, const std::nothrow_t&) noexcept { try { return new_
 void* operator new[](size_t n, const std::nothrow_t&) noexcept { try { return new_impl(n); } catch (...) { return nullptr; } }
 void* operator new(size_t n, std::align_val_t a) { return new_aligned_impl(n, a); }
 void* operator new[](size_t n, std::align_val_t a) { return new_aligned_impl(n, a); }
+void* operator new(size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
+    try { return new_aligned_impl(n, a); } catch (...) { return nullptr; }
+}
+void* operator new[](size_t n, std::align_val_t a, const std::nothrow_t&) noexcept {
+    try { return new_aligned_impl(n, a); } catch (...) { return nullptr; }
+}
+void operator delete(void* p, const std::nothrow_t&) noexcept { SVLA_RAW_FREE(p); }
+void operator delete[](void* p, const std::nothrow_t&) noexcept { SVLA_RAW_FREE(p); }
+void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept { SVLA_RAW_FREE(p); }
+void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept { SVLA_RAW_FREE(p); }
 void operator delete(void* p) noexcept { SVLA_RAW_FREE(p); }
 void operator delete[](void* p) noexcept { SVLA_RAW_FREE(p); }
 void operator delete(void* p, size_t) noexcept { SVLA_RAW_FREE(p); }
