@@ -66,6 +66,11 @@ run_job() {  # kind name cmd...
     local kind=$1 name=$2; shift 2
     local log=$logs/${name//\//_}.log
     local start=$SECONDS
+    # Each job has its own temporary folder (gtest's TempDir() reads TEST_TMPDIR), so the same test
+    # run twice at once — two qemu CPU models, or a host and a cross build — never shares a file.
+    local tmp=$logs/tmp/${name//\//_}
+    mkdir -p "$tmp"
+    export TEST_TMPDIR=$tmp/ TMPDIR=$tmp
     if [[ $kind == gtest ]]; then
         if [[ $cross == 1 ]]; then
             # The test binary and any tool it starts run under qemu-user with the cross libc and the
