@@ -1,0 +1,433 @@
+// svla-keysteps — `extract` (see pipeline.h): one pass over the episodes, rows written as they come.
+#include "tools/keysteps/pipeline.h"
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cmath>
+
+#include "tools/keysteps/plot.h"
+#include "tools/keysteps/pyformat.h"
+#include "tools/keysteps/textio.h"
+
+namespace svla::tools::keysteps {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+const std::vector<std::string> kTripletColumns = {
+    "episode_id", "keystep_type", "change_point", "idx_first", "idx_before", "idx_keystep", "step_first",
+    "step_before", "step_keystep", "gripper_before", "gripper_after", "action_first", "action_before",
+    "action_keystep", "pos_delta_keystep", "rot_delta_keystep", "lookahead_used", "binarize_mode",
+    "found_premove", "flip_enter_pos", "flip_enter_rot", "still_pos_thr", "still_rot_thr"};
+
+std::vector<std::string> libero_columns() {
+    std::vector<std::string> c = kTripletColumns;
+    c.insert(c.begin() + 1, "episode_name");
+    return c;
+}
+
+const std::vector<std::string> kRealColumns = {
+    "episode_id", "ep_name", "step_keystep", "type", "idx_before", "idx_keystep", "step_before", "gripper_before",
+    "gripper_after", "pos_delta_keystep", "rot_delta_keystep", "found_premove", "lookahead_used", "binarize_mode",
+    "action", "gripper", "image"};
+
+void append_header(std::string& out, const std::vector<std::string>& cols) {
+    for (size_t i = 0; i < cols.size(); ++i) {
+        if (i) out.push_back(',');
+        out += cols[i];
+    }
+    out.push_back('\n');
+}
+
+void append_int(std::string& out, long long v) {
+    out += std::to_string(v);
+}
+
+// One triplets_manifest.csv row (structured_frames_extract.py, manifest_rows.append).
+void append_triplet_row(std::string& out, const Episode& ep, const std::string& name, bool libero, const Keystep& k,
+                        const EpisodeResult& r, int64_t row0) {
+    const std::string id = std::to_string(ep.index);
+    append_csv_field(out, id);
+    out.push_back(',');
+    if (libero) {
+        append_csv_field(out, name);
+        out.push_back(',');
+    }
+    out += keystep_type_name(k.type);
+    out.push_back(',');
+    append_int(out, k.change_point);
+    out.push_back(',');
+    append_int(out, row0);
+    out.push_back(',');
+    append_int(out, row0 + k.step_before);
+    out.push_back(',');
+    append_int(out, row0 + k.step_keystep);
+    out += ",0,";
+    append_int(out, k.step_before);
+    out.push_back(',');
+    append_int(out, k.step_keystep);
+    out.push_back(',');
+    append_int(out, k.gripper_before);
+    out.push_back(',');
+    append_int(out, k.gripper_after);
+    std::string list;
+    for (int step : {0, k.step_before, k.step_keystep}) {
+        list.clear();
+        append_json_float_list(list, ep.action.data() + static_cast<size_t>(step) * ep.dims, ep.dims);
+        out.push_back(',');
+        append_csv_field(out, list);
+    }
+    out.push_back(',');
+    append_pandas_float(out, k.pos_delta);
+    out.push_back(',');
+    append_pandas_float(out, k.rot_delta);
+    out.push_back(',');
+    append_int(out, k.lookahead_used);
+    out.push_back(',');
+    out += binarize_mode_name(r.mode);
+    out += k.found_premove ? ",True," : ",False,";
+    append_pandas_float(out, r.thresholds.flip_enter_pos);
+    out.push_back(',');
+    append_pandas_float(out, r.thresholds.flip_enter_rot);
+    out.push_back(',');
+    append_pandas_float(out, r.thresholds.still_pos);
+    out.push_back(',');
+    append_pandas_float(out, r.thresholds.still_rot);
+    out.push_back('\n');
+}
+
+// One keysteps.csv row (extract_real_robot.py, cols_order).
+void append_real_row(std::string& out, const Episode& ep, const std::string& name, const Keystep& k, int64_t row0) {
+    append_csv_field(out, std::to_string(ep.index));
+    out.push_back(',');
+    append_csv_field(out, name);
+    out.push_back(',');
+    append_int(out, k.step_keystep);
+    out.push_back(',');
+    out += keystep_type_name(k.type);
+    out.push_back(',');
+    append_int(out, row0 + k.step_before);
+    out.push_back(',');
+    append_int(out, row0 + k.step_keystep);
+    out.push_back(',');
+    append_int(out, k.step_before);
+    out.push_back(',');
+    append_int(out, k.gripper_before);
+    out.push_back(',');
+    append_int(out, k.gripper_after);
+    out.push_back(',');
+    append_pandas_float(out, k.pos_delta);
+    out.push_back(',');
+    append_pandas_float(out, k.rot_delta);
+    out += k.found_premove ? ",True," : ",False,";
+    append_int(out, k.lookahead_used);
+    out += ",gt0,";
+    std::string arr;
+    const double* row = ep.action.data() + static_cast<size_t>(k.step_keystep) * ep.dims;
+    append_numpy_array_str(arr, row, ep.dims);
+    append_csv_field(out, arr);
+    out.push_back(',');
+    append_pandas_float(out, row[ep.dims - 1]);
+    out.push_back(',');
+    if (!ep.image_paths.empty()) append_csv_field(out, ep.image_paths[static_cast<size_t>(k.step_keystep)]);
+    out.push_back('\n');
+}
+
+void append_kv(std::string& out, const char* key, const std::string& raw_value, bool last = false) {
+    out += "  ";
+    append_json_string(out, key);
+    out += ": ";
+    out += raw_value;
+    out += last ? "\n" : ",\n";
+}
+
+std::string json_str(const std::string& s) {
+    std::string o;
+    append_json_string(o, s);
+    return o;
+}
+
+std::string params_json(const Params& p, const ExtractOptions& o, const char* indent) {
+    std::string s = "{\n";
+    std::string in = std::string(indent) + "  ";
+    auto kv = [&](const std::string& k, const std::string& v) {
+        s += in;
+        append_json_string(s, k);
+        s += ": " + v + ",\n";
+    };
+    kv("preset", json_str(p.preset));
+    kv("logic", json_str(logic_name(p.logic)));
+    kv("dataset", json_str(o.input));
+    kv("out_dir", json_str(o.out_dir));
+    kv("test", o.test_mode ? "true" : "false");
+    kv("norm_stats", o.norm ? json_str(o.norm->key) : "null");
+    const auto& flags = param_flags();
+    for (size_t i = 0; i < flags.size(); ++i) {
+        s += in;
+        append_json_string(s, flags[i].name);
+        s += ": " + param_value_text(p, flags[i]) + (i + 1 < flags.size() ? ",\n" : "\n");
+    }
+    s += std::string(indent) + "}";
+    return s;
+}
+
+}  // namespace
+
+const std::vector<std::string>& triplets_columns(bool libero) {
+    static const std::vector<std::string> lib = libero_columns();
+    return libero ? lib : kTripletColumns;
+}
+const std::vector<std::string>& real_columns() { return kRealColumns; }
+
+std::string libero_episode_name(const Episode& ep) {
+    if (ep.episode_name) return *ep.episode_name;
+    if (ep.task_name) return *ep.task_name;
+    return std::to_string(ep.index);
+}
+
+std::string real_episode_name(const Episode& ep) {
+    for (const auto* f : {&ep.episode_name, &ep.task_name, &ep.task, &ep.name})
+        if (*f && !(*f)->empty()) return **f;
+    return "ep_" + std::to_string(ep.index);
+}
+
+std::string instruction_of(const Episode& ep) {
+    if (!ep.instruction.empty()) return ep.instruction;
+    for (const auto* f : {&ep.task, &ep.task_name, &ep.episode_name, &ep.name})
+        if (*f && !(*f)->empty()) return **f;
+    return "episode_" + std::to_string(ep.index);
+}
+
+Result<NormStats> load_norm_stats(const std::string& path, const std::string& key) {
+    SVLA_ASSIGN_OR_RETURN(std::string text, read_file(path, 16u << 20));
+    nlohmann::json doc = nlohmann::json::parse(text, nullptr, false);
+    if (doc.is_discarded() || !doc.is_object())
+        return Error::make(ErrorCode::kCorrupt, "%s: not a JSON object", path.c_str());
+    NormStats ns;
+    const nlohmann::json* node = &doc;
+    auto it = doc.find("norm_stats");
+    if (it != doc.end()) {
+        if (!it->is_object() || it->empty())
+            return Error::make(ErrorCode::kCorrupt, "%s: 'norm_stats' is not a non-empty object", path.c_str());
+        auto entry = key.empty() ? it->begin() : it->find(key);
+        if (entry == it->end()) return Error::make(ErrorCode::kNotFound, "%s: no norm_stats entry '%s'", path.c_str(), key.c_str());
+        ns.key = entry.key();
+        node = &entry.value();
+    } else {
+        ns.key = key.empty() ? "(flat)" : key;
+    }
+    auto vec = [&](const char* name, std::vector<double>& out) -> Status {
+        auto v = node->find(name);
+        if (v == node->end() || !v->is_array())
+            return Error::make(ErrorCode::kCorrupt, "%s: '%s' missing or not a list", path.c_str(), name);
+        for (const auto& x : *v) {
+            if (!x.is_number()) return Error::make(ErrorCode::kCorrupt, "%s: '%s' holds a non-number", path.c_str(), name);
+            out.push_back(x.get<double>());
+        }
+        return Status();
+    };
+    if (!node->is_object()) return Error::make(ErrorCode::kCorrupt, "%s: statistics entry is not an object", path.c_str());
+    SVLA_TRY(vec("q01", ns.q01));
+    SVLA_TRY(vec("q99", ns.q99));
+    if (ns.q01.size() != ns.q99.size() || ns.q01.empty())
+        return Error::make(ErrorCode::kCorrupt, "%s: q01 has %zu values, q99 %zu", path.c_str(), ns.q01.size(), ns.q99.size());
+    return ns;
+}
+
+Status normalize_actions(std::vector<double>& action, int steps, int dims, const NormStats& st) {
+    if (steps == 0) return Status();
+    if (static_cast<size_t>(dims) != st.q01.size())
+        return Error::make(ErrorCode::kInvalidArgument, "norm stats '%s' have %zu dimensions, the actions %d", st.key.c_str(),
+                           st.q01.size(), dims);
+    for (int t = 0; t < steps; ++t) {
+        for (int d = 0; d < dims; ++d) {
+            double& a = action[static_cast<size_t>(t) * dims + d];
+            const double q01 = st.q01[static_cast<size_t>(d)], q99 = st.q99[static_cast<size_t>(d)];
+            const double diff = a - q01;
+            const double scaled = 2 * diff;
+            const double range = (q99 - q01) + 1e-8;
+            double v = scaled / range - 1;
+            if (!std::isnan(v)) v = v < -1 ? -1 : (v > 1 ? 1 : v);
+            a = v;
+        }
+    }
+    return Status();
+}
+
+Result<ExtractStats> run_extract(const ExtractOptions& o) {
+    const auto t_start = Clock::now();
+    SVLA_TRY(validate(o.params));
+    const Params& p = o.params;
+    const bool real = p.logic == Logic::kReal;
+    const bool libero = p.logic == Logic::kLibero;
+    SVLA_TRY(make_dirs(o.out_dir));
+    if (!o.plot_dir.empty()) SVLA_TRY(make_dirs(o.plot_dir));
+
+    OutFile csv, episodes_json;
+    SVLA_TRY(csv.open(join_path(o.out_dir, real ? "keysteps.csv" : "triplets_manifest.csv")));
+    append_header(csv.buffer(), real ? kRealColumns : triplets_columns(libero));
+    const std::string episodes_tmp = join_path(o.out_dir, ".summary-episodes.tmp");
+    SVLA_TRY(episodes_json.open(episodes_tmp));
+
+    ReadOptions ro = o.read;
+    if (o.test_mode) ro.limit = ro.limit >= 0 ? std::min<int64_t>(ro.limit, real ? 5 : 10) : (real ? 5 : 10);
+    ro.load_image_bytes = ro.load_image_bytes || !o.plot_dir.empty();
+    const std::string image_root = o.image_root.empty() ? parent_dir(o.input) : o.image_root;
+
+    Extractor extractor(p);
+    ExtractStats st;
+    int64_t row0 = 0;  // global index of this episode's first row in the flattened dataset
+    std::vector<float> a32;
+    bool first_episode_entry = true;
+    Status read_status = read_episodes(o.input, ro, [&](Episode& ep) -> Status {
+        ++st.episodes_read;
+        const int min_dims = real ? 6 : 7;
+        std::string& ej = episodes_json.buffer();
+        ej += first_episode_entry ? "\n    " : ",\n    ";
+        first_episode_entry = false;
+        ej += "{\"episode_id\": ";
+        append_json_string(ej, std::to_string(ep.index));
+        ej += ", \"steps\": " + std::to_string(ep.steps);
+        if (ep.steps == 0 || ep.dims < min_dims) {
+            if (ep.steps > 0 && !real)
+                return Error::make(ErrorCode::kInvalidArgument,
+                                   "%s: episode %lld has %d action dimensions; the %s logic needs [T, >= 7] (gripper last)",
+                                   o.input.c_str(), static_cast<long long>(ep.index), ep.dims, logic_name(p.logic));
+            ++st.episodes_skipped;
+            ej += ep.steps == 0 ? ", \"skipped\": \"no steps\"}" : ", \"skipped\": \"fewer than 6 action dimensions\"}";
+            return episodes_json.maybe_flush();
+        }
+        if (o.norm) SVLA_TRY(normalize_actions(ep.action, ep.steps, ep.dims, *o.norm));
+        a32.resize(ep.action.size());
+        for (size_t i = 0; i < a32.size(); ++i) a32[i] = static_cast<float>(ep.action[i]);
+
+        const auto t0 = Clock::now();
+        const EpisodeResult& r = extractor.run(a32.data(), ep.steps, ep.dims, ep.action.data());
+        st.seconds_extract += seconds_since(t0);
+        ++st.episodes_detected;
+        st.steps += ep.steps;
+        for (int i = 0; i < kRuleCount; ++i) st.rules[static_cast<size_t>(i)] += r.rules[static_cast<size_t>(i)];
+
+        const auto t1 = Clock::now();
+        const std::string name = real ? real_episode_name(ep) : libero ? libero_episode_name(ep) : std::string();
+        for (const Keystep& k : r.keysteps) {
+            if (real)
+                append_real_row(csv.buffer(), ep, name, k, row0);
+            else
+                append_triplet_row(csv.buffer(), ep, name, libero, k, r, row0);
+            ++st.counts[static_cast<size_t>(k.type)];
+            ++st.rows;
+        }
+        SVLA_TRY(csv.maybe_flush());
+        st.seconds_write += seconds_since(t1);
+
+        ej += ", \"binarize_mode\": \"";
+        ej += binarize_mode_name(r.mode);
+        ej += "\", \"change_points\": " + std::to_string(r.raw_change_points.size());
+        if (r.skipped) ej += ", \"skipped\": \"too many change points\"";
+        for (int t = 0; t < kKeystepTypeCount; ++t) {
+            if (real ? t == static_cast<int>(KeystepType::kBackfill) : t >= static_cast<int>(KeystepType::kGapFill)) continue;
+            ej += ", \"";
+            ej += keystep_type_name(static_cast<KeystepType>(t));
+            ej += "\": " + std::to_string(r.counts[static_cast<size_t>(t)]);
+        }
+        ej += "}";
+        if (r.skipped) ++st.episodes_skipped;
+        SVLA_TRY(episodes_json.maybe_flush());
+
+        if (!o.plot_dir.empty() && (o.plot_limit < 0 || st.plots < o.plot_limit)) {
+            const std::string stem = join_path(o.plot_dir, "episode_" + std::to_string(ep.index));
+            std::string title = "episode " + std::to_string(ep.index);
+            if (!ep.instruction.empty()) title += ": " + ep.instruction;
+            SVLA_TRY(write_episode_svg(stem + ".svg", title, extractor, r));
+            Status sheet = write_contact_sheet(stem + "_keysteps.jpg", ep, r, image_root);
+            if (!sheet.ok() && sheet.code() != ErrorCode::kNotFound) return sheet;
+            ++st.plots;
+        }
+        row0 += ep.steps;
+        return Status();
+    });
+    if (!read_status.ok()) {
+        episodes_json.close().ok();
+        std::remove(episodes_tmp.c_str());
+        return read_status;
+    }
+    SVLA_TRY(csv.close());
+    SVLA_TRY(episodes_json.close());
+
+    // summary.json: the reference's keys first, then svla's (counts, rules, per-episode list).
+    OutFile summary;
+    SVLA_TRY(summary.open(join_path(o.out_dir, "summary.json")));
+    std::string& s = summary.buffer();
+    s = "{\n";
+    if (real) {
+        append_kv(s, "total_episodes", std::to_string(st.episodes_detected));
+        append_kv(s, "total_extracted_frames", std::to_string(st.rows));
+        // value_counts(): most frequent first.
+        std::vector<int> order;
+        for (int t = 0; t < kKeystepTypeCount; ++t)
+            if (st.counts[static_cast<size_t>(t)] > 0) order.push_back(t);
+        std::stable_sort(order.begin(), order.end(),
+                         [&](int a, int b) { return st.counts[static_cast<size_t>(a)] > st.counts[static_cast<size_t>(b)]; });
+        std::string b = "{";
+        for (size_t i = 0; i < order.size(); ++i) {
+            b += i ? ", " : "";
+            append_json_string(b, keystep_type_name(static_cast<KeystepType>(order[i])));
+            b += ": " + std::to_string(st.counts[static_cast<size_t>(order[i])]);
+        }
+        b += "}";
+        append_kv(s, "breakdown", b);
+    } else {
+        append_kv(s, "datasets", json_str(p.preset));
+        append_kv(s, "logic_profile", json_str(logic_name(p.logic)));
+        append_kv(s, "dataset", json_str(o.input));
+        append_kv(s, "episodes_detected", std::to_string(st.episodes_detected));
+        append_kv(s, "triplets", std::to_string(st.rows));
+        append_kv(s, "out_root", json_str(o.out_dir));
+        append_kv(s, "test_mode", o.test_mode ? "true" : "false");
+    }
+    append_kv(s, "params", params_json(p, o, "  "));
+    std::string counts = "{";
+    for (int t = 0; t < kKeystepTypeCount; ++t) {
+        if (real ? t == static_cast<int>(KeystepType::kBackfill) : t >= static_cast<int>(KeystepType::kGapFill)) continue;
+        counts += counts.size() > 1 ? ", " : "";
+        append_json_string(counts, keystep_type_name(static_cast<KeystepType>(t)));
+        counts += ": " + std::to_string(st.counts[static_cast<size_t>(t)]);
+    }
+    counts += "}";
+    append_kv(s, "counts", counts);
+    append_kv(s, "episodes_read", std::to_string(st.episodes_read));
+    append_kv(s, "episodes_skipped", std::to_string(st.episodes_skipped));
+    std::string rules = "{";
+    for (int i = 0; i < kRuleCount; ++i) {
+        rules += i ? ", " : "";
+        append_json_string(rules, rule_name(static_cast<Rule>(i)));
+        rules += ": " + std::to_string(st.rules[static_cast<size_t>(i)]);
+    }
+    rules += "}";
+    append_kv(s, "rules_fired", rules);
+    s += "  \"episodes\": [";
+    SVLA_TRY(summary.flush());
+    // Copy the streamed per-episode entries.
+    {
+        SVLA_ASSIGN_OR_RETURN(std::unique_ptr<ByteSource> part, open_file_source(episodes_tmp));
+        std::string chunk;
+        for (uint64_t off = 0; off < part->size();) {
+            size_t n = static_cast<size_t>(std::min<uint64_t>(1 << 20, part->size() - off));
+            chunk.resize(n);
+            SVLA_TRY(part->read_at(off, chunk.data(), n));
+            SVLA_TRY(summary.write(chunk));
+            off += n;
+        }
+    }
+    std::remove(episodes_tmp.c_str());
+    summary.buffer() += st.episodes_read ? "\n  ]\n}\n" : "]\n}\n";
+    SVLA_TRY(summary.close());
+    st.seconds_total = seconds_since(t_start);
+    return st;
+}
+
+}  // namespace svla::tools::keysteps
