@@ -43,7 +43,6 @@ Result<Params> preset_params(const std::string& name) {
         p.max_cp_per_episode = 20;
         p.max_keystep_gap = 999;
         p.backfill_tail_offset = 10;
-        p.backfill_empty_tail_offset = 10;  // run_libero_profile: `tail_pref = last_step_in_ep - 10`
         return p;
     }
     if (name == "real") {
@@ -127,7 +126,7 @@ const std::vector<ParamFlag> kFlags = {
     SVLA_INT(backfill_min_gap, "backfilled steps keep at least this distance from chosen ones", "bridge,libero"),
     SVLA_INT(backfill_tail_offset, "backfill preference: last step - this", "bridge,libero"),
     SVLA_INT(backfill_empty_tail_offset,
-             "tail offset when an episode has no keystep (-1: backfill_tail_offset; libero preset: 10)",
+             "tail offset when an episode has no keystep (-1: bridge uses backfill_tail_offset, libero 10)",
              "bridge,libero"),
     SVLA_INT(sparse_gap_limit, "insert a midpoint into every gap larger than this", "real"),
     SVLA_INT(max_keystep_gap, "accepted, no effect (as in the reference)", "none"),

@@ -70,8 +70,8 @@ struct Params {
     int backfill_min_gap = 10;
     int backfill_tail_offset = 3;
     // Tail offset when an episode has no keystep at all. The bridge logic uses backfill_tail_offset
-    // there; the libero logic hard-codes 10 (structured_frames_extract.py, run_libero_profile).
-    // -1 = same as backfill_tail_offset.
+    // there; the libero logic hard-codes 10 whatever the preset (structured_frames_extract.py,
+    // run_libero_profile: `tail_pref = last_step_in_ep - 10`). -1 = that logic's choice.
     int backfill_empty_tail_offset = -1;
 
     // Real robot: midpoint gap filling.
@@ -84,7 +84,8 @@ struct Params {
     bool dump_actions_on_empty = false;
 
     int empty_tail_offset() const {
-        return backfill_empty_tail_offset >= 0 ? backfill_empty_tail_offset : backfill_tail_offset;
+        if (backfill_empty_tail_offset >= 0) return backfill_empty_tail_offset;
+        return logic == Logic::kLibero ? 10 : backfill_tail_offset;
     }
 };
 
