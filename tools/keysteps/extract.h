@@ -93,6 +93,7 @@ public:
     const std::vector<float>& pos_smooth() const { return pos_s_; }
     const std::vector<float>& rot_smooth() const { return rot_s_; }
     const std::vector<uint8_t>& gripper_bits() const { return bits_; }
+    const std::vector<float>& gripper() const { return g_; }
     const Params& params() const { return p_; }
 
 private:

@@ -81,13 +81,15 @@ void polyline(std::string& s, const Panel& p, const std::vector<float>& v, const
     s += "\"/>\n";
 }
 
-void hline(std::string& s, const Panel& p, double v, const char* colour, const char* dash, const std::string& label) {
+// A threshold line, labelled right of the panel (or, with `left`, just inside its left edge).
+void hline(std::string& s, const Panel& p, double v, const char* colour, const char* dash, const std::string& label,
+           bool left = false) {
     if (!std::isfinite(v) || v > p.ymax) return;
     const double y = p.py(v);
     s += "<line x1=\"" + num(p.x0) + "\" x2=\"" + num(p.x0 + p.w) + "\" y1=\"" + num(y) + "\" y2=\"" + num(y) +
          "\" stroke=\"" + colour + "\" stroke-dasharray=\"" + dash + "\"/>\n";
-    s += "<text x=\"" + num(p.x0 + p.w + 4) + "\" y=\"" + num(y + 4) + "\" font-size=\"10\" fill=\"" + colour + "\">" +
-         xml_escape(label) + "</text>\n";
+    s += "<text x=\"" + num(left ? p.x0 + 4 : p.x0 + p.w + 4) + "\" y=\"" + num(left ? y - 3 : y + 4) +
+         "\" font-size=\"10\" fill=\"" + colour + "\">" + xml_escape(label) + "</text>\n";
 }
 
 void frame(std::string& s, const Panel& p, const std::string& title) {
@@ -126,7 +128,7 @@ Status write_episode_svg(const std::string& path, const std::string& title, cons
     rot.ymax = 1.1 * finite_max(ex.rot(), std::max({th.flip_enter_rot, th.still_rot > 100 ? 0.0 : th.still_rot, 1e-6}));
     frame(s, pos, "translational speed |a[0:3]|  (grey raw" + std::string(smoothed ? ", blue EMA" : "") + ")");
     frame(s, rot, "rotational speed |a[3:6]|  (grey raw" + std::string(smoothed ? ", blue EMA" : "") + ")");
-    frame(s, grip, "gripper command (grey) and bit (black)");
+    frame(s, grip, "gripper command (grey, -1 .. 1) and bit (black, 0 / 1)");
 
     // Keystep markers across all panels.
     for (const Keystep& k : r.keysteps) {
@@ -154,10 +156,13 @@ Status write_episode_svg(const std::string& path, const std::string& title, cons
         hline(s, pos, th.flip_enter_pos * p.flip_hysteresis, "#ff7f0e", "2,2", "hyst");
         hline(s, rot, th.flip_enter_rot * p.flip_hysteresis, "#ff7f0e", "2,2", "hyst");
     }
-    hline(s, pos, th.still_pos, "#2ca02c", "6,3", "still " + num(th.still_pos));
-    hline(s, rot, th.still_rot, "#2ca02c", "6,3", "still " + num(th.still_rot));
+    hline(s, pos, th.still_pos, "#2ca02c", "6,3", "still " + num(th.still_pos), true);
+    hline(s, rot, th.still_rot, "#2ca02c", "6,3", "still " + num(th.still_rot), true);
 
-    // Gripper: the command (clamped to [0, 1] for display) and the bit.
+    // Gripper: the command mapped from [-1, 1] onto the panel, and the bit.
+    std::vector<float> command(ex.gripper().size());
+    for (size_t t = 0; t < command.size(); ++t) command[t] = 0.5f * (ex.gripper()[t] + 1.0f);
+    polyline(s, grip, command, "#999", 1);
     const std::vector<uint8_t>& bits = ex.gripper_bits();
     std::vector<float> bitf(bits.begin(), bits.end());
     polyline(s, grip, bitf, "black", 1.5);
