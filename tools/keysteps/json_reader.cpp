@@ -10,8 +10,7 @@
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
-#include <istream>
-#include <streambuf>
+#include <iterator>
 
 #include "tools/keysteps/episode.h"
 
@@ -19,30 +18,58 @@ namespace svla::tools::keysteps {
 
 namespace {
 
-// std::streambuf over a ByteSource, read in 256 KiB chunks.
-class SourceStreambuf final : public std::streambuf {
+// The file in 256 KiB chunks, read through an input iterator: nlohmann's iterator adapter inlines
+// the per-character step (an istream adapter costs a virtual call per byte).
+class ChunkReader {
 public:
-    explicit SourceStreambuf(const ByteSource& src) : src_(src), buf_(1 << 18) {}
+    explicit ChunkReader(const ByteSource& src) : src_(src), buf_(1 << 18) {}
     const Status& status() const { return status_; }
-
-protected:
-    int_type underflow() override {
-        if (gptr() < egptr()) return traits_type::to_int_type(*gptr());
-        uint64_t left = src_.size() - offset_;
-        if (left == 0) return traits_type::eof();
-        size_t n = static_cast<size_t>(std::min<uint64_t>(left, buf_.size()));
-        status_ = src_.read_at(offset_, buf_.data(), n);
-        if (!status_.ok()) return traits_type::eof();
-        offset_ += n;
-        setg(buf_.data(), buf_.data(), buf_.data() + n);
-        return traits_type::to_int_type(*gptr());
+    bool at_end() {
+        if (pos_ < len_) return false;
+        const uint64_t left = src_.size() - offset_;
+        if (left == 0 || !status_.ok()) return true;
+        len_ = static_cast<size_t>(std::min<uint64_t>(left, buf_.size()));
+        status_ = src_.read_at(offset_, buf_.data(), len_);
+        if (!status_.ok()) {
+            len_ = 0;
+            return true;
+        }
+        offset_ += len_;
+        pos_ = 0;
+        return false;
     }
+    char peek() const { return buf_[pos_]; }
+    void advance() { ++pos_; }
 
 private:
     const ByteSource& src_;
     std::vector<char> buf_;
+    size_t pos_ = 0, len_ = 0;
     uint64_t offset_ = 0;
     Status status_;
+};
+
+class ChunkIterator {
+public:
+    using iterator_category = std::input_iterator_tag;
+    using value_type = char;
+    using difference_type = std::ptrdiff_t;
+    using pointer = const char*;
+    using reference = char;
+
+    ChunkIterator() = default;  // the end
+    explicit ChunkIterator(ChunkReader* r) : r_(r) {}
+    char operator*() const { return r_->peek(); }
+    ChunkIterator& operator++() {
+        r_->advance();
+        return *this;
+    }
+    bool operator==(const ChunkIterator& o) const { return done() == o.done(); }
+    bool operator!=(const ChunkIterator& o) const { return !(*this == o); }
+
+private:
+    bool done() const { return r_ == nullptr || r_->at_end(); }
+    ChunkReader* r_ = nullptr;
 };
 
 class EpisodeSax {
@@ -311,16 +338,15 @@ private:
 
 Status read_json_episodes(const ByteSource& src, const ReadOptions& options, const EpisodeSink& sink) {
     if (options.limit == 0) return Status();
-    SourceStreambuf buf(src);
-    std::istream in(&buf);
+    ChunkReader reader(src);
     EpisodeSax sax(src, options, sink);
     bool ok = false;
     try {
-        ok = nlohmann::json::sax_parse(in, &sax);
+        ok = nlohmann::json::sax_parse(ChunkIterator(&reader), ChunkIterator(), &sax);
     } catch (const std::exception& e) {
         return Error::make(ErrorCode::kCorrupt, "%s: JSON error: %s", src.name().c_str(), e.what());
     }
-    if (!buf.status().ok()) return buf.status();
+    if (!reader.status().ok()) return reader.status();
     if (sax.stopped()) return Status();
     if (!ok) {
         if (!sax.status().ok()) return sax.status();
