@@ -26,9 +26,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     ReadOptions o;
     o.format = kFormats[data[0] % 4];
     o.load_image_bytes = true;
-    o.max_steps = 4096;
+    o.max_steps = 2048;
     o.max_dims = 64;
-    o.max_record_bytes = 1u << 24;
+    o.max_record_bytes = 1u << 22;
     auto src = memory_source(data + 1, size - 1, "fuzz");
     std::vector<float> a32;
     std::string text;

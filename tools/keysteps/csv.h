@@ -2,6 +2,7 @@
 // streaming over a ByteSource. Used for the CSV episode form and for reading keystep CSVs back.
 #pragma once
 
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -11,7 +12,8 @@ namespace svla::tools::keysteps {
 
 class CsvReader {
 public:
-    explicit CsvReader(const ByteSource& src) : src_(src), buf_(1 << 16) {}
+    explicit CsvReader(const ByteSource& src)
+        : src_(src), buf_(static_cast<size_t>(std::min<uint64_t>(1 << 16, src.size() + 1))) {}
 
     // Reads the next record into `fields` (and its exact bytes, line end included, into `raw` when
     // given); false at the end of input.

@@ -22,7 +22,8 @@ namespace {
 // the per-character step (an istream adapter costs a virtual call per byte).
 class ChunkReader {
 public:
-    explicit ChunkReader(const ByteSource& src) : src_(src), buf_(1 << 18) {}
+    explicit ChunkReader(const ByteSource& src)
+        : src_(src), buf_(static_cast<size_t>(std::min<uint64_t>(1 << 18, src.size() + 1))) {}
     const Status& status() const { return status_; }
     bool at_end() {
         if (pos_ < len_) return false;
