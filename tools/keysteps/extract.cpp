@@ -303,53 +303,26 @@ int Extractor::settle_end(int cp, bool* found) const {
     return cp;
 }
 
-// pick_keystep_after_grip_settle_bridge (and the real-robot script's pick_keystep_after_grip_settle):
-// from the settle point, the first frame k whose smoothed speed exceeds the onset threshold within
-// pre_move_horizon gives keystep max(settle_end, k-1); without an onset, the last frame that was
-// still under the hysteresis threshold.
-Keystep Extractor::pick_flip_bridge(int cp, const std::vector<float>& ps, const std::vector<float>& rs) {
-    const uint8_t target = bits_[static_cast<size_t>(cp)];
+// Where a flip's scan runs: from the settle point (at least cp + max(1, min_offset_after_flip)),
+// clamped to the last step, up to cp + max_lookahead. Both logics compute the same range.
+Extractor::FlipScan Extractor::flip_scan(int cp) {
+    FlipScan s;
+    s.target = bits_[static_cast<size_t>(cp)];
     bool settled = false;
-    const int se = settle_end(cp, &settled);
+    s.settle_end = settle_end(cp, &settled);
     count(settled ? Rule::kSettleFound : Rule::kSettleMissing);
     const long long first = static_cast<long long>(cp) + std::max(1, p_.min_offset_after_flip);
-    const int start = static_cast<int>(std::min<long long>(std::max<long long>(first, se), T_ - 1));
-    const int end = static_cast<int>(std::min<long long>(static_cast<long long>(cp) + p_.max_lookahead, T_ - 1));
-    const Thresholds& th = res_.thresholds;
-    const double exit_pos = th.flip_enter_pos * p_.flip_hysteresis;
-    const double exit_rot = th.flip_enter_rot * p_.flip_hysteresis;
+    s.start = static_cast<int>(std::min<long long>(std::max<long long>(first, s.settle_end), T_ - 1));
+    s.end = static_cast<int>(std::min<long long>(static_cast<long long>(cp) + p_.max_lookahead, T_ - 1));
+    return s;
+}
+
+// The flip record: before = cp - 1, bits across the change, raw magnitudes at the keystep.
+Keystep Extractor::flip_at(int cp, int keystep, bool found_premove) const {
     Keystep k;
     k.type = KeystepType::kFlip;
     k.change_point = cp;
-    int keystep = start;
-    for (int t = start; t <= end; ++t) {
-        if (bits_[static_cast<size_t>(t)] != target) {
-            count(Rule::kFlipScanStoppedByRegrip);
-            break;
-        }
-        const int horizon_end = static_cast<int>(std::min<long long>(static_cast<long long>(t) + p_.pre_move_horizon, T_ - 1));
-        int onset = -1;
-        for (int u = t; u <= horizon_end; ++u) {
-            if (static_cast<double>(ps[static_cast<size_t>(u)]) > th.flip_enter_pos ||
-                static_cast<double>(rs[static_cast<size_t>(u)]) > th.flip_enter_rot) {
-                onset = u;
-                break;
-            }
-        }
-        if (onset >= 0) {
-            keystep = onset - 1 > se ? onset - 1 : se;
-            k.found_premove = true;
-            count(keystep == se && se > onset - 1 ? Rule::kFlipOnsetAtSettle : Rule::kFlipOnset);
-            break;
-        }
-        if (static_cast<double>(ps[static_cast<size_t>(t)]) <= exit_pos &&
-            static_cast<double>(rs[static_cast<size_t>(t)]) <= exit_rot)
-            keystep = t;
-    }
-    if (!k.found_premove) {
-        count(Rule::kFlipNoOnset);
-        if (keystep != start) count(Rule::kFlipHysteresisMoved);
-    }
+    k.found_premove = found_premove;
     k.step_keystep = keystep;
     k.step_before = cp - 1;
     k.gripper_before = bits_[static_cast<size_t>(cp - 1)];
@@ -360,43 +333,62 @@ Keystep Extractor::pick_flip_bridge(int cp, const std::vector<float>& ps, const 
     return k;
 }
 
-// pick_keystep_after_grip_settle_libero: no smoothing; walk while both raw magnitudes are strictly
-// below the onset thresholds; the keystep is the last such frame.
-Keystep Extractor::pick_flip_libero(int cp) {
-    const uint8_t target = bits_[static_cast<size_t>(cp)];
-    bool settled = false;
-    const int se = settle_end(cp, &settled);
-    count(settled ? Rule::kSettleFound : Rule::kSettleMissing);
-    long long start = std::max<long long>(static_cast<long long>(cp) + std::max(1, p_.min_offset_after_flip), se);
-    if (start >= T_) start = T_ - 1;
-    const int end = static_cast<int>(std::min<long long>(static_cast<long long>(cp) + p_.max_lookahead, T_ - 1));
+// pick_keystep_after_grip_settle_bridge (and the real-robot script's pick_keystep_after_grip_settle):
+// from the settle point, the first frame k whose smoothed speed exceeds the onset threshold within
+// pre_move_horizon gives keystep max(settle_end, k-1); without an onset, the last frame that was
+// still under the hysteresis threshold.
+Keystep Extractor::pick_flip_bridge(int cp, const std::vector<float>& ps, const std::vector<float>& rs) {
+    const FlipScan scan = flip_scan(cp);
     const Thresholds& th = res_.thresholds;
-    Keystep k;
-    k.type = KeystepType::kFlip;
-    k.change_point = cp;
-    int last_small = static_cast<int>(start);
-    for (int t = static_cast<int>(start); t <= end; ++t) {
-        if (bits_[static_cast<size_t>(t)] != target) {
+    const double exit_pos = th.flip_enter_pos * p_.flip_hysteresis;
+    const double exit_rot = th.flip_enter_rot * p_.flip_hysteresis;
+    auto above_onset = [&](int u) {
+        return static_cast<double>(ps[static_cast<size_t>(u)]) > th.flip_enter_pos ||
+               static_cast<double>(rs[static_cast<size_t>(u)]) > th.flip_enter_rot;
+    };
+    int keystep = scan.start;
+    for (int t = scan.start; t <= scan.end; ++t) {
+        if (bits_[static_cast<size_t>(t)] != scan.target) {
             count(Rule::kFlipScanStoppedByRegrip);
             break;
         }
-        double pm = pos_[static_cast<size_t>(t)], rm = rot_[static_cast<size_t>(t)];
-        if (pm < th.flip_enter_pos && rm < th.flip_enter_rot) {
-            last_small = t;
-            continue;
+        const int horizon_end = static_cast<int>(std::min<long long>(static_cast<long long>(t) + p_.pre_move_horizon, T_ - 1));
+        for (int u = t; u <= horizon_end; ++u) {
+            if (!above_onset(u)) continue;
+            const bool clamped = scan.settle_end > u - 1;
+            count(clamped ? Rule::kFlipOnsetAtSettle : Rule::kFlipOnset);
+            return flip_at(cp, clamped ? scan.settle_end : u - 1, true);
         }
-        k.found_premove = true;
-        break;
+        if (static_cast<double>(ps[static_cast<size_t>(t)]) <= exit_pos &&
+            static_cast<double>(rs[static_cast<size_t>(t)]) <= exit_rot)
+            keystep = t;
     }
-    count(k.found_premove ? Rule::kFlipOnset : Rule::kFlipNoOnset);
-    k.step_keystep = last_small;
-    k.step_before = cp - 1;
-    k.gripper_before = bits_[static_cast<size_t>(cp - 1)];
-    k.gripper_after = bits_[static_cast<size_t>(cp)];
-    k.pos_delta = static_cast<double>(pos_[static_cast<size_t>(last_small)]);
-    k.rot_delta = static_cast<double>(rot_[static_cast<size_t>(last_small)]);
-    k.lookahead_used = last_small - cp;
-    return k;
+    count(Rule::kFlipNoOnset);
+    if (keystep != scan.start) count(Rule::kFlipHysteresisMoved);
+    return flip_at(cp, keystep, false);
+}
+
+// pick_keystep_after_grip_settle_libero: no smoothing; walk while both raw magnitudes are strictly
+// below the onset thresholds; the keystep is the last such frame.
+Keystep Extractor::pick_flip_libero(int cp) {
+    const FlipScan scan = flip_scan(cp);
+    const Thresholds& th = res_.thresholds;
+    int last_small = scan.start;
+    bool onset = false;
+    for (int t = scan.start; t <= scan.end; ++t) {
+        if (bits_[static_cast<size_t>(t)] != scan.target) {
+            count(Rule::kFlipScanStoppedByRegrip);
+            break;
+        }
+        const double pm = pos_[static_cast<size_t>(t)], rm = rot_[static_cast<size_t>(t)];
+        if (!(pm < th.flip_enter_pos && rm < th.flip_enter_rot)) {
+            onset = true;
+            break;
+        }
+        last_small = t;
+    }
+    count(onset ? Rule::kFlipOnset : Rule::kFlipNoOnset);
+    return flip_at(cp, last_small, onset);
 }
 
 // A flip whose window cp-1 .. keystep spans at most min_window frames survives only with enough

@@ -102,6 +102,12 @@ private:
     void binarize();
     void compute_thresholds(bool real);
     int settle_end(int cp, bool* found) const;
+    struct FlipScan {
+        uint8_t target;   // the new gripper bit
+        int settle_end, start, end;
+    };
+    FlipScan flip_scan(int cp);
+    Keystep flip_at(int cp, int keystep, bool found_premove) const;
     Keystep pick_flip_bridge(int cp, const std::vector<float>& pos_s, const std::vector<float>& rot_s);
     Keystep pick_flip_libero(int cp);
     bool short_flip_rejected(int cp, int keystep);

@@ -3,6 +3,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <charconv>
 #include <chrono>
 #include <cmath>
 
@@ -42,98 +43,79 @@ void append_header(std::string& out, const std::vector<std::string>& cols) {
     out.push_back('\n');
 }
 
-void append_int(std::string& out, long long v) {
-    out += std::to_string(v);
-}
+// One CSV record, field by field, with the separators and quoting pandas would write.
+class CsvRow {
+public:
+    explicit CsvRow(std::string& out) : out_(out) {}
+    CsvRow& text(std::string_view s) {
+        sep();
+        append_csv_field(out_, s);
+        return *this;
+    }
+    CsvRow& token(std::string_view s) {  // a word that never needs quoting
+        sep();
+        out_.append(s);
+        return *this;
+    }
+    CsvRow& integer(long long v) {
+        char buf[24];
+        auto r = std::to_chars(buf, buf + sizeof buf, v);
+        return token(std::string_view(buf, static_cast<size_t>(r.ptr - buf)));
+    }
+    CsvRow& number(double v) {
+        sep();
+        append_pandas_float(out_, v);
+        return *this;
+    }
+    CsvRow& boolean(bool b) { return token(b ? "True" : "False"); }
+    void end() { out_.push_back('\n'); }
+
+private:
+    void sep() {
+        if (!first_) out_.push_back(',');
+        first_ = false;
+    }
+    std::string& out_;
+    bool first_ = true;
+};
+
+const double* action_row(const Episode& ep, int step) { return ep.action.data() + static_cast<size_t>(step) * ep.dims; }
 
 // One triplets_manifest.csv row (structured_frames_extract.py, manifest_rows.append).
-void append_triplet_row(std::string& out, const Episode& ep, const std::string& name, bool libero, const Keystep& k,
-                        const EpisodeResult& r, int64_t row0) {
-    const std::string id = std::to_string(ep.index);
-    append_csv_field(out, id);
-    out.push_back(',');
-    if (libero) {
-        append_csv_field(out, name);
-        out.push_back(',');
-    }
-    out += keystep_type_name(k.type);
-    out.push_back(',');
-    append_int(out, k.change_point);
-    out.push_back(',');
-    append_int(out, row0);
-    out.push_back(',');
-    append_int(out, row0 + k.step_before);
-    out.push_back(',');
-    append_int(out, row0 + k.step_keystep);
-    out += ",0,";
-    append_int(out, k.step_before);
-    out.push_back(',');
-    append_int(out, k.step_keystep);
-    out.push_back(',');
-    append_int(out, k.gripper_before);
-    out.push_back(',');
-    append_int(out, k.gripper_after);
-    std::string list;
+void append_triplet_row(std::string& out, std::string& scratch, const Episode& ep, const std::string& name, bool libero,
+                        const Keystep& k, const EpisodeResult& r, int64_t row0) {
+    CsvRow row(out);
+    row.integer(ep.index);
+    if (libero) row.text(name);
+    row.token(keystep_type_name(k.type)).integer(k.change_point);
+    row.integer(row0).integer(row0 + k.step_before).integer(row0 + k.step_keystep);
+    row.integer(0).integer(k.step_before).integer(k.step_keystep);
+    row.integer(k.gripper_before).integer(k.gripper_after);
     for (int step : {0, k.step_before, k.step_keystep}) {
-        list.clear();
-        append_json_float_list(list, ep.action.data() + static_cast<size_t>(step) * ep.dims, ep.dims);
-        out.push_back(',');
-        append_csv_field(out, list);
+        scratch.clear();
+        append_json_float_list(scratch, action_row(ep, step), ep.dims);
+        row.text(scratch);
     }
-    out.push_back(',');
-    append_pandas_float(out, k.pos_delta);
-    out.push_back(',');
-    append_pandas_float(out, k.rot_delta);
-    out.push_back(',');
-    append_int(out, k.lookahead_used);
-    out.push_back(',');
-    out += binarize_mode_name(r.mode);
-    out += k.found_premove ? ",True," : ",False,";
-    append_pandas_float(out, r.thresholds.flip_enter_pos);
-    out.push_back(',');
-    append_pandas_float(out, r.thresholds.flip_enter_rot);
-    out.push_back(',');
-    append_pandas_float(out, r.thresholds.still_pos);
-    out.push_back(',');
-    append_pandas_float(out, r.thresholds.still_rot);
-    out.push_back('\n');
+    row.number(k.pos_delta).number(k.rot_delta).integer(k.lookahead_used);
+    row.token(binarize_mode_name(r.mode)).boolean(k.found_premove);
+    row.number(r.thresholds.flip_enter_pos).number(r.thresholds.flip_enter_rot);
+    row.number(r.thresholds.still_pos).number(r.thresholds.still_rot);
+    row.end();
 }
 
 // One keysteps.csv row (extract_real_robot.py, cols_order).
-void append_real_row(std::string& out, const Episode& ep, const std::string& name, const Keystep& k, int64_t row0) {
-    append_csv_field(out, std::to_string(ep.index));
-    out.push_back(',');
-    append_csv_field(out, name);
-    out.push_back(',');
-    append_int(out, k.step_keystep);
-    out.push_back(',');
-    out += keystep_type_name(k.type);
-    out.push_back(',');
-    append_int(out, row0 + k.step_before);
-    out.push_back(',');
-    append_int(out, row0 + k.step_keystep);
-    out.push_back(',');
-    append_int(out, k.step_before);
-    out.push_back(',');
-    append_int(out, k.gripper_before);
-    out.push_back(',');
-    append_int(out, k.gripper_after);
-    out.push_back(',');
-    append_pandas_float(out, k.pos_delta);
-    out.push_back(',');
-    append_pandas_float(out, k.rot_delta);
-    out += k.found_premove ? ",True," : ",False,";
-    append_int(out, k.lookahead_used);
-    out += ",gt0,";
-    std::string arr;
-    const double* row = ep.action.data() + static_cast<size_t>(k.step_keystep) * ep.dims;
-    append_numpy_array_str(arr, row, ep.dims);
-    append_csv_field(out, arr);
-    out.push_back(',');
-    append_pandas_float(out, row[ep.dims - 1]);
-    out.push_back(',');
-    if (!ep.image_paths.empty()) append_csv_field(out, ep.image_paths[static_cast<size_t>(k.step_keystep)]);
-    out.push_back('\n');
+void append_real_row(std::string& out, std::string& scratch, const Episode& ep, const std::string& name, const Keystep& k,
+                     int64_t row0) {
+    CsvRow row(out);
+    row.integer(ep.index).text(name).integer(k.step_keystep).token(keystep_type_name(k.type));
+    row.integer(row0 + k.step_before).integer(row0 + k.step_keystep).integer(k.step_before);
+    row.integer(k.gripper_before).integer(k.gripper_after).number(k.pos_delta).number(k.rot_delta);
+    row.boolean(k.found_premove).integer(k.lookahead_used).token("gt0");
+    scratch.clear();
+    append_numpy_array_str(scratch, action_row(ep, k.step_keystep), ep.dims);
+    row.text(scratch).number(action_row(ep, k.step_keystep)[ep.dims - 1]);
+    row.text(ep.image_paths.empty() ? std::string_view() : std::string_view(ep.image_paths[static_cast<size_t>(k.step_keystep)]));
+    row.end();
 }
 
 void append_kv(std::string& out, const char* key, const std::string& raw_value, bool last = false) {
@@ -281,6 +263,7 @@ Result<ExtractStats> run_extract(const ExtractOptions& o) {
     ExtractStats st;
     int64_t row0 = 0;  // global index of this episode's first row in the flattened dataset
     std::vector<float> a32;
+    std::string cell;  // scratch for JSON lists / array text
     bool first_episode_entry = true;
     Status read_status = read_episodes(o.input, ro, [&](Episode& ep) -> Status {
         ++st.episodes_read;
@@ -315,9 +298,9 @@ Result<ExtractStats> run_extract(const ExtractOptions& o) {
         const std::string name = real ? real_episode_name(ep) : libero ? libero_episode_name(ep) : std::string();
         for (const Keystep& k : r.keysteps) {
             if (real)
-                append_real_row(csv.buffer(), ep, name, k, row0);
+                append_real_row(csv.buffer(), cell, ep, name, k, row0);
             else
-                append_triplet_row(csv.buffer(), ep, name, libero, k, r, row0);
+                append_triplet_row(csv.buffer(), cell, ep, name, libero, k, r, row0);
             ++st.counts[static_cast<size_t>(k.type)];
             ++st.rows;
         }

@@ -82,81 +82,71 @@ struct FeatureRef {
     size_t size = 0;
 };
 
-// Iterates the values of a FloatList / Int64List / BytesList message.
+// Walks the fields of one message: fn(field, wire_type, wire) reads the value of a field it wants
+// and returns kTaken, or returns kSkip to have it skipped, or kBad. False on any malformed encoding.
+enum FieldResult { kTaken, kSkip, kBad };
 template <class F>
-bool each_float(const FeatureRef& f, F&& fn) {
-    Wire w{f.data, f.data + f.size};
+bool each_field(const uint8_t* data, size_t size, F&& fn) {
+    Wire w{data, data + size};
     while (!w.done()) {
         uint64_t tag;
         if (!w.varint(tag)) return false;
-        uint32_t field = static_cast<uint32_t>(tag >> 3), type = static_cast<uint32_t>(tag & 7);
-        if (field == 1 && type == 2) {
-            const uint8_t* b;
-            size_t n;
-            if (!w.bytes(b, n) || n % 4) return false;
-            for (size_t i = 0; i < n; i += 4) {
-                float v;
-                std::memcpy(&v, b + i, 4);
-                fn(v);
-            }
-        } else if (field == 1 && type == 5) {
-            if (w.end - w.p < 4) return false;
-            float v;
-            std::memcpy(&v, w.p, 4);
-            w.p += 4;
-            fn(v);
-        } else if (!w.skip(type)) {
-            return false;
-        }
+        const uint32_t field = static_cast<uint32_t>(tag >> 3), type = static_cast<uint32_t>(tag & 7);
+        const FieldResult r = fn(field, type, w);
+        if (r == kBad || (r == kSkip && !w.skip(type))) return false;
     }
     return true;
+}
+
+// The values of a FloatList / Int64List / BytesList message (field 1, packed or not).
+template <class F>
+bool each_float(const FeatureRef& f, F&& fn) {
+    return each_field(f.data, f.size, [&](uint32_t field, uint32_t type, Wire& w) {
+        if (field != 1 || (type != 2 && type != 5)) return kSkip;
+        const uint8_t* b = w.p;
+        size_t n = 4;
+        if (type == 2 ? !w.bytes(b, n) || n % 4 : w.end - w.p < 4) return kBad;
+        if (type == 5) w.p += 4;
+        for (size_t i = 0; i < n; i += 4) {
+            float v;
+            std::memcpy(&v, b + i, 4);
+            fn(v);
+        }
+        return kTaken;
+    });
 }
 
 template <class F>
 bool each_int64(const FeatureRef& f, F&& fn) {
-    Wire w{f.data, f.data + f.size};
-    while (!w.done()) {
-        uint64_t tag;
-        if (!w.varint(tag)) return false;
-        uint32_t field = static_cast<uint32_t>(tag >> 3), type = static_cast<uint32_t>(tag & 7);
-        if (field == 1 && type == 2) {
-            const uint8_t* b;
-            size_t n;
-            if (!w.bytes(b, n)) return false;
-            Wire inner{b, b + n};
-            while (!inner.done()) {
-                uint64_t v;
-                if (!inner.varint(v)) return false;
-                fn(static_cast<int64_t>(v));
-            }
-        } else if (field == 1 && type == 0) {
-            uint64_t v;
-            if (!w.varint(v)) return false;
+    return each_field(f.data, f.size, [&](uint32_t field, uint32_t type, Wire& w) {
+        if (field != 1 || (type != 2 && type != 0)) return kSkip;
+        uint64_t v;
+        if (type == 0) {
+            if (!w.varint(v)) return kBad;
             fn(static_cast<int64_t>(v));
-        } else if (!w.skip(type)) {
-            return false;
+            return kTaken;
         }
-    }
-    return true;
+        const uint8_t* b;
+        size_t n;
+        if (!w.bytes(b, n)) return kBad;
+        for (Wire packed{b, b + n}; !packed.done();) {
+            if (!packed.varint(v)) return kBad;
+            fn(static_cast<int64_t>(v));
+        }
+        return kTaken;
+    });
 }
 
 template <class F>
 bool each_bytes(const FeatureRef& f, F&& fn) {
-    Wire w{f.data, f.data + f.size};
-    while (!w.done()) {
-        uint64_t tag;
-        if (!w.varint(tag)) return false;
-        uint32_t field = static_cast<uint32_t>(tag >> 3), type = static_cast<uint32_t>(tag & 7);
-        if (field == 1 && type == 2) {
-            const uint8_t* b;
-            size_t n;
-            if (!w.bytes(b, n)) return false;
-            fn(b, n);
-        } else if (!w.skip(type)) {
-            return false;
-        }
-    }
-    return true;
+    return each_field(f.data, f.size, [&](uint32_t field, uint32_t type, Wire& w) {
+        if (field != 1 || type != 2) return kSkip;
+        const uint8_t* b;
+        size_t n;
+        if (!w.bytes(b, n)) return kBad;
+        fn(b, n);
+        return kTaken;
+    });
 }
 
 // The features of one Example we care about, as views into the record buffer.
@@ -164,74 +154,50 @@ struct ExampleFeatures {
     FeatureRef action, is_first, instruction, image, reward, episode_id, file_path;
 };
 
-bool parse_feature(const uint8_t* b, size_t n, FeatureRef& out) {
-    Wire w{b, b + n};
-    while (!w.done()) {
-        uint64_t tag;
-        if (!w.varint(tag)) return false;
-        uint32_t field = static_cast<uint32_t>(tag >> 3), type = static_cast<uint32_t>(tag & 7);
-        if (field >= 1 && field <= 3 && type == 2) {
-            out.kind = static_cast<int>(field);
-            if (!w.bytes(out.data, out.size)) return false;
-        } else if (!w.skip(type)) {
-            return false;
-        }
-    }
-    return true;
-}
-
+// Example.features (1) -> Features.feature (1, map entries) -> {key (1), Feature (2)} -> kind (1..3).
 bool parse_example(const uint8_t* data, size_t size, const std::string& image_key, ExampleFeatures& ex) {
-    Wire w{data, data + size};
-    while (!w.done()) {
-        uint64_t tag;
-        if (!w.varint(tag)) return false;
-        uint32_t field = static_cast<uint32_t>(tag >> 3), type = static_cast<uint32_t>(tag & 7);
-        if (field != 1 || type != 2) {
-            if (!w.skip(type)) return false;
-            continue;
-        }
-        const uint8_t* fb;
-        size_t fn;
-        if (!w.bytes(fb, fn)) return false;
-        Wire features{fb, fb + fn};  // Features: repeated map entries (field 1)
-        while (!features.done()) {
-            uint64_t ftag;
-            if (!features.varint(ftag)) return false;
-            if ((ftag >> 3) != 1 || (ftag & 7) != 2) {
-                if (!features.skip(static_cast<uint32_t>(ftag & 7))) return false;
-                continue;
-            }
-            const uint8_t* eb;
-            size_t en;
-            if (!features.bytes(eb, en)) return false;
-            Wire entry{eb, eb + en};
-            std::string_view key;
-            FeatureRef value;
-            while (!entry.done()) {
-                uint64_t etag;
-                if (!entry.varint(etag)) return false;
-                uint32_t ef = static_cast<uint32_t>(etag >> 3), et = static_cast<uint32_t>(etag & 7);
-                const uint8_t* vb;
-                size_t vn;
-                if (ef == 1 && et == 2) {
-                    if (!entry.bytes(vb, vn)) return false;
-                    key = std::string_view(reinterpret_cast<const char*>(vb), vn);
-                } else if (ef == 2 && et == 2) {
-                    if (!entry.bytes(vb, vn) || !parse_feature(vb, vn, value)) return false;
-                } else if (!entry.skip(et)) {
-                    return false;
-                }
-            }
-            if (key == "steps/action") ex.action = value;
-            else if (key == "steps/is_first") ex.is_first = value;
-            else if (key == "steps/language_instruction") ex.instruction = value;
-            else if (key == "steps/reward") ex.reward = value;
-            else if (key == "episode_metadata/episode_id") ex.episode_id = value;
-            else if (key == "episode_metadata/file_path") ex.file_path = value;
-            if (key == image_key) ex.image = value;
-        }
-    }
-    return true;
+    auto feature_value = [](const uint8_t* b, size_t n, FeatureRef& out) {
+        return each_field(b, n, [&](uint32_t field, uint32_t type, Wire& w) {
+            if (field < 1 || field > 3 || type != 2) return kSkip;
+            out.kind = static_cast<int>(field);
+            return w.bytes(out.data, out.size) ? kTaken : kBad;
+        });
+    };
+    auto map_entry = [&](const uint8_t* b, size_t n) {
+        std::string_view key;
+        FeatureRef value;
+        bool ok = each_field(b, n, [&](uint32_t field, uint32_t type, Wire& w) {
+            if (type != 2 || (field != 1 && field != 2)) return kSkip;
+            const uint8_t* vb;
+            size_t vn;
+            if (!w.bytes(vb, vn)) return kBad;
+            if (field == 1) key = std::string_view(reinterpret_cast<const char*>(vb), vn);
+            else if (!feature_value(vb, vn, value)) return kBad;
+            return kTaken;
+        });
+        if (!ok) return false;
+        if (key == "steps/action") ex.action = value;
+        else if (key == "steps/is_first") ex.is_first = value;
+        else if (key == "steps/language_instruction") ex.instruction = value;
+        else if (key == "steps/reward") ex.reward = value;
+        else if (key == "episode_metadata/episode_id") ex.episode_id = value;
+        else if (key == "episode_metadata/file_path") ex.file_path = value;
+        if (key == image_key) ex.image = value;
+        return true;
+    };
+    // Both Example and Features keep what we want in field 1.
+    auto field_one = [](auto&& inner) {
+        return [inner](uint32_t field, uint32_t type, Wire& w) {
+            if (field != 1 || type != 2) return kSkip;
+            const uint8_t* b;
+            size_t n;
+            if (!w.bytes(b, n)) return kBad;
+            return inner(b, n) ? kTaken : kBad;
+        };
+    };
+    return each_field(data, size, field_one([&](const uint8_t* fb, size_t fn) {
+        return each_field(fb, fn, field_one(map_entry));
+    }));
 }
 
 uint32_t le32(const uint8_t* p) { uint32_t v; std::memcpy(&v, p, 4); return v; }
