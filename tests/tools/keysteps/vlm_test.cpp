@@ -19,7 +19,7 @@ using testing::slurp;
 
 TEST(VlmPrompt, StatesTheSixRules) {
     const std::string& p = vlm_system_prompt();
-    for (const char* phrase : {"You may only delete", "control noise, hardware jitter", "If you are not sure, keep",
+    for (const char* phrase : {"You may only delete", "noise in the controller, jitter of the hardware", "If you are not sure, keep",
                                "never cut an ordinary episode down to a single frame", "keep the earliest",
                                "original time order", "Apply no other criteria", "filtered_ok", "kept_rows"})
         EXPECT_NE(p.find(phrase), std::string::npos) << phrase;
