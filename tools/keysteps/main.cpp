@@ -34,7 +34,7 @@ void usage(std::FILE* f) {
                  "      --stats                               throughput and rule counts on stderr\n"
                  "      --<param> VALUE                       any extractor parameter (svla-keysteps presets)\n"
                  "  svla-keysteps vlm-request --csv CSV --in EPISODES --out DIR [--images path|base64]\n"
-                 "      [--max-side 448] [--image-root DIR] [--format F]\n"
+                 "      [--max-side 448] [--image-root DIR] [--format F] [--image-feature KEY]\n"
                  "  svla-keysteps vlm-apply --csv CSV --responses DIR --out FILTERED.csv [--report FILE] [--allow-empty]\n"
                  "  svla-keysteps presets\n");
 }
@@ -204,6 +204,7 @@ int cmd_vlm_request(Args& a) {
         else if (name == "out") o.out_dir = val;
         else if (name == "image-root") o.image_root = val;
         else if (name == "max-side") o.max_side = std::atoi(val.c_str());
+        else if (name == "image-feature") o.read.image_feature = val;
         else if (name == "images") {
             if (val == "path") o.images = ImageMode::kPath;
             else if (val == "base64") o.images = ImageMode::kBase64;
