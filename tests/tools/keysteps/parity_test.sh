@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# svla-test: cross
 # svla-keysteps against StructVLA's own extractors. For every run in tests/data/keysteps/parity_runs.tsv
 # (BridgeData episodes in three input forms, raw and normalised; long synthetic episodes; presets and
 # flag overrides) the CSV svla writes must equal, byte for byte, the one the reference wrote
@@ -8,10 +9,19 @@ set -uo pipefail
 root=${SVLA_ROOT:-$(cd "$(dirname "$0")/../../.." && pwd)}
 build=${SVLA_BUILD:-$root/build}
 bin=$build/bin/svla-keysteps
+# A cross build's binary runs under qemu-user, as tests/run.sh runs the cross GoogleTest binaries.
+arch=$(cat "$build/.arch" 2>/dev/null || uname -m)
+if [[ $arch != "$(uname -m)" ]]; then
+    export QEMU_LD_PREFIX=/usr/$arch-linux-gnu LD_LIBRARY_PATH=$root/build/sysroot-$arch/usr/lib/$arch-linux-gnu
+    qemu=(qemu-$arch-static -cpu max)
+else
+    qemu=()
+fi
+svla_keysteps() { "${qemu[@]}" "$bin" "$@"; }
 data=$root/tests/data
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-[[ -x $bin ]] || { echo "no $bin"; exit 1; }
+[[ -f $bin ]] || { echo "no $bin"; exit 1; }
 
 pass=0 fail=0
 declare -A fired
@@ -21,7 +31,7 @@ while IFS=$'\t' read -r name svla_input _ref_input _pickle norm svla_args _scrip
     extra=()
     [[ $norm != - ]] && extra+=(--norm-stats "$data/$norm")
     # shellcheck disable=SC2086
-    if ! "$bin" extract $svla_args --in "$data/$svla_input" --out "$out" "${extra[@]}" 2> "$tmp/$name.log"; then
+    if ! svla_keysteps extract $svla_args --in "$data/$svla_input" --out "$out" "${extra[@]}" 2> "$tmp/$name.log"; then
         echo "FAIL $name: svla-keysteps failed: $(tail -1 "$tmp/$name.log")"
         fail=$((fail + 1))
         continue
