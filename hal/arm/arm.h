@@ -1,0 +1,193 @@
+// svla HAL — the arm as the control loop sees it: libfranka-like types, one cycle per SYNC period.
+//
+// The executive's control thread drives an Arm like this (no heap allocation inside the loop):
+//
+//   arm.bring_up();                      // power-on → communication up (NMT, SDO config, PDO mapping)
+//   arm.enable();                        // CiA 402: 0x06 → 0x07 → 0x0F on every drive, statusword checked
+//   while (running) {
+//       Status s = arm.cycle();          // paces the loop: period boundary, RPDOs + SYNC, then feedback
+//       arm.read_state(state);           // q, dq, tau_J, drive states, errors of this SYNC
+//       arm.write_command(next(state));  // staged; the drives apply it at the next SYNC
+//   }
+//
+// Units are SI (rad, rad/s, Nm, m); the CAN-driven implementation converts encoder counts with a
+// per-joint scale from the configuration. Commands outside the joint position limits are refused
+// by the arm (the last accepted target is held), so a bad command never reaches a drive.
+#pragma once
+
+#include <array>
+#include <chrono>
+#include <cstdint>
+
+#include "kernels/base/status.h"
+
+namespace svla::hal::arm {
+
+constexpr int kNumJoints = 7;
+
+using Duration = std::chrono::nanoseconds;
+
+// A joint-space position command for one cycle [rad], as libfranka's franka::JointPositions.
+struct JointPositions {
+    std::array<double, kNumJoints> q{};
+};
+
+// A gripper command: go to `width` [m] (0 .. max_width) at no more than `speed` [m/s].
+struct GripperCommand {
+    double width = 0.0;
+    double speed = 0.1;  // franka_ros franka_gripper default_speed [m/s]
+};
+
+// The CiA 402 power state machine as a drive reports it in its statusword (0x6041).
+enum class DriveState : uint8_t {
+    kUnknown = 0,            // nothing heard yet, or the node is gone
+    kNotReadyToSwitchOn,
+    kSwitchOnDisabled,
+    kReadyToSwitchOn,
+    kSwitchedOn,
+    kOperationEnabled,
+    kQuickStopActive,
+    kFaultReactionActive,
+    kFault,
+};
+inline const char* drive_state_name(DriveState s) {
+    switch (s) {
+        case DriveState::kUnknown: return "unknown";
+        case DriveState::kNotReadyToSwitchOn: return "Not ready to switch on";
+        case DriveState::kSwitchOnDisabled: return "Switch on disabled";
+        case DriveState::kReadyToSwitchOn: return "Ready to switch on";
+        case DriveState::kSwitchedOn: return "Switched on";
+        case DriveState::kOperationEnabled: return "Operation enabled";
+        case DriveState::kQuickStopActive: return "Quick stop active";
+        case DriveState::kFaultReactionActive: return "Fault reaction active";
+        case DriveState::kFault: return "Fault";
+    }
+    return "?";
+}
+
+// What the arm as a whole is doing (cf. franka::RobotMode).
+enum class RobotMode : uint8_t {
+    kOff = 0,     // not brought up
+    kIdle,        // communication up, drives not enabled
+    kEnabling,    // running the enable sequence
+    kMove,        // every drive Operation Enabled and following the commands
+    kQuickStop,   // a quick stop was commanded (by the caller or as the reaction to an error)
+    kFault,       // a drive fault, lost node or bus error; recover() then enable() to continue
+};
+inline const char* robot_mode_name(RobotMode m) {
+    switch (m) {
+        case RobotMode::kOff: return "off";
+        case RobotMode::kIdle: return "idle";
+        case RobotMode::kEnabling: return "enabling";
+        case RobotMode::kMove: return "move";
+        case RobotMode::kQuickStop: return "quick stop";
+        case RobotMode::kFault: return "fault";
+    }
+    return "?";
+}
+
+// Errors seen since the last recover() (cf. franka::Errors). Latched: they stay set until recover().
+// Index i of the per-node arrays is joint i (0..6); index 7 is the gripper.
+struct ArmErrors {
+    static constexpr int kNodes = kNumJoints + 1;
+
+    bool heartbeat_lost = false;                       // a node's heartbeat stopped (0x1016 consumer)
+    bool communication_constraints_violation = false;  // TPDOs missing for too many SYNCs in a row
+    bool drive_fault = false;                          // a drive reports Fault (statusword bit 3)
+    bool emergency = false;                            // an EMCY arrived (codes below)
+    bool following_error = false;                      // a drive reports following error (bit 13)
+    bool bus_off = false;                              // the CAN controller went bus-off
+    bool bus_error_passive = false;                    // error counters passed 127 (warning, not a stop)
+    bool joint_position_limits_violation = false;      // a command outside the joint limits was refused
+    bool send_failed = false;                          // the TX queue stayed full (ENOBUFS/EAGAIN)
+
+    std::array<uint16_t, kNodes> emcy_code{};          // last EMCY error code per node (0 = none)
+    std::array<uint8_t, kNodes> error_register{};      // its error register (0x1001)
+    uint8_t lost_nodes = 0;                            // bit i: node of index i lost (heartbeat or PDOs)
+
+    // Errors that stop motion. bus_error_passive alone is only a warning.
+    bool any_stop() const {
+        return heartbeat_lost || communication_constraints_violation || drive_fault || emergency ||
+               following_error || bus_off || send_failed;
+    }
+};
+
+struct GripperState {
+    bool present = false;
+    double width = 0.0;       // measured opening [m]
+    double width_d = 0.0;     // commanded opening [m]
+    double max_width = 0.08;  // Franka Hand: two fingers of 0 .. 0.04 m
+    DriveState drive_state = DriveState::kUnknown;
+};
+
+// The state of one SYNC (cf. franka::RobotState). Trivially copyable.
+struct RobotState {
+    std::array<double, kNumJoints> q{};      // measured joint position [rad]          (0x6064)
+    std::array<double, kNumJoints> q_d{};    // target the drives were given [rad]    (0x607A)
+    std::array<double, kNumJoints> dq{};     // measured joint velocity [rad/s]       (0x606C)
+    std::array<double, kNumJoints> tau_J{};  // measured joint torque [Nm]             (0x6077)
+    std::array<DriveState, kNumJoints> drive_state{};
+    std::array<uint16_t, kNumJoints> statusword{};  // raw 0x6041 per joint
+    GripperState gripper;
+
+    Duration time{0};                 // when the SYNC of this state was sent, since bring_up()
+    uint64_t sync_count = 0;          // SYNCs sent since bring_up()
+    RobotMode robot_mode = RobotMode::kOff;
+    ArmErrors current_errors;
+    // Share of the last 100 cycles in which every drive's feedback arrived in time (cf. libfranka).
+    double control_command_success_rate = 0.0;
+    uint32_t refused_commands = 0;    // commands refused since bring_up() (limits, wrong mode)
+};
+
+// The arm. One thread (the control thread) calls everything; no call is thread-safe.
+class Arm {
+public:
+    virtual ~Arm() = default;
+
+    // --- Start-up and mode changes. Block for as many cycles as they need; may not be called
+    //     from inside a cycle. They keep SYNC running while they wait.
+
+    // Power-on → communication up: NMT reset, boot-up of every node, SDO configuration (modes,
+    // PDO mapping, heartbeat, interpolation period), NMT start, SYNC running. Drives stay disabled.
+    virtual Status bring_up() = 0;
+    // Every drive to Operation Enabled (0x06 → 0x07 → 0x0F, statusword checked after each step).
+    // Targets track the measured positions while enabling, so nothing moves.
+    virtual Status enable() = 0;
+    // Operation disabled → Switch on disabled on every drive (controlword 0x07, then 0x00).
+    virtual Status disable() = 0;
+    // Fault reset (rising edge of controlword bit 7) on every drive in Fault, and clears the latched
+    // errors whose cause is gone. Call enable() afterwards to move again.
+    virtual Status recover() = 0;
+
+    // --- The control cycle (no heap allocation).
+
+    // Quick stop on every drive: controlword 0x02 goes out with the next SYNC. Does not block.
+    virtual Status quick_stop() = 0;
+    // One cycle: waits for the period boundary, checks heartbeats and the bus, sends the staged
+    // RPDOs and SYNC, then collects the drives' TPDOs for this SYNC (until the feedback deadline).
+    // Returns an error the first time a new fault is seen (heartbeat loss, EMCY, bus-off, …); the
+    // reaction (quick stop of every drive) has already been staged when it returns.
+    virtual Status cycle() = 0;
+    // A copy of the state of the last cycle.
+    virtual void read_state(RobotState& state) const = 0;
+    // Stage the joint targets for the next SYNC. Refused (kInvalidArgument, targets held) outside
+    // the joint position limits; refused (kState) unless robot_mode is kMove.
+    virtual Status write_command(const JointPositions& command) = 0;
+    // Stage a gripper target; it is ramped at `speed` in the cycles that follow.
+    virtual Status write_gripper(const GripperCommand& command) = 0;
+
+    virtual Duration cycle_period() const = 0;
+    // The message of the latest error (empty when none); fixed buffer, no allocation.
+    virtual const Error& last_error() const = 0;
+};
+
+// The joint position limits the arm refuses commands against. A small interface so that the limit
+// source (hal/arm/franka_limits.h, a configuration, a test) stays outside the CAN code.
+class JointLimits {
+public:
+    virtual ~JointLimits() = default;
+    // ok, or kInvalidArgument naming the joint, the value and the limit.
+    virtual Status check(const JointPositions& command) const = 0;
+};
+
+}  // namespace svla::hal::arm
