@@ -1,0 +1,444 @@
+#include "hal/arm/can_arm_config.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "hal/canopen/cia402.h"
+
+namespace svla::hal::arm {
+
+using canopen::PdoConfig;
+using canopen::PdoMapping;
+
+CanArmConfig default_franka_config() {
+    CanArmConfig c;
+    // 20-bit absolute encoder on each joint's output: 2^20 counts per revolution.
+    const double counts_per_rad = 1048576.0 / (2.0 * M_PI);
+    // Franka Panda q̇_max (ROBOT-IO.md §1.2): the fastest a command may move a joint.
+    const double dq_max[kNumJoints] = {2.1750, 2.1750, 2.1750, 2.1750, 2.6100, 2.6100, 2.6100};
+    const double tau_max[kNumJoints] = {87, 87, 87, 87, 12, 12, 12};
+    for (int j = 0; j < kNumJoints; j++) {
+        JointDriveConfig& d = c.joints[j];
+        std::snprintf(d.name, sizeof d.name, "joint%d", j + 1);
+        d.node_id = static_cast<uint8_t>(j + 1);
+        d.counts_per_rad = counts_per_rad;
+        d.velocity_counts_per_rad_s = counts_per_rad;
+        d.rated_torque_nm = tau_max[j];
+        d.max_velocity_rad_s = dq_max[j];
+    }
+    c.gripper.present = true;
+    c.n_rpdo = 1;
+    c.rpdo[0].number = 1;
+    c.rpdo[0].mapping.add(canopen::od402::kControlword, 0, 16);
+    c.rpdo[0].mapping.add(canopen::od402::kTargetPosition, 0, 32);
+    c.n_tpdo = 2;
+    c.tpdo[0].number = 1;
+    c.tpdo[0].mapping.add(canopen::od402::kStatusword, 0, 16);
+    c.tpdo[0].mapping.add(canopen::od402::kPositionActualValue, 0, 32);
+    c.tpdo[1].number = 2;
+    c.tpdo[1].mapping.add(canopen::od402::kVelocityActualValue, 0, 32);
+    c.tpdo[1].mapping.add(canopen::od402::kTorqueActualValue, 0, 16);
+    return c;
+}
+
+// ---------------------------------------------------------------------------------------------
+// YAML reading. yaml-cpp reports errors by exception; they are caught here and become Errors that
+// name the file and line (Mark lines are 0-based).
+
+namespace {
+
+struct Reader {
+    const char* file;
+    Error error;
+    bool failed = false;
+
+    bool fail(const YAML::Node& at, const char* fmt, const char* a = "", const char* b = "") {
+        if (failed) return false;
+        char msg[200];
+        std::snprintf(msg, sizeof msg, fmt, a, b);
+        const YAML::Mark m = at.Mark();
+        if (m.is_null()) error = Error::make(ErrorCode::kInvalidArgument, "%s: %s", file, msg);
+        else error = Error::make(ErrorCode::kInvalidArgument, "%s:%d: %s", file, m.line + 1, msg);
+        failed = true;
+        return false;
+    }
+
+    bool scalar(const YAML::Node& n, const char* key, std::string& out) {
+        if (!n.IsScalar()) return fail(n, "%s: expected a value", key);
+        out = n.Scalar();
+        return true;
+    }
+    bool number(const YAML::Node& n, const char* key, double& out) {
+        std::string s;
+        if (!scalar(n, key, s)) return false;
+        char* end = nullptr;
+        errno = 0;
+        const double v = std::strtod(s.c_str(), &end);
+        if (s.empty() || *end != '\0' || errno != 0 || !std::isfinite(v))
+            return fail(n, "%s: expected a number, got '%s'", key, s.c_str());
+        out = v;
+        return true;
+    }
+    bool integer(const YAML::Node& n, const char* key, long long lo, long long hi, long long& out) {
+        std::string s;
+        if (!scalar(n, key, s)) return false;
+        char* end = nullptr;
+        errno = 0;
+        const long long v = std::strtoll(s.c_str(), &end, 0);  // 0x… allowed
+        if (s.empty() || *end != '\0' || errno != 0) return fail(n, "%s: expected an integer, got '%s'", key, s.c_str());
+        if (v < lo || v > hi) {
+            char range[64];
+            std::snprintf(range, sizeof range, "%lld..%lld", lo, hi);
+            return fail(n, "%s: out of range %s", key, range);
+        }
+        out = v;
+        return true;
+    }
+    template <class T>
+    bool integer_as(const YAML::Node& n, const char* key, long long lo, long long hi, T& out) {
+        long long v;
+        if (!integer(n, key, lo, hi, v)) return false;
+        out = static_cast<T>(v);
+        return true;
+    }
+    bool boolean(const YAML::Node& n, const char* key, bool& out) {
+        std::string s;
+        if (!scalar(n, key, s)) return false;
+        if (s == "true" || s == "yes" || s == "on") out = true;
+        else if (s == "false" || s == "no" || s == "off") out = false;
+        else return fail(n, "%s: expected true or false, got '%s'", key, s.c_str());
+        return true;
+    }
+    bool text(const YAML::Node& n, const char* key, char* out, size_t cap) {
+        std::string s;
+        if (!scalar(n, key, s)) return false;
+        if (s.empty() || s.size() >= cap) return fail(n, "%s: must be 1..15 characters, got '%s'", key, s.c_str());
+        std::memcpy(out, s.c_str(), s.size() + 1);
+        return true;
+    }
+    // "0x6041:00/16" → entry.
+    bool map_entry(const YAML::Node& n, canopen::PdoMapEntry& e) {
+        std::string s;
+        if (!scalar(n, "map entry", s)) return false;
+        unsigned index = 0, sub = 0, bits = 0;
+        char tail = 0;
+        if (std::sscanf(s.c_str(), "%x:%x/%u%c", &index, &sub, &bits, &tail) != 3 || index > 0xFFFF || sub > 0xFF ||
+            bits > 64)
+            return fail(n, "map entry '%s': expected INDEX:SUB/BITS in hex, e.g. 0x6041:00/16", s.c_str());
+        e = {static_cast<uint16_t>(index), static_cast<uint8_t>(sub), static_cast<uint8_t>(bits)};
+        return true;
+    }
+
+    // Iterates a map, calling fn(key, value) -> bool; refuses unknown keys (fn returns false
+    // without failing: "unknown").
+    template <class Fn>
+    bool each(const YAML::Node& m, const char* what, Fn&& fn) {
+        if (!m.IsMap()) return fail(m, "%s: expected a mapping (key: value)", what);
+        for (auto it = m.begin(); it != m.end(); ++it) {
+            const std::string key = it->first.as<std::string>();
+            if (!fn(key, it->second)) {
+                if (!failed) fail(it->first, "%s: unknown key '%s'", what, key.c_str());
+                return false;
+            }
+            if (failed) return false;
+        }
+        return true;
+    }
+};
+
+bool read_pdos(Reader& r, const YAML::Node& list, const char* what, PdoConfig* out, int& n) {
+    if (!list.IsSequence()) return r.fail(list, "%s: expected a list of PDOs", what);
+    n = 0;
+    for (const YAML::Node& item : list) {
+        if (n >= canopen::kMaxPdos) return r.fail(item, "%s: at most 4 PDOs", what);
+        PdoConfig p;
+        p.number = static_cast<uint8_t>(n + 1);
+        bool have_map = false;
+        if (!r.each(item, what, [&](const std::string& k, const YAML::Node& v) {
+                if (k == "number") return r.integer_as(v, "number", 1, 4, p.number);
+                if (k == "transmission_type") return r.integer_as(v, "transmission_type", 0, 255, p.transmission_type);
+                if (k == "map") {
+                    if (!v.IsSequence()) return r.fail(v, "%s: map must be a list of INDEX:SUB/BITS", what);
+                    have_map = true;
+                    for (const YAML::Node& e : v) {
+                        canopen::PdoMapEntry entry;
+                        if (!r.map_entry(e, entry)) return false;
+                        if (!p.mapping.add(entry.index, entry.sub, entry.bits)) return r.fail(e, "%s: at most 8 mapped objects", what);
+                    }
+                    return true;
+                }
+                return false;
+            }))
+            return false;
+        if (!have_map) return r.fail(item, "%s: PDO without a map", what);
+        out[n++] = p;
+    }
+    return true;
+}
+
+bool read_config(Reader& r, const YAML::Node& root, CanArmConfig& c) {
+    int joints_seen = 0;
+    return r.each(root, "configuration", [&](const std::string& k, const YAML::Node& v) -> bool {
+        if (k == "bus") {
+            return r.each(v, "bus", [&](const std::string& bk, const YAML::Node& bv) -> bool {
+                if (bk == "interface") return r.text(bv, "bus.interface", c.interface, sizeof c.interface);
+                if (bk == "bitrate") return r.integer_as(bv, "bus.bitrate", 0, 8'000'000, c.bitrate);
+                if (bk == "fd") return r.boolean(bv, "bus.fd", c.fd);
+                return false;
+            });
+        }
+        if (k == "sync") {
+            return r.each(v, "sync", [&](const std::string& sk, const YAML::Node& sv) -> bool {
+                long long us;
+                if (sk == "period_us") {
+                    if (!r.integer(sv, "sync.period_us", 100, 1'000'000, us)) return false;
+                    c.sync_period_ns = us * 1000;
+                    return true;
+                }
+                if (sk == "feedback_deadline_us") {
+                    if (!r.integer(sv, "sync.feedback_deadline_us", 10, 1'000'000, us)) return false;
+                    c.feedback_deadline_ns = us * 1000;
+                    return true;
+                }
+                if (sk == "max_missed_cycles") return r.integer_as(sv, "sync.max_missed_cycles", 1, 1000, c.max_missed_feedback);
+                return false;
+            });
+        }
+        if (k == "heartbeat") {
+            return r.each(v, "heartbeat", [&](const std::string& hk, const YAML::Node& hv) -> bool {
+                if (hk == "producer_ms") return r.integer_as(hv, "heartbeat.producer_ms", 1, 65535, c.heartbeat_producer_ms);
+                if (hk == "consumer_ms") return r.integer_as(hv, "heartbeat.consumer_ms", 0, 65535, c.heartbeat_consumer_ms);
+                return false;
+            });
+        }
+        long long ms;
+        if (k == "sdo_timeout_ms") {
+            if (!r.integer(v, "sdo_timeout_ms", 1, 60'000, ms)) return false;
+            c.sdo_timeout_ns = ms * 1'000'000;
+            return true;
+        }
+        if (k == "boot_timeout_ms") {
+            if (!r.integer(v, "boot_timeout_ms", 1, 600'000, ms)) return false;
+            c.boot_timeout_ns = ms * 1'000'000;
+            return true;
+        }
+        if (k == "enable_timeout_ms") {
+            if (!r.integer(v, "enable_timeout_ms", 1, 60'000, ms)) return false;
+            c.enable_timeout_ns = ms * 1'000'000;
+            return true;
+        }
+        if (k == "quick_stop_option_code") return r.integer_as(v, "quick_stop_option_code", 0, 8, c.quick_stop_option_code);
+        if (k == "pdo") {
+            return r.each(v, "pdo", [&](const std::string& pk, const YAML::Node& pv) -> bool {
+                if (pk == "rpdo") return read_pdos(r, pv, "pdo.rpdo", c.rpdo, c.n_rpdo);
+                if (pk == "tpdo") return read_pdos(r, pv, "pdo.tpdo", c.tpdo, c.n_tpdo);
+                return false;
+            });
+        }
+        if (k == "joints") {
+            if (!v.IsSequence()) return r.fail(v, "joints: expected a list of %s joints", "7");
+            for (const YAML::Node& item : v) {
+                if (joints_seen >= kNumJoints) return r.fail(item, "joints: more than %s", "7");
+                JointDriveConfig& d = c.joints[joints_seen];
+                bool have_scale = false, have_vscale = false;
+                double counts_per_rev = 0, gear = 1;
+                if (!r.each(item, "joint", [&](const std::string& jk, const YAML::Node& jv) -> bool {
+                        if (jk == "name") return r.text(jv, "name", d.name, sizeof d.name);
+                        if (jk == "node_id") return r.integer_as(jv, "node_id", 1, 127, d.node_id);
+                        if (jk == "counts_per_rad") return have_scale = r.number(jv, "counts_per_rad", d.counts_per_rad);
+                        if (jk == "encoder_counts_per_rev") return have_scale = r.number(jv, "encoder_counts_per_rev", counts_per_rev);
+                        if (jk == "gear_ratio") return r.number(jv, "gear_ratio", gear);
+                        if (jk == "velocity_counts_per_rad_s")
+                            return have_vscale = r.number(jv, "velocity_counts_per_rad_s", d.velocity_counts_per_rad_s);
+                        if (jk == "rated_torque_nm") return r.number(jv, "rated_torque_nm", d.rated_torque_nm);
+                        if (jk == "following_error_window_rad")
+                            return r.number(jv, "following_error_window_rad", d.following_error_window_rad);
+                        if (jk == "following_error_timeout_ms")
+                            return r.integer_as(jv, "following_error_timeout_ms", 0, 65535, d.following_error_timeout_ms);
+                        if (jk == "max_velocity_rad_s") return r.number(jv, "max_velocity_rad_s", d.max_velocity_rad_s);
+                        return false;
+                    }))
+                    return false;
+                if (counts_per_rev > 0) d.counts_per_rad = counts_per_rev * gear / (2.0 * M_PI);
+                if (have_scale && !have_vscale) d.velocity_counts_per_rad_s = d.counts_per_rad;
+                if (d.counts_per_rad <= 0) return r.fail(item, "joint %s: counts_per_rad must be positive", d.name);
+                joints_seen++;
+            }
+            if (joints_seen != kNumJoints) return r.fail(v, "joints: expected 7 joints, got %s", std::to_string(joints_seen).c_str());
+            return true;
+        }
+        if (k == "gripper") {
+            if (v.IsNull()) {
+                c.gripper.present = false;
+                return true;
+            }
+            c.gripper.present = true;
+            return r.each(v, "gripper", [&](const std::string& gk, const YAML::Node& gv) -> bool {
+                if (gk == "present") return r.boolean(gv, "gripper.present", c.gripper.present);
+                if (gk == "name") return r.text(gv, "gripper.name", c.gripper.name, sizeof c.gripper.name);
+                if (gk == "node_id") return r.integer_as(gv, "gripper.node_id", 1, 127, c.gripper.node_id);
+                if (gk == "counts_per_m") return r.number(gv, "gripper.counts_per_m", c.gripper.counts_per_m);
+                if (gk == "max_width_m") return r.number(gv, "gripper.max_width_m", c.gripper.max_width_m);
+                if (gk == "max_speed_m_s") return r.number(gv, "gripper.max_speed_m_s", c.gripper.max_speed_m_s);
+                if (gk == "following_error_window_m")
+                    return r.number(gv, "gripper.following_error_window_m", c.gripper.following_error_window_m);
+                return false;
+            });
+        }
+        return false;
+    });
+}
+
+}  // namespace
+
+Result<CanArmConfig> parse_can_arm_config(const char* text, const char* name) {
+    CanArmConfig c = default_franka_config();
+    std::snprintf(c.source, sizeof c.source, "%s", name);
+    Reader r{name};
+    try {
+        YAML::Node root = YAML::Load(text);
+        if (root.IsNull()) return Error::make(ErrorCode::kInvalidArgument, "%s: empty configuration", name);
+        if (!read_config(r, root, c)) return r.error;
+    } catch (const YAML::Exception& e) {
+        return Error::make(ErrorCode::kInvalidArgument, "%s:%d: %s", name, e.mark.line + 1, e.msg.c_str());
+    }
+    Status s = validate_can_arm_config(c);
+    if (!s.ok()) return s.error().with_context("%s", name);
+    return c;
+}
+
+Result<CanArmConfig> load_can_arm_config(const char* path) {
+    std::ifstream in(path);
+    if (!in) return Error::make(ErrorCode::kNotFound, "%s: cannot open: %s", path, std::strerror(errno));
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return parse_can_arm_config(ss.str().c_str(), path);
+}
+
+// ---------------------------------------------------------------------------------------------
+
+namespace {
+bool maps(const PdoConfig* pdos, int n, uint16_t index) {
+    for (int k = 0; k < n; k++)
+        for (int e = 0; e < pdos[k].mapping.count; e++)
+            if (pdos[k].mapping.entries[e].index == index) return true;
+    return false;
+}
+
+int frame_bits(int bytes) { return 8 * bytes + 44 + (34 + 8 * bytes - 1) / 4; }  // SFF, worst-case stuffing
+}  // namespace
+
+double bus_load(const CanArmConfig& c) {
+    if (c.bitrate == 0) return 0.0;
+    const int nodes = kNumJoints + (c.gripper.present ? 1 : 0);
+    double bits = frame_bits(0);  // SYNC
+    for (int k = 0; k < c.n_rpdo; k++) bits += nodes * frame_bits(c.rpdo[k].mapping.bytes());
+    for (int k = 0; k < c.n_tpdo; k++) bits += nodes * frame_bits(c.tpdo[k].mapping.bytes());
+    // Heartbeats, averaged over the cycle.
+    bits += nodes * frame_bits(1) * (static_cast<double>(c.sync_period_ns) / (c.heartbeat_producer_ms * 1e6));
+    return bits / c.bitrate / (static_cast<double>(c.sync_period_ns) * 1e-9);
+}
+
+Status validate_can_arm_config(const CanArmConfig& c) {
+    bool used[canopen::kMaxNodeId + 1] = {};
+    for (int j = 0; j < kNumJoints; j++) {
+        const JointDriveConfig& d = c.joints[j];
+        if (d.node_id < 1 || d.node_id > canopen::kMaxNodeId)
+            return Error::make(ErrorCode::kInvalidArgument, "joint %d: node id %u (1..127)", j + 1, d.node_id);
+        if (used[d.node_id]) return Error::make(ErrorCode::kInvalidArgument, "node id %u is used twice", d.node_id);
+        used[d.node_id] = true;
+        if (!(d.counts_per_rad > 0) || !(d.velocity_counts_per_rad_s > 0))
+            return Error::make(ErrorCode::kInvalidArgument, "%s: encoder scales must be positive", d.name);
+        if (!(d.max_velocity_rad_s > 0) || !(d.rated_torque_nm > 0) || !(d.following_error_window_rad > 0))
+            return Error::make(ErrorCode::kInvalidArgument, "%s: velocity limit, rated torque and following error window "
+                               "must be positive", d.name);
+        // Position targets are i32 counts: ±π·(a few turns) must fit.
+        if (d.counts_per_rad * 4 * M_PI > 2147483647.0)
+            return Error::make(ErrorCode::kInvalidArgument, "%s: %.0f counts/rad overflows 32-bit positions", d.name,
+                               d.counts_per_rad);
+    }
+    if (c.gripper.present) {
+        if (used[c.gripper.node_id])
+            return Error::make(ErrorCode::kInvalidArgument, "gripper node id %u is used twice", c.gripper.node_id);
+        if (!(c.gripper.counts_per_m > 0) || !(c.gripper.max_width_m > 0) || !(c.gripper.max_speed_m_s > 0))
+            return Error(ErrorCode::kInvalidArgument, "gripper: counts_per_m, max_width_m, max_speed_m_s must be positive");
+    }
+    for (int k = 0; k < c.n_rpdo; k++) SVLA_TRY(canopen::validate_master_mapping(c.rpdo[k].mapping, true));
+    for (int k = 0; k < c.n_tpdo; k++) SVLA_TRY(canopen::validate_master_mapping(c.tpdo[k].mapping, false));
+    if (!maps(c.rpdo, c.n_rpdo, canopen::od402::kControlword) || !maps(c.rpdo, c.n_rpdo, canopen::od402::kTargetPosition))
+        return Error(ErrorCode::kInvalidArgument, "pdo.rpdo must map the controlword 0x6040 and the target position 0x607A");
+    if (!maps(c.tpdo, c.n_tpdo, canopen::od402::kStatusword) || !maps(c.tpdo, c.n_tpdo, canopen::od402::kPositionActualValue))
+        return Error(ErrorCode::kInvalidArgument, "pdo.tpdo must map the statusword 0x6041 and the position actual value 0x6064");
+    if (c.feedback_deadline_ns >= c.sync_period_ns)
+        return Error::make(ErrorCode::kInvalidArgument, "sync.feedback_deadline_us (%lld) must be shorter than the period (%lld)",
+                           static_cast<long long>(c.feedback_deadline_ns / 1000), static_cast<long long>(c.sync_period_ns / 1000));
+    if (c.heartbeat_consumer_ms && c.heartbeat_consumer_ms <= c.heartbeat_producer_ms)
+        return Error::make(ErrorCode::kInvalidArgument, "heartbeat.consumer_ms (%u) must be longer than producer_ms (%u)",
+                           c.heartbeat_consumer_ms, c.heartbeat_producer_ms);
+    const double load = bus_load(c);
+    if (load > 0.9)
+        return Error::make(ErrorCode::kInvalidArgument, "bus load %.0f %% at %u bit/s with a %lld us SYNC period (limit 90 %%): "
+                           "lengthen sync.period_us, map less, or use several buses", load * 100, c.bitrate,
+                           static_cast<long long>(c.sync_period_ns / 1000));
+    return {};
+}
+
+canopen::MasterConfig make_master_config(const CanArmConfig& c, const double* q_min, const double* q_max) {
+    using namespace canopen;
+    MasterConfig m;
+    m.sync_period_ns = c.sync_period_ns;
+    m.sdo_timeout_ns = c.sdo_timeout_ns;
+    m.boot_timeout_ns = c.boot_timeout_ns;
+    m.max_missed_feedback = c.max_missed_feedback;
+    const uint32_t period_us = static_cast<uint32_t>(c.sync_period_ns / 1000);
+    const InterpolationPeriod ip = interpolation_period_from_us(period_us);
+    auto common = [&](NodeSetup& n, uint8_t id, const char* name, double window_counts, uint16_t fe_timeout_ms) {
+        n.id = id;
+        std::snprintf(n.name, sizeof n.name, "%s", name);
+        n.cia402 = true;
+        n.heartbeat_producer_ms = c.heartbeat_producer_ms;
+        n.heartbeat_consumer_ms = c.heartbeat_consumer_ms;
+        n.n_rpdo = c.n_rpdo;
+        n.n_tpdo = c.n_tpdo;
+        for (int k = 0; k < c.n_rpdo; k++) n.rpdo[k] = c.rpdo[k];
+        for (int k = 0; k < c.n_tpdo; k++) n.tpdo[k] = c.tpdo[k];
+        n.add_init(od402::kModesOfOperation, 0, 1, static_cast<uint8_t>(Mode::kCyclicSynchronousPosition));
+        n.add_init(od402::kInterpolationTimePeriod, 1, 1, ip.units);
+        n.add_init(od402::kInterpolationTimePeriod, 2, 1, static_cast<uint8_t>(ip.index));
+        n.add_init(od::kCommunicationCyclePeriod, 0, 4, period_us);
+        n.add_init(od402::kQuickStopOptionCode, 0, 2, static_cast<uint16_t>(c.quick_stop_option_code));
+        n.add_init(od402::kFollowingErrorWindow, 0, 4, static_cast<uint32_t>(std::lround(window_counts)));
+        n.add_init(od402::kFollowingErrorTimeOut, 0, 2, fe_timeout_ms);
+    };
+    m.n_nodes = 0;
+    for (int j = 0; j < kNumJoints; j++) {
+        const JointDriveConfig& d = c.joints[j];
+        NodeSetup& n = m.nodes[m.n_nodes++];
+        common(n, d.node_id, d.name, d.following_error_window_rad * d.counts_per_rad, d.following_error_timeout_ms);
+        if (q_min && q_max) {
+            // Written max first when it grows past the old min and vice versa would need care;
+            // a fresh drive allows the full range, so min then max always works.
+            n.add_init(od402::kSoftwarePositionLimit, 1, 4,
+                       static_cast<uint32_t>(static_cast<int32_t>(std::floor(q_min[j] * d.counts_per_rad))));
+            n.add_init(od402::kSoftwarePositionLimit, 2, 4,
+                       static_cast<uint32_t>(static_cast<int32_t>(std::ceil(q_max[j] * d.counts_per_rad))));
+        }
+    }
+    if (c.gripper.present) {
+        NodeSetup& n = m.nodes[m.n_nodes++];
+        common(n, c.gripper.node_id, c.gripper.name, c.gripper.following_error_window_m * c.gripper.counts_per_m, 10);
+        n.add_init(od402::kSoftwarePositionLimit, 1, 4, 0);
+        n.add_init(od402::kSoftwarePositionLimit, 2, 4,
+                   static_cast<uint32_t>(static_cast<int32_t>(std::lround(c.gripper.max_width_m * c.gripper.counts_per_m))));
+    }
+    return m;
+}
+
+}  // namespace svla::hal::arm

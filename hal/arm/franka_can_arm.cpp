@@ -1,0 +1,475 @@
+#include "hal/arm/franka_can_arm.h"
+
+#include <cmath>
+#include <cstring>
+
+#include "hal/canopen/cia402.h"
+
+namespace svla::hal::arm {
+
+using canopen::DriveGoal;
+using canopen::NodeStatus;
+
+// ---------------------------------------------------------------------------------------------
+// PositionBoxLimits
+
+PositionBoxLimits::PositionBoxLimits(const double* q_min, const double* q_max, const char* source) : source_(source) {
+    for (int j = 0; j < kNumJoints; j++) {
+        q_min_[j] = q_min[j];
+        q_max_[j] = q_max[j];
+    }
+}
+
+Status PositionBoxLimits::check(const JointPositions& c) const {
+    for (int j = 0; j < kNumJoints; j++) {
+        const double q = c.q[j];
+        if (!std::isfinite(q))
+            return Error::make(ErrorCode::kInvalidArgument, "joint %d: command is not a finite number", j + 1);
+        if (q < q_min_[j] || q > q_max_[j])
+            return Error::make(ErrorCode::kInvalidArgument, "joint %d: command %.4f rad outside [%.4f, %.4f] (%s)", j + 1, q,
+                               q_min_[j], q_max_[j], source_);
+    }
+    return {};
+}
+
+// ---------------------------------------------------------------------------------------------
+// Set-up
+
+Status FrankaCanArm::init(can::CanBus& bus, const CanArmConfig& config, const JointLimits* limits, const double* q_min,
+                          const double* q_max) {
+    SVLA_TRY(validate_can_arm_config(config));
+    bus_ = &bus;
+    config_ = config;
+    limits_ = limits;
+    have_box_ = q_min && q_max;
+    for (int j = 0; j < kNumJoints && have_box_; j++) {
+        q_min_[j] = q_min[j];
+        q_max_[j] = q_max[j];
+    }
+    canopen::MasterConfig mc = make_master_config(config, have_box_ ? q_min_ : nullptr, have_box_ ? q_max_ : nullptr);
+    SVLA_TRY(master_.init(bus, mc));
+    state_ = RobotState{};
+    state_.gripper.present = config.gripper.present;
+    state_.gripper.max_width = config.gripper.max_width_m;
+    for (int i = 0; i < canopen::kMaxNodes; i++) {
+        goal_[i] = Goal::kDisabled;
+        fault_reset_phase_[i] = 0;
+    }
+    started_ = false;
+    stats_ = CycleStats{};
+    last_error_ = Error();
+    return {};
+}
+
+int32_t FrankaCanArm::to_counts(int i, double value) const {
+    const double scale = gripper_index(i) ? config_.gripper.counts_per_m : config_.joints[i].counts_per_rad;
+    double c = std::round(value * scale);
+    if (c > 2147483647.0) c = 2147483647.0;
+    if (c < -2147483648.0) c = -2147483648.0;
+    return static_cast<int32_t>(c);
+}
+
+Status FrankaCanArm::bring_up() {
+    if (!bus_) return Error(ErrorCode::kState, "FrankaCanArm: init() first");
+    state_.robot_mode = RobotMode::kOff;
+    Status s = master_.bring_up();
+    if (!s.ok()) {
+        last_error_ = s.error();
+        return s;
+    }
+    started_ = true;
+    start_ns_ = bus_->clock().now_ns();
+    next_cycle_ns_ = start_ns_;
+    for (int i = 0; i < drive_count(); i++) goal_[i] = Goal::kDisabled;
+    state_.robot_mode = RobotMode::kIdle;
+    // A few cycles so that the state holds real feedback before anybody looks at it.
+    for (int k = 0; k < 3; k++) SVLA_TRY(cycle());
+    for (int j = 0; j < kNumJoints; j++) target_.q[j] = sent_.q[j] = sent_before_.q[j] = state_.q[j];
+    gripper_goal_ = gripper_target_ = state_.gripper.width;
+    return {};
+}
+
+// ---------------------------------------------------------------------------------------------
+// The cycle
+
+void FrankaCanArm::stop_all(const Error& why) {
+    last_error_ = why;
+    for (int i = 0; i < drive_count(); i++)
+        if (goal_[i] != Goal::kFaultReset) goal_[i] = Goal::kQuickStop;
+    state_.robot_mode = RobotMode::kFault;
+}
+
+Status FrankaCanArm::check_events() {
+    ArmErrors& e = state_.current_errors;
+    Status first;
+    auto raise = [&](const Error& err) {
+        if (first.ok()) first = err;
+        stop_all(err);
+    };
+    const can::BusErrorState& bs = bus_->error_state();
+    if (bs.state == can::BusState::kBusOff && !e.bus_off) {
+        e.bus_off = true;
+        raise(Error::make(ErrorCode::kDevice, "CAN %s is bus-off: nothing is sent until the controller restarts "
+                          "(ip link set %s type can restart, or restart-ms); then recover()", bus_->name(), bus_->name()));
+    }
+    if (bs.state == can::BusState::kErrorPassive && !e.bus_error_passive) {
+        e.bus_error_passive = true;  // a warning: the bus still works, but something is wrong with it
+        last_error_ = Error::make(ErrorCode::kDevice, "CAN %s is error-passive (TX errors %u, RX errors %u)", bus_->name(),
+                                  bs.tx_error_counter, bs.rx_error_counter);
+    }
+    for (int i = 0; i < drive_count(); i++) {
+        NodeStatus& n = master_.node(i);
+        const canopen::NodeSetup& s = master_.setup(i);
+        const uint8_t bit = static_cast<uint8_t>(1u << i);
+        if ((n.heartbeat_lost || n.rebooted || n.left_operational) && !(e.lost_nodes & bit)) {
+            e.lost_nodes |= bit;
+            e.heartbeat_lost = true;
+            if (n.rebooted)
+                raise(Error::make(ErrorCode::kDevice, "%s (node %u) rebooted (boot-up message while running); all drives "
+                                  "quick-stopped", s.name, s.id));
+            else if (n.left_operational)
+                raise(Error::make(ErrorCode::kDevice, "%s (node %u) left NMT operational (heartbeat says %s); all drives "
+                                  "quick-stopped", s.name, s.id, canopen::nmt_state_name(n.nmt)));
+            else
+                raise(Error::make(ErrorCode::kTimeout, "heartbeat of %s (node %u) lost: none for more than %u ms; all drives "
+                                  "quick-stopped", s.name, s.id, s.heartbeat_consumer_ms));
+        }
+        if (n.feedback_lost && !(e.lost_nodes & bit)) {
+            e.lost_nodes |= bit;
+            e.communication_constraints_violation = true;
+            raise(Error::make(ErrorCode::kTimeout, "%s (node %u): no TPDOs for %d SYNCs in a row; all drives quick-stopped",
+                              s.name, s.id, master_.config().max_missed_feedback));
+        }
+        if (n.emcy_pending) {
+            n.emcy_pending = false;
+            if (n.last_emcy.code != canopen::emcy::kNoError) {
+                e.emergency = true;
+                e.emcy_code[i] = n.last_emcy.code;
+                e.error_register[i] = n.last_emcy.error_register;
+                raise(Error::make(ErrorCode::kDevice, "EMCY from %s (node %u): 0x%04X %s, error register 0x%02X; all drives "
+                                  "quick-stopped", s.name, s.id, n.last_emcy.code, canopen::emcy_code_text(n.last_emcy.code),
+                                  n.last_emcy.error_register));
+            }
+        }
+        if (n.pd.statusword == 0 && n.tpdo_sync[0] == 0) continue;  // no feedback yet
+        const canopen::DriveState ds = canopen::decode_statusword(n.pd.statusword);
+        if ((ds == canopen::DriveState::kFault || ds == canopen::DriveState::kFaultReactionActive) &&
+            goal_[i] != Goal::kFaultReset && !e.drive_fault) {
+            e.drive_fault = true;
+            raise(Error::make(ErrorCode::kDevice, "%s (node %u) is in %s (statusword 0x%04X, last EMCY 0x%04X); all drives "
+                              "quick-stopped", s.name, s.id, drive_state_name(ds), n.pd.statusword, n.last_emcy.code));
+        }
+        if ((n.pd.statusword & canopen::sw::kFollowingError) && !e.following_error) {
+            e.following_error = true;
+            raise(Error::make(ErrorCode::kDevice, "%s (node %u) reports a following error (statusword 0x%04X); all drives "
+                              "quick-stopped", s.name, s.id, n.pd.statusword));
+        }
+    }
+    return first;
+}
+
+void FrankaCanArm::stage_outputs() {
+    const double period_s = static_cast<double>(config_.sync_period_ns) * 1e-9;
+    if (state_.robot_mode == RobotMode::kMove && config_.gripper.present) {
+        // Ramp the gripper target toward its goal at the commanded speed.
+        const double step = gripper_speed_ * period_s;
+        const double d = gripper_goal_ - gripper_target_;
+        gripper_target_ += d > step ? step : (d < -step ? -step : d);
+    }
+    for (int i = 0; i < drive_count(); i++) {
+        NodeStatus& n = master_.node(i);
+        const canopen::DriveState ds = canopen::decode_statusword(n.pd.statusword);
+        uint16_t cw;
+        switch (goal_[i]) {
+            case Goal::kFaultReset:
+                // The reset acts on a rising edge of bit 7: one cycle low, then high until the
+                // drive has left Fault, then low again.
+                if (fault_reset_phase_[i] == 0) {
+                    cw = canopen::cw::kDisableVoltage;
+                    fault_reset_phase_[i] = 1;
+                } else if (ds == canopen::DriveState::kFault && fault_reset_phase_[i] == 1) {
+                    cw = canopen::cw::kFaultResetCmd;
+                } else {
+                    cw = canopen::cw::kDisableVoltage;
+                    if (ds != canopen::DriveState::kFault) goal_[i] = Goal::kDisabled;
+                }
+                break;
+            case Goal::kEnabled: cw = canopen::controlword_toward(DriveGoal::kEnabled, ds); break;
+            case Goal::kQuickStop: cw = canopen::controlword_toward(DriveGoal::kQuickStop, ds); break;
+            default: cw = canopen::controlword_toward(DriveGoal::kDisabled, ds); break;
+        }
+        n.pd.controlword = cw;
+        n.pd.modes_of_operation = static_cast<int8_t>(canopen::Mode::kCyclicSynchronousPosition);
+        const bool following = state_.robot_mode == RobotMode::kMove && ds == canopen::DriveState::kOperationEnabled &&
+                               goal_[i] == Goal::kEnabled;
+        if (gripper_index(i)) {
+            n.pd.target_position = following ? to_counts(i, gripper_target_) : n.pd.position_actual_value;
+        } else if (i < kNumJoints) {
+            // Not following (enabling, stopping, faulted): hold where the joint is, so that the
+            // moment the drive is enabled nothing jumps.
+            n.pd.target_position = following ? to_counts(i, target_.q[i]) : n.pd.position_actual_value;
+        }
+    }
+}
+
+void FrankaCanArm::update_state() {
+    RobotState& s = state_;
+    for (int i = 0; i < drive_count(); i++) {
+        const NodeStatus& n = master_.node(i);
+        const canopen::DriveState ds = canopen::decode_statusword(n.pd.statusword);
+        if (gripper_index(i)) {
+            s.gripper.width = n.pd.position_actual_value / config_.gripper.counts_per_m;
+            s.gripper.width_d = gripper_target_;
+            s.gripper.drive_state = ds;
+            continue;
+        }
+        if (i >= kNumJoints) continue;
+        const JointDriveConfig& d = config_.joints[i];
+        s.q[i] = n.pd.position_actual_value / d.counts_per_rad;
+        s.dq[i] = n.pd.velocity_actual_value / d.velocity_counts_per_rad_s;
+        s.tau_J[i] = n.pd.torque_actual_value * 1e-3 * d.rated_torque_nm;
+        s.drive_state[i] = ds;
+        s.statusword[i] = n.pd.statusword;
+        s.q_d[i] = sent_before_.q[i];
+    }
+    s.sync_count = master_.sync_count();
+    s.time = Duration(master_.last_sync_ns() - start_ns_);
+    int ok = 0;
+    for (uint64_t w : feedback_history_) ok += __builtin_popcountll(w);
+    const uint64_t cycles = stats_.cycles < 100 ? stats_.cycles : 100;
+    s.control_command_success_rate = cycles ? static_cast<double>(ok) / static_cast<double>(cycles) : 0.0;
+}
+
+Status FrankaCanArm::cycle() {
+    if (!started_) return Error(ErrorCode::kState, "FrankaCanArm: bring_up() first");
+    can::Clock& clock = bus_->clock();
+    const int64_t period = config_.sync_period_ns;
+    if (clock.now_ns() > next_cycle_ns_ + period) {  // a missed boundary: start a new grid from now
+        stats_.overruns++;
+        next_cycle_ns_ = clock.now_ns();
+    }
+    clock.sleep_until(next_cycle_ns_);
+    const int64_t boundary = next_cycle_ns_;
+    next_cycle_ns_ += period;
+
+    master_.process_received();
+    master_.check_heartbeats(clock.now_ns());
+    Status first = check_events();
+    stage_outputs();
+
+    bool complete = false;
+    if (!master_.bus_off()) {
+        Status sent = master_.send_rpdos();
+        if (sent.ok()) sent = master_.send_sync();
+        if (!sent.ok()) {
+            if (!state_.current_errors.send_failed && sent.code() == ErrorCode::kIo) {
+                state_.current_errors.send_failed = true;
+                stop_all(sent.error());
+                if (first.ok()) first = sent;
+            }
+        } else {
+            sent_before_ = sent_;
+            for (int j = 0; j < kNumJoints; j++)
+                sent_.q[j] = master_.node(j).pd.target_position / config_.joints[j].counts_per_rad;
+            const int64_t jitter = std::llabs(master_.last_sync_ns() - boundary);
+            if (jitter > stats_.max_sync_jitter_ns) stats_.max_sync_jitter_ns = jitter;
+            stats_.sum_sync_jitter_ns += static_cast<double>(jitter);
+            Result<int> missing = master_.collect_feedback(master_.last_sync_ns() + config_.feedback_deadline_ns);
+            complete = missing.ok() && *missing == 0;
+            if (complete) {
+                const int64_t waited = clock.now_ns() - master_.last_sync_ns();
+                if (waited > stats_.max_feedback_ns) stats_.max_feedback_ns = waited;
+            } else {
+                stats_.incomplete_feedback++;
+            }
+        }
+    }
+    stats_.cycles++;
+    const int bit = feedback_pos_ % 100;
+    uint64_t& word = feedback_history_[bit / 64];
+    const uint64_t mask = uint64_t{1} << (bit % 64);
+    word = complete ? (word | mask) : (word & ~mask);
+    feedback_pos_ = (feedback_pos_ + 1) % 100;
+
+    Status second = check_events();
+    update_state();
+    return first.ok() ? second : first;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Mode changes
+
+bool FrankaCanArm::all_enabled() const {
+    for (int i = 0; i < drive_count(); i++)
+        if (canopen::decode_statusword(master_.node(i).pd.statusword) != canopen::DriveState::kOperationEnabled) return false;
+    return true;
+}
+
+bool FrankaCanArm::all_disabled() const {
+    for (int i = 0; i < drive_count(); i++)
+        if (canopen::decode_statusword(master_.node(i).pd.statusword) != canopen::DriveState::kSwitchOnDisabled) return false;
+    return true;
+}
+
+bool FrankaCanArm::none_in_fault() const {
+    for (int i = 0; i < drive_count(); i++) {
+        const canopen::DriveState ds = canopen::decode_statusword(master_.node(i).pd.statusword);
+        if (ds == canopen::DriveState::kFault || ds == canopen::DriveState::kFaultReactionActive) return false;
+        if (goal_[i] == Goal::kFaultReset) return false;
+    }
+    return true;
+}
+
+Error FrankaCanArm::describe_drives(ErrorCode code, const char* what) const {
+    char list[200] = {};
+    size_t used = 0;
+    for (int i = 0; i < drive_count(); i++) {
+        const NodeStatus& n = master_.node(i);
+        const int w = std::snprintf(list + used, sizeof list - used, "%s%s %s (0x%04X)", used ? ", " : "",
+                                    master_.setup(i).name, drive_state_name(canopen::decode_statusword(n.pd.statusword)),
+                                    n.pd.statusword);
+        if (w < 0 || static_cast<size_t>(w) >= sizeof list - used) break;
+        used += static_cast<size_t>(w);
+    }
+    return Error::make(code, "%s: %s", what, list);
+}
+
+Status FrankaCanArm::run_until(bool (FrankaCanArm::*done)() const, int64_t timeout_ns, const char* what) {
+    const int64_t deadline = bus_->clock().now_ns() + timeout_ns;
+    for (;;) {
+        Status s = cycle();
+        if (!s.ok()) return s.error().with_context("%s", what);
+        if ((this->*done)()) return {};
+        if (bus_->clock().now_ns() >= deadline) {
+            char w[96];
+            std::snprintf(w, sizeof w, "%s: not done within %lld ms", what, static_cast<long long>(timeout_ns / 1'000'000));
+            return describe_drives(ErrorCode::kTimeout, w);
+        }
+    }
+}
+
+Status FrankaCanArm::enable() {
+    if (!started_) return Error(ErrorCode::kState, "FrankaCanArm: bring_up() first");
+    if (state_.current_errors.any_stop())
+        return Error::make(ErrorCode::kState, "enable: errors are latched, recover() first (last: %s)", last_error_.message());
+    for (int i = 0; i < drive_count(); i++) goal_[i] = Goal::kEnabled;
+    state_.robot_mode = RobotMode::kEnabling;
+    Status s = run_until(&FrankaCanArm::all_enabled, config_.enable_timeout_ns, "enable (0x06 → 0x07 → 0x0F)");
+    if (!s.ok()) {
+        last_error_ = s.error();
+        if (state_.robot_mode == RobotMode::kEnabling) {
+            for (int i = 0; i < drive_count(); i++) goal_[i] = Goal::kDisabled;
+            state_.robot_mode = RobotMode::kIdle;
+        }
+        return s;
+    }
+    for (int j = 0; j < kNumJoints; j++) target_.q[j] = state_.q[j];
+    gripper_goal_ = gripper_target_ = state_.gripper.width;
+    gripper_speed_ = 0;
+    state_.robot_mode = RobotMode::kMove;
+    return {};
+}
+
+Status FrankaCanArm::disable() {
+    if (!started_) return Error(ErrorCode::kState, "FrankaCanArm: bring_up() first");
+    for (int i = 0; i < drive_count(); i++)
+        if (goal_[i] != Goal::kFaultReset) goal_[i] = Goal::kDisabled;
+    if (state_.robot_mode != RobotMode::kFault) state_.robot_mode = RobotMode::kIdle;
+    Status s = run_until(&FrankaCanArm::all_disabled, config_.enable_timeout_ns, "disable");
+    if (!s.ok()) last_error_ = s.error();
+    return s;
+}
+
+Status FrankaCanArm::quick_stop() {
+    if (!started_) return Error(ErrorCode::kState, "FrankaCanArm: bring_up() first");
+    for (int i = 0; i < drive_count(); i++)
+        if (goal_[i] != Goal::kFaultReset) goal_[i] = Goal::kQuickStop;
+    if (state_.robot_mode != RobotMode::kFault) state_.robot_mode = RobotMode::kQuickStop;
+    return {};
+}
+
+Status FrankaCanArm::recover() {
+    if (!started_) return Error(ErrorCode::kState, "FrankaCanArm: bring_up() first");
+    if (master_.bus_off())
+        return Error::make(ErrorCode::kState, "recover: %s is still bus-off; restart the controller first", bus_->name());
+    master_.clear_errors();
+    state_.current_errors = ArmErrors{};
+    for (int i = 0; i < drive_count(); i++) {
+        const canopen::DriveState ds = canopen::decode_statusword(master_.node(i).pd.statusword);
+        const bool faulted = ds == canopen::DriveState::kFault || ds == canopen::DriveState::kFaultReactionActive;
+        goal_[i] = faulted ? Goal::kFaultReset : Goal::kDisabled;
+        fault_reset_phase_[i] = 0;
+    }
+    state_.robot_mode = RobotMode::kIdle;
+    Status s = run_until(&FrankaCanArm::none_in_fault, config_.enable_timeout_ns, "recover (fault reset, bit 7 rising edge)");
+    if (!s.ok()) {
+        last_error_ = s.error();
+        state_.current_errors.drive_fault = true;
+        state_.robot_mode = RobotMode::kFault;
+        return s;
+    }
+    // Watch for a while (one heartbeat consumer time and a few cycles) that nothing comes back.
+    const int64_t watch_ns = static_cast<int64_t>(config_.heartbeat_consumer_ms) * 1'000'000 + 5 * config_.sync_period_ns;
+    const int64_t until = bus_->clock().now_ns() + watch_ns;
+    while (bus_->clock().now_ns() < until) {
+        Status c = cycle();
+        if (!c.ok()) return c.error().with_context("recover: the fault came back");
+    }
+    return {};
+}
+
+Status FrankaCanArm::write_command(const JointPositions& command) {
+    if (state_.robot_mode != RobotMode::kMove) {
+        state_.refused_commands++;
+        return Error::make(ErrorCode::kState, "write_command: the arm is in mode '%s', not 'move' (enable() first; after a "
+                           "fault, recover())", robot_mode_name(state_.robot_mode));
+    }
+    for (int j = 0; j < kNumJoints; j++) {
+        if (!std::isfinite(command.q[j])) {
+            state_.refused_commands++;
+            return Error::make(ErrorCode::kInvalidArgument, "write_command: joint %d is not a finite number; target held", j + 1);
+        }
+    }
+    if (limits_) {
+        Status s = limits_->check(command);
+        if (!s.ok()) {
+            state_.refused_commands++;
+            state_.current_errors.joint_position_limits_violation = true;
+            last_error_ = s.error().with_context("write_command refused, target held");
+            return last_error_;
+        }
+    }
+    const double period_s = static_cast<double>(config_.sync_period_ns) * 1e-9;
+    for (int j = 0; j < kNumJoints; j++) {
+        const double step = std::fabs(command.q[j] - target_.q[j]);
+        const double allowed = config_.joints[j].max_velocity_rad_s * period_s;
+        if (step > allowed * (1.0 + 1e-9) + 1e-12) {
+            state_.refused_commands++;
+            last_error_ = Error::make(ErrorCode::kInvalidArgument, "write_command refused, target held: joint %d would move "
+                                      "%.5f rad in one %.3f ms cycle (%.3f rad/s; limit %.3f rad/s)", j + 1, step,
+                                      period_s * 1e3, step / period_s, config_.joints[j].max_velocity_rad_s);
+            return last_error_;
+        }
+    }
+    target_ = command;
+    return {};
+}
+
+Status FrankaCanArm::write_gripper(const GripperCommand& c) {
+    if (!config_.gripper.present) return Error(ErrorCode::kUnsupported, "write_gripper: no gripper configured");
+    if (state_.robot_mode != RobotMode::kMove) {
+        state_.refused_commands++;
+        return Error::make(ErrorCode::kState, "write_gripper: the arm is in mode '%s', not 'move'", robot_mode_name(state_.robot_mode));
+    }
+    if (!std::isfinite(c.width) || !std::isfinite(c.speed) || c.width < 0 || c.width > config_.gripper.max_width_m ||
+        c.speed <= 0 || c.speed > config_.gripper.max_speed_m_s) {
+        state_.refused_commands++;
+        return Error::make(ErrorCode::kInvalidArgument, "write_gripper: width %.4f m (0..%.3f) at %.3f m/s (0..%.3f) refused",
+                           c.width, config_.gripper.max_width_m, c.speed, config_.gripper.max_speed_m_s);
+    }
+    gripper_goal_ = c.width;
+    gripper_speed_ = c.speed;
+    return {};
+}
+
+}  // namespace svla::hal::arm

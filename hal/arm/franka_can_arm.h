@@ -1,0 +1,115 @@
+// svla HAL — the Franka arm over CANopen: 7 CiA 402 joint drives in cyclic synchronous position mode
+// (and the hand as an eighth drive) behind the Arm interface.
+//
+// Each cycle (Arm::cycle): sleep to the period boundary → take in late frames → check heartbeats,
+// EMCY, drive faults, following errors and the bus → stage the controlword of every drive (the
+// CiA 402 step toward its goal: enabled, disabled, quick stop, fault reset) and the targets
+// (encoder counts = rad × counts_per_rad) → RPDOs + SYNC → collect the TPDOs → RobotState.
+// A stop error on any node (heartbeat lost, EMCY, drive fault, following error, missing
+// feedback, bus-off, TX queue full) quick-stops every drive in the same cycle and puts the arm in
+// kFault until recover().
+#pragma once
+
+#include <cstdint>
+
+#include "hal/arm/arm.h"
+#include "hal/arm/can_arm_config.h"
+#include "hal/can/can_bus.h"
+#include "hal/canopen/master.h"
+
+namespace svla::hal::arm {
+
+// Box limits on joint positions (q_min ≤ q ≤ q_max), for JointLimits. The arm's real limits come
+// from hal/arm/franka_limits.h; this class is how they are handed over.
+class PositionBoxLimits final : public JointLimits {
+public:
+    PositionBoxLimits() = default;
+    PositionBoxLimits(const double* q_min, const double* q_max, const char* source);
+    Status check(const JointPositions& command) const override;
+    const double* q_min() const { return q_min_; }
+    const double* q_max() const { return q_max_; }
+
+private:
+    double q_min_[kNumJoints] = {};
+    double q_max_[kNumJoints] = {};
+    const char* source_ = "";
+};
+
+class FrankaCanArm final : public Arm {
+public:
+    FrankaCanArm() = default;
+    FrankaCanArm(const FrankaCanArm&) = delete;
+    FrankaCanArm& operator=(const FrankaCanArm&) = delete;
+
+    // `limits` may be null only in tests of the CAN path itself (then nothing is refused for
+    // position; the per-cycle velocity step check still applies). Not owned.
+    Status init(can::CanBus& bus, const CanArmConfig& config, const JointLimits* limits,
+                const double* q_min = nullptr, const double* q_max = nullptr);
+
+    Status bring_up() override;
+    Status enable() override;
+    Status disable() override;
+    Status recover() override;
+    Status quick_stop() override;
+    Status cycle() override;
+    void read_state(RobotState& state) const override { state = state_; }
+    Status write_command(const JointPositions& command) override;
+    Status write_gripper(const GripperCommand& command) override;
+    Duration cycle_period() const override { return Duration(config_.sync_period_ns); }
+    const Error& last_error() const override { return last_error_; }
+
+    canopen::Master& master() { return master_; }
+    const CanArmConfig& config() const { return config_; }
+
+    // Timing of the cycles so far (simulation figures: SYNC jitter, feedback wait).
+    struct CycleStats {
+        uint64_t cycles = 0;
+        uint64_t overruns = 0;          // boundary already past when cycle() was called
+        int64_t max_sync_jitter_ns = 0; // |SYNC send time − boundary|
+        double sum_sync_jitter_ns = 0;
+        int64_t max_feedback_ns = 0;    // SYNC → last TPDO in
+        uint64_t incomplete_feedback = 0;
+    };
+    const CycleStats& stats() const { return stats_; }
+
+private:
+    enum class Goal : uint8_t { kDisabled, kEnabled, kQuickStop, kFaultReset };
+    int drive_count() const { return master_.node_count(); }
+    bool gripper_index(int i) const { return config_.gripper.present && i == kNumJoints; }
+    // Events since the last look: latches errors, reacts; returns the first new one.
+    Status check_events();
+    void stop_all(const Error& why);
+    void stage_outputs();
+    void update_state();
+    Status run_until(bool (FrankaCanArm::*done)() const, int64_t timeout_ns, const char* what);
+    bool all_enabled() const;
+    bool all_disabled() const;
+    bool none_in_fault() const;
+    Error describe_drives(ErrorCode code, const char* what) const;
+    int32_t to_counts(int i, double value) const;
+
+    can::CanBus* bus_ = nullptr;
+    CanArmConfig config_;
+    canopen::Master master_;
+    const JointLimits* limits_ = nullptr;
+    double q_min_[kNumJoints] = {};
+    double q_max_[kNumJoints] = {};
+    bool have_box_ = false;
+
+    RobotState state_;
+    Goal goal_[canopen::kMaxNodes] = {};
+    int fault_reset_phase_[canopen::kMaxNodes] = {};
+    JointPositions target_;         // last accepted command [rad]
+    JointPositions sent_;           // targets sent with the last SYNC
+    JointPositions sent_before_;    // … and with the SYNC before (what the drives have reached)
+    double gripper_goal_ = 0, gripper_speed_ = 0, gripper_target_ = 0;
+    int64_t next_cycle_ns_ = 0;
+    int64_t start_ns_ = 0;
+    bool started_ = false;
+    uint64_t feedback_history_[2] = {};  // last 100 cycles (bit set: all feedback in)
+    int feedback_pos_ = 0;
+    Error last_error_;
+    CycleStats stats_;
+};
+
+}  // namespace svla::hal::arm
