@@ -6,32 +6,30 @@
 //   arm.enable();                        // CiA 402: 0x06 → 0x07 → 0x0F on every drive, statusword checked
 //   while (running) {
 //       Status s = arm.cycle();          // paces the loop: period boundary, RPDOs + SYNC, then feedback
-//       arm.read_state(state);           // q, dq, tau_J, drive states, errors of this SYNC
+//       arm.read_state(state);           // ArmState: q, dq, tau_J, drive states, errors of this SYNC
 //       arm.write_command(next(state));  // staged; the drives apply it at the next SYNC
 //   }
 //
 // Units are SI (rad, rad/s, Nm, m); the CAN-driven implementation converts encoder counts with a
-// per-joint scale from the configuration. Commands outside the joint position limits are refused
-// by the arm (the last accepted target is held), so a bad command never reaches a drive.
+// per-joint scale from the configuration. Commands outside the joint position limits, or that would
+// move a joint faster than its velocity limit in one cycle, are refused by the arm (the last
+// accepted target is held), so a bad command never reaches a drive. The types are libfranka's
+// (hal/arm/franka_types.h: JointPositions, RobotState); ArmState adds the drives and the bus.
 #pragma once
 
 #include <array>
 #include <chrono>
 #include <cstdint>
 
+#include "hal/arm/franka_types.h"
 #include "kernels/base/status.h"
 
 namespace svla::hal::arm {
 
-constexpr int kNumJoints = 7;
+// Loop bound for the joint arrays (franka_types.h has kNumJoints as a size_t).
+inline constexpr int kJoints = static_cast<int>(kNumJoints);
 
 using Duration = std::chrono::nanoseconds;
-
-// A joint-space position command for one cycle [rad], as libfranka's franka::JointPositions.
-struct JointPositions {
-    std::array<double, kNumJoints> q{};
-};
-
 // A gripper command: go to `width` [m] (0 .. max_width) at no more than `speed` [m/s].
 struct GripperCommand {
     double width = 0.0;
@@ -89,7 +87,7 @@ inline const char* robot_mode_name(RobotMode m) {
 // Errors seen since the last recover() (cf. franka::Errors). Latched: they stay set until recover().
 // Index i of the per-node arrays is joint i (0..6); index 7 is the gripper.
 struct ArmErrors {
-    static constexpr int kNodes = kNumJoints + 1;
+    static constexpr int kNodes = kJoints + 1;
 
     bool heartbeat_lost = false;                       // a node's heartbeat stopped (0x1016 consumer)
     bool communication_constraints_violation = false;  // TPDOs missing for too many SYNCs in a row
@@ -120,17 +118,19 @@ struct GripperState {
     DriveState drive_state = DriveState::kUnknown;
 };
 
-// The state of one SYNC (cf. franka::RobotState). Trivially copyable.
-struct RobotState {
-    std::array<double, kNumJoints> q{};      // measured joint position [rad]          (0x6064)
-    std::array<double, kNumJoints> q_d{};    // target the drives were given [rad]    (0x607A)
-    std::array<double, kNumJoints> dq{};     // measured joint velocity [rad/s]       (0x606C)
-    std::array<double, kNumJoints> tau_J{};  // measured joint torque [Nm]             (0x6077)
+// The state of one SYNC: libfranka's RobotState (franka_types.h) plus what the HAL knows about the
+// drives and the bus. Trivially copyable.
+struct ArmState {
+    // q, dq, tau_J measured (0x6064, 0x606C, 0x6077); q_d, dq_d, ddq_d: the last command sent and its
+    // backward differences; O_T_EE from the measured q (hal/arm/franka_model.h); time_s since bring_up().
+    RobotState robot;
+    // The target the drives followed over the last period (sent with the SYNC before this one):
+    // robot.q − q_followed is the tracking error of this cycle.
+    JointVector q_followed{};
     std::array<DriveState, kNumJoints> drive_state{};
     std::array<uint16_t, kNumJoints> statusword{};  // raw 0x6041 per joint
     GripperState gripper;
 
-    Duration time{0};                 // when the SYNC of this state was sent, since bring_up()
     uint64_t sync_count = 0;          // SYNCs sent since bring_up()
     RobotMode robot_mode = RobotMode::kOff;
     ArmErrors current_errors;
@@ -169,7 +169,7 @@ public:
     // reaction (quick stop of every drive) has already been staged when it returns.
     virtual Status cycle() = 0;
     // A copy of the state of the last cycle.
-    virtual void read_state(RobotState& state) const = 0;
+    virtual void read_state(ArmState& state) const = 0;
     // Stage the joint targets for the next SYNC. Refused (kInvalidArgument, targets held) outside
     // the joint position limits; refused (kState) unless robot_mode is kMove.
     virtual Status write_command(const JointPositions& command) = 0;
@@ -181,13 +181,15 @@ public:
     virtual const Error& last_error() const = 0;
 };
 
-// The joint position limits the arm refuses commands against. A small interface so that the limit
-// source (hal/arm/franka_limits.h, a configuration, a test) stays outside the CAN code.
-class JointLimits {
+// What the arm refuses commands against: joint position limits and the joint velocity a one-cycle
+// step implies. A small interface so that the limit source (hal/arm/franka_limits.h through
+// FrankaLimitCheck, or a test's own) stays outside the CAN code.
+class JointLimitCheck {
 public:
-    virtual ~JointLimits() = default;
-    // ok, or kInvalidArgument naming the joint, the value and the limit.
-    virtual Status check(const JointPositions& command) const = 0;
+    virtual ~JointLimitCheck() = default;
+    // ok, or kInvalidArgument naming the joint, the value and the limit. `previous` is the last
+    // accepted command, dt_s the cycle period.
+    virtual Status check(const JointPositions& command, const JointPositions& previous, double dt_s) const = 0;
 };
 
 }  // namespace svla::hal::arm

@@ -21,17 +21,13 @@ CanArmConfig default_franka_config() {
     CanArmConfig c;
     // 20-bit absolute encoder on each joint's output: 2^20 counts per revolution.
     const double counts_per_rad = 1048576.0 / (2.0 * M_PI);
-    // Franka Panda q̇_max (ROBOT-IO.md §1.2): the fastest a command may move a joint.
-    const double dq_max[kNumJoints] = {2.1750, 2.1750, 2.1750, 2.1750, 2.6100, 2.6100, 2.6100};
-    const double tau_max[kNumJoints] = {87, 87, 87, 87, 12, 12, 12};
-    for (int j = 0; j < kNumJoints; j++) {
+    for (int j = 0; j < kJoints; j++) {
         JointDriveConfig& d = c.joints[j];
         std::snprintf(d.name, sizeof d.name, "joint%d", j + 1);
         d.node_id = static_cast<uint8_t>(j + 1);
         d.counts_per_rad = counts_per_rad;
         d.velocity_counts_per_rad_s = counts_per_rad;
-        d.rated_torque_nm = tau_max[j];
-        d.max_velocity_rad_s = dq_max[j];
+        d.rated_torque_nm = panda::kJointLimits.tau_max[j];  // the drive's rated torque = τ_max of the joint
     }
     c.gripper.present = true;
     c.n_rpdo = 1;
@@ -245,7 +241,7 @@ bool read_config(Reader& r, const YAML::Node& root, CanArmConfig& c) {
         if (k == "joints") {
             if (!v.IsSequence()) return r.fail(v, "joints: expected a list of %s joints", "7");
             for (const YAML::Node& item : v) {
-                if (joints_seen >= kNumJoints) return r.fail(item, "joints: more than %s", "7");
+                if (joints_seen >= kJoints) return r.fail(item, "joints: more than %s", "7");
                 JointDriveConfig& d = c.joints[joints_seen];
                 bool have_scale = false, have_vscale = false;
                 double counts_per_rev = 0, gear = 1;
@@ -262,7 +258,6 @@ bool read_config(Reader& r, const YAML::Node& root, CanArmConfig& c) {
                             return r.number(jv, "following_error_window_rad", d.following_error_window_rad);
                         if (jk == "following_error_timeout_ms")
                             return r.integer_as(jv, "following_error_timeout_ms", 0, 65535, d.following_error_timeout_ms);
-                        if (jk == "max_velocity_rad_s") return r.number(jv, "max_velocity_rad_s", d.max_velocity_rad_s);
                         return false;
                     }))
                     return false;
@@ -271,7 +266,7 @@ bool read_config(Reader& r, const YAML::Node& root, CanArmConfig& c) {
                 if (d.counts_per_rad <= 0) return r.fail(item, "joint %s: counts_per_rad must be positive", d.name);
                 joints_seen++;
             }
-            if (joints_seen != kNumJoints) return r.fail(v, "joints: expected 7 joints, got %s", std::to_string(joints_seen).c_str());
+            if (joints_seen != kJoints) return r.fail(v, "joints: expected 7 joints, got %s", std::to_string(joints_seen).c_str());
             return true;
         }
         if (k == "gripper") {
@@ -337,7 +332,7 @@ int frame_bits(int bytes) { return 8 * bytes + 44 + (34 + 8 * bytes - 1) / 4; } 
 
 double bus_load(const CanArmConfig& c) {
     if (c.bitrate == 0) return 0.0;
-    const int nodes = kNumJoints + (c.gripper.present ? 1 : 0);
+    const int nodes = kJoints + (c.gripper.present ? 1 : 0);
     double bits = frame_bits(0);  // SYNC
     for (int k = 0; k < c.n_rpdo; k++) bits += nodes * frame_bits(c.rpdo[k].mapping.bytes());
     for (int k = 0; k < c.n_tpdo; k++) bits += nodes * frame_bits(c.tpdo[k].mapping.bytes());
@@ -348,7 +343,7 @@ double bus_load(const CanArmConfig& c) {
 
 Status validate_can_arm_config(const CanArmConfig& c) {
     bool used[canopen::kMaxNodeId + 1] = {};
-    for (int j = 0; j < kNumJoints; j++) {
+    for (int j = 0; j < kJoints; j++) {
         const JointDriveConfig& d = c.joints[j];
         if (d.node_id < 1 || d.node_id > canopen::kMaxNodeId)
             return Error::make(ErrorCode::kInvalidArgument, "joint %d: node id %u (1..127)", j + 1, d.node_id);
@@ -356,9 +351,9 @@ Status validate_can_arm_config(const CanArmConfig& c) {
         used[d.node_id] = true;
         if (!(d.counts_per_rad > 0) || !(d.velocity_counts_per_rad_s > 0))
             return Error::make(ErrorCode::kInvalidArgument, "%s: encoder scales must be positive", d.name);
-        if (!(d.max_velocity_rad_s > 0) || !(d.rated_torque_nm > 0) || !(d.following_error_window_rad > 0))
-            return Error::make(ErrorCode::kInvalidArgument, "%s: velocity limit, rated torque and following error window "
-                               "must be positive", d.name);
+        if (!(d.rated_torque_nm > 0) || !(d.following_error_window_rad > 0))
+            return Error::make(ErrorCode::kInvalidArgument, "%s: rated torque and following error window must be positive",
+                               d.name);
         // Position targets are i32 counts: ±π·(a few turns) must fit.
         if (d.counts_per_rad * 4 * M_PI > 2147483647.0)
             return Error::make(ErrorCode::kInvalidArgument, "%s: %.0f counts/rad overflows 32-bit positions", d.name,
@@ -390,7 +385,7 @@ Status validate_can_arm_config(const CanArmConfig& c) {
     return {};
 }
 
-canopen::MasterConfig make_master_config(const CanArmConfig& c, const double* q_min, const double* q_max) {
+canopen::MasterConfig make_master_config(const CanArmConfig& c, const JointLimits* drive_limits) {
     using namespace canopen;
     MasterConfig m;
     m.sync_period_ns = c.sync_period_ns;
@@ -418,17 +413,16 @@ canopen::MasterConfig make_master_config(const CanArmConfig& c, const double* q_
         n.add_init(od402::kFollowingErrorTimeOut, 0, 2, fe_timeout_ms);
     };
     m.n_nodes = 0;
-    for (int j = 0; j < kNumJoints; j++) {
+    for (int j = 0; j < kJoints; j++) {
         const JointDriveConfig& d = c.joints[j];
         NodeSetup& n = m.nodes[m.n_nodes++];
         common(n, d.node_id, d.name, d.following_error_window_rad * d.counts_per_rad, d.following_error_timeout_ms);
-        if (q_min && q_max) {
-            // Written max first when it grows past the old min and vice versa would need care;
-            // a fresh drive allows the full range, so min then max always works.
+        if (drive_limits) {
+            // A drive just reset allows its full range, so writing min then max always works.
             n.add_init(od402::kSoftwarePositionLimit, 1, 4,
-                       static_cast<uint32_t>(static_cast<int32_t>(std::floor(q_min[j] * d.counts_per_rad))));
+                       static_cast<uint32_t>(static_cast<int32_t>(std::floor(drive_limits->q_min[j] * d.counts_per_rad))));
             n.add_init(od402::kSoftwarePositionLimit, 2, 4,
-                       static_cast<uint32_t>(static_cast<int32_t>(std::ceil(q_max[j] * d.counts_per_rad))));
+                       static_cast<uint32_t>(static_cast<int32_t>(std::ceil(drive_limits->q_max[j] * d.counts_per_rad))));
         }
     }
     if (c.gripper.present) {

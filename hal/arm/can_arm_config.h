@@ -7,6 +7,7 @@
 #include <cstdint>
 
 #include "hal/arm/arm.h"
+#include "hal/arm/franka_limits.h"
 #include "hal/canopen/master.h"
 #include "hal/canopen/pdo.h"
 
@@ -20,7 +21,6 @@ struct JointDriveConfig {
     double rated_torque_nm = 87.0;        // 0x6076; 0x6077 is per mille of it
     double following_error_window_rad = 0.05;   // 0x6065
     uint16_t following_error_timeout_ms = 10;   // 0x6066
-    double max_velocity_rad_s = 2.0;      // commands implying more are refused (one-cycle step)
 };
 
 struct GripperDriveConfig {
@@ -28,8 +28,8 @@ struct GripperDriveConfig {
     char name[16] = "gripper";
     uint8_t node_id = 8;
     double counts_per_m = 1e6;   // 1 count = 1 µm
-    double max_width_m = 0.08;   // Franka Hand: two fingers of 0 .. 0.04 m (franka_hand.xacro)
-    double max_speed_m_s = 0.2;  // URDF finger joint velocity limit
+    double max_width_m = kHandMaxWidth;              // Franka Hand: two fingers of 0 .. 0.04 m
+    double max_speed_m_s = kHandFingerMaxVelocity;   // opening speed; the URDF finger limit (conservative)
     double following_error_window_m = 0.005;
 };
 
@@ -72,7 +72,7 @@ double bus_load(const CanArmConfig& c);
 
 // The CANopen master's view: nodes, PDOs, the SDO writes of bring-up (CSP mode, 0x60C2 = SYNC
 // period, 0x1006, quick stop option, following error window/time-out, software position limits).
-// q_min/q_max (may be null) become 0x607D on each joint drive.
-canopen::MasterConfig make_master_config(const CanArmConfig& c, const double* q_min, const double* q_max);
+// `drive_limits` (may be null) become each joint drive's software position limits 0x607D.
+canopen::MasterConfig make_master_config(const CanArmConfig& c, const JointLimits* drive_limits);
 
 }  // namespace svla::hal::arm

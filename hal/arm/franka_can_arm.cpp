@@ -11,44 +11,18 @@ using canopen::DriveGoal;
 using canopen::NodeStatus;
 
 // ---------------------------------------------------------------------------------------------
-// PositionBoxLimits
-
-PositionBoxLimits::PositionBoxLimits(const double* q_min, const double* q_max, const char* source) : source_(source) {
-    for (int j = 0; j < kNumJoints; j++) {
-        q_min_[j] = q_min[j];
-        q_max_[j] = q_max[j];
-    }
-}
-
-Status PositionBoxLimits::check(const JointPositions& c) const {
-    for (int j = 0; j < kNumJoints; j++) {
-        const double q = c.q[j];
-        if (!std::isfinite(q))
-            return Error::make(ErrorCode::kInvalidArgument, "joint %d: command is not a finite number", j + 1);
-        if (q < q_min_[j] || q > q_max_[j])
-            return Error::make(ErrorCode::kInvalidArgument, "joint %d: command %.4f rad outside [%.4f, %.4f] (%s)", j + 1, q,
-                               q_min_[j], q_max_[j], source_);
-    }
-    return {};
-}
-
-// ---------------------------------------------------------------------------------------------
 // Set-up
 
-Status FrankaCanArm::init(can::CanBus& bus, const CanArmConfig& config, const JointLimits* limits, const double* q_min,
-                          const double* q_max) {
+Status FrankaCanArm::init(can::CanBus& bus, const CanArmConfig& config, RobotModel model, const JointLimitCheck* check) {
     SVLA_TRY(validate_can_arm_config(config));
     bus_ = &bus;
     config_ = config;
-    limits_ = limits;
-    have_box_ = q_min && q_max;
-    for (int j = 0; j < kNumJoints && have_box_; j++) {
-        q_min_[j] = q_min[j];
-        q_max_[j] = q_max[j];
-    }
-    canopen::MasterConfig mc = make_master_config(config, have_box_ ? q_min_ : nullptr, have_box_ ? q_max_ : nullptr);
+    model_ = FrankaModel(model);
+    franka_check_ = FrankaLimitCheck(model);
+    check_ = check ? check : &franka_check_;
+    canopen::MasterConfig mc = make_master_config(config, &joint_limits(model));
     SVLA_TRY(master_.init(bus, mc));
-    state_ = RobotState{};
+    state_ = ArmState{};
     state_.gripper.present = config.gripper.present;
     state_.gripper.max_width = config.gripper.max_width_m;
     for (int i = 0; i < canopen::kMaxNodes; i++) {
@@ -84,7 +58,7 @@ Status FrankaCanArm::bring_up() {
     state_.robot_mode = RobotMode::kIdle;
     // A few cycles so that the state holds real feedback before anybody looks at it.
     for (int k = 0; k < 3; k++) SVLA_TRY(cycle());
-    for (int j = 0; j < kNumJoints; j++) target_.q[j] = sent_.q[j] = sent_before_.q[j] = state_.q[j];
+    for (int j = 0; j < kJoints; j++) target_.q[j] = sent_.q[j] = sent_before_.q[j] = state_.robot.q[j];
     gripper_goal_ = gripper_target_ = state_.gripper.width;
     return {};
 }
@@ -204,7 +178,7 @@ void FrankaCanArm::stage_outputs() {
                                goal_[i] == Goal::kEnabled;
         if (gripper_index(i)) {
             n.pd.target_position = following ? to_counts(i, gripper_target_) : n.pd.position_actual_value;
-        } else if (i < kNumJoints) {
+        } else if (i < kJoints) {
             // Not following (enabling, stopping, faulted): hold where the joint is, so that the
             // moment the drive is enabled nothing jumps.
             n.pd.target_position = following ? to_counts(i, target_.q[i]) : n.pd.position_actual_value;
@@ -213,7 +187,8 @@ void FrankaCanArm::stage_outputs() {
 }
 
 void FrankaCanArm::update_state() {
-    RobotState& s = state_;
+    ArmState& s = state_;
+    RobotState& r = s.robot;
     for (int i = 0; i < drive_count(); i++) {
         const NodeStatus& n = master_.node(i);
         const canopen::DriveState ds = canopen::decode_statusword(n.pd.statusword);
@@ -223,17 +198,19 @@ void FrankaCanArm::update_state() {
             s.gripper.drive_state = ds;
             continue;
         }
-        if (i >= kNumJoints) continue;
+        if (i >= kJoints) continue;
         const JointDriveConfig& d = config_.joints[i];
-        s.q[i] = n.pd.position_actual_value / d.counts_per_rad;
-        s.dq[i] = n.pd.velocity_actual_value / d.velocity_counts_per_rad_s;
-        s.tau_J[i] = n.pd.torque_actual_value * 1e-3 * d.rated_torque_nm;
+        r.q[i] = n.pd.position_actual_value / d.counts_per_rad;
+        r.dq[i] = n.pd.velocity_actual_value / d.velocity_counts_per_rad_s;
+        r.tau_J[i] = n.pd.torque_actual_value * 1e-3 * d.rated_torque_nm;
         s.drive_state[i] = ds;
         s.statusword[i] = n.pd.statusword;
-        s.q_d[i] = sent_before_.q[i];
+        s.q_followed[i] = sent_before_.q[i];
     }
+    r.q_d = sent_.q;
+    r.O_T_EE = to_pose16(model_.forward(to_vector7(r.q)));
     s.sync_count = master_.sync_count();
-    s.time = Duration(master_.last_sync_ns() - start_ns_);
+    r.time_s = static_cast<double>(master_.last_sync_ns() - start_ns_) * 1e-9;
     int ok = 0;
     for (uint64_t w : feedback_history_) ok += __builtin_popcountll(w);
     const uint64_t cycles = stats_.cycles < 100 ? stats_.cycles : 100;
@@ -269,8 +246,14 @@ Status FrankaCanArm::cycle() {
             }
         } else {
             sent_before_ = sent_;
-            for (int j = 0; j < kNumJoints; j++)
+            const double period_s = static_cast<double>(period) * 1e-9;
+            for (int j = 0; j < kJoints; j++) {
                 sent_.q[j] = master_.node(j).pd.target_position / config_.joints[j].counts_per_rad;
+                // libfranka's q_d, dq_d, ddq_d: the command and its backward differences.
+                const double dq = (sent_.q[j] - sent_before_.q[j]) / period_s;
+                state_.robot.ddq_d[j] = (dq - dq_sent_[j]) / period_s;
+                state_.robot.dq_d[j] = dq_sent_[j] = dq;
+            }
             const int64_t jitter = std::llabs(master_.last_sync_ns() - boundary);
             if (jitter > stats_.max_sync_jitter_ns) stats_.max_sync_jitter_ns = jitter;
             stats_.sum_sync_jitter_ns += static_cast<double>(jitter);
@@ -363,7 +346,8 @@ Status FrankaCanArm::enable() {
         }
         return s;
     }
-    for (int j = 0; j < kNumJoints; j++) target_.q[j] = state_.q[j];
+    for (int j = 0; j < kJoints; j++) target_.q[j] = state_.robot.q[j];
+    dq_sent_ = JointVector{};
     gripper_goal_ = gripper_target_ = state_.gripper.width;
     gripper_speed_ = 0;
     state_.robot_mode = RobotMode::kMove;
@@ -424,32 +408,18 @@ Status FrankaCanArm::write_command(const JointPositions& command) {
         return Error::make(ErrorCode::kState, "write_command: the arm is in mode '%s', not 'move' (enable() first; after a "
                            "fault, recover())", robot_mode_name(state_.robot_mode));
     }
-    for (int j = 0; j < kNumJoints; j++) {
+    for (int j = 0; j < kJoints; j++) {
         if (!std::isfinite(command.q[j])) {
             state_.refused_commands++;
             return Error::make(ErrorCode::kInvalidArgument, "write_command: joint %d is not a finite number; target held", j + 1);
         }
     }
-    if (limits_) {
-        Status s = limits_->check(command);
-        if (!s.ok()) {
-            state_.refused_commands++;
-            state_.current_errors.joint_position_limits_violation = true;
-            last_error_ = s.error().with_context("write_command refused, target held");
-            return last_error_;
-        }
-    }
-    const double period_s = static_cast<double>(config_.sync_period_ns) * 1e-9;
-    for (int j = 0; j < kNumJoints; j++) {
-        const double step = std::fabs(command.q[j] - target_.q[j]);
-        const double allowed = config_.joints[j].max_velocity_rad_s * period_s;
-        if (step > allowed * (1.0 + 1e-9) + 1e-12) {
-            state_.refused_commands++;
-            last_error_ = Error::make(ErrorCode::kInvalidArgument, "write_command refused, target held: joint %d would move "
-                                      "%.5f rad in one %.3f ms cycle (%.3f rad/s; limit %.3f rad/s)", j + 1, step,
-                                      period_s * 1e3, step / period_s, config_.joints[j].max_velocity_rad_s);
-            return last_error_;
-        }
+    Status s = check_->check(command, target_, static_cast<double>(config_.sync_period_ns) * 1e-9);
+    if (!s.ok()) {
+        state_.refused_commands++;
+        state_.current_errors.joint_position_limits_violation = true;
+        last_error_ = s.error().with_context("write_command refused, target held");
+        return last_error_;
     }
     target_ = command;
     return {};

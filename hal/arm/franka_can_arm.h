@@ -14,26 +14,12 @@
 
 #include "hal/arm/arm.h"
 #include "hal/arm/can_arm_config.h"
+#include "hal/arm/franka_limit_check.h"
+#include "hal/arm/franka_model.h"
 #include "hal/can/can_bus.h"
 #include "hal/canopen/master.h"
 
 namespace svla::hal::arm {
-
-// Box limits on joint positions (q_min ≤ q ≤ q_max), for JointLimits. The arm's real limits come
-// from hal/arm/franka_limits.h; this class is how they are handed over.
-class PositionBoxLimits final : public JointLimits {
-public:
-    PositionBoxLimits() = default;
-    PositionBoxLimits(const double* q_min, const double* q_max, const char* source);
-    Status check(const JointPositions& command) const override;
-    const double* q_min() const { return q_min_; }
-    const double* q_max() const { return q_max_; }
-
-private:
-    double q_min_[kNumJoints] = {};
-    double q_max_[kNumJoints] = {};
-    const char* source_ = "";
-};
 
 class FrankaCanArm final : public Arm {
 public:
@@ -41,10 +27,10 @@ public:
     FrankaCanArm(const FrankaCanArm&) = delete;
     FrankaCanArm& operator=(const FrankaCanArm&) = delete;
 
-    // `limits` may be null only in tests of the CAN path itself (then nothing is refused for
-    // position; the per-cycle velocity step check still applies). Not owned.
-    Status init(can::CanBus& bus, const CanArmConfig& config, const JointLimits* limits,
-                const double* q_min = nullptr, const double* q_max = nullptr);
+    // `model` picks the limits: commands are checked against FrankaLimitCheck(model) (or `check`,
+    // when given; not owned), the drives get the documented position limits as 0x607D.
+    Status init(can::CanBus& bus, const CanArmConfig& config, RobotModel model = RobotModel::kPanda,
+                const JointLimitCheck* check = nullptr);
 
     Status bring_up() override;
     Status enable() override;
@@ -52,7 +38,7 @@ public:
     Status recover() override;
     Status quick_stop() override;
     Status cycle() override;
-    void read_state(RobotState& state) const override { state = state_; }
+    void read_state(ArmState& state) const override { state = state_; }
     Status write_command(const JointPositions& command) override;
     Status write_gripper(const GripperCommand& command) override;
     Duration cycle_period() const override { return Duration(config_.sync_period_ns); }
@@ -75,7 +61,7 @@ public:
 private:
     enum class Goal : uint8_t { kDisabled, kEnabled, kQuickStop, kFaultReset };
     int drive_count() const { return master_.node_count(); }
-    bool gripper_index(int i) const { return config_.gripper.present && i == kNumJoints; }
+    bool gripper_index(int i) const { return config_.gripper.present && i == kJoints; }
     // Events since the last look: latches errors, reacts; returns the first new one.
     Status check_events();
     void stop_all(const Error& why);
@@ -91,17 +77,17 @@ private:
     can::CanBus* bus_ = nullptr;
     CanArmConfig config_;
     canopen::Master master_;
-    const JointLimits* limits_ = nullptr;
-    double q_min_[kNumJoints] = {};
-    double q_max_[kNumJoints] = {};
-    bool have_box_ = false;
+    FrankaModel model_;
+    FrankaLimitCheck franka_check_;
+    const JointLimitCheck* check_ = nullptr;
 
-    RobotState state_;
+    ArmState state_;
     Goal goal_[canopen::kMaxNodes] = {};
     int fault_reset_phase_[canopen::kMaxNodes] = {};
     JointPositions target_;         // last accepted command [rad]
     JointPositions sent_;           // targets sent with the last SYNC
     JointPositions sent_before_;    // … and with the SYNC before (what the drives have reached)
+    JointVector dq_sent_{};         // backward difference of the sent targets
     double gripper_goal_ = 0, gripper_speed_ = 0, gripper_target_ = 0;
     int64_t next_cycle_ns_ = 0;
     int64_t start_ns_ = 0;

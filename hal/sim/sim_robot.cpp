@@ -9,24 +9,22 @@ namespace svla::hal::sim {
 
 using can::CanFrame;
 
-SimRobotConfig sim_robot_config(const arm::CanArmConfig& c, const arm::JointPositions& start, const double* q_min,
-                                const double* q_max, double gripper_width) {
+SimRobotConfig sim_robot_config(const arm::CanArmConfig& c, const arm::JointPositions& start,
+                                const arm::JointLimits& limits, double gripper_width) {
     // Rough link inertias seen by each joint [kg·m²] (for the torque estimate; no gravity model).
     static const double kInertia[arm::kNumJoints] = {1.0, 1.0, 0.6, 0.6, 0.15, 0.15, 0.05};
     SimRobotConfig r;
     r.n_drives = 0;
-    for (int j = 0; j < arm::kNumJoints; j++) {
+    for (int j = 0; j < arm::kJoints; j++) {
         const arm::JointDriveConfig& d = c.joints[j];
         SimDriveConfig& s = r.drives[r.n_drives++];
         s.node_id = d.node_id;
         std::snprintf(s.name, sizeof s.name, "%s", d.name);
         s.counts_per_unit = d.counts_per_rad;
         s.initial_position = static_cast<int32_t>(std::lround(start.q[j] * d.counts_per_rad));
-        if (q_min && q_max) {
-            s.position_min = static_cast<int32_t>(std::floor(q_min[j] * d.counts_per_rad));
-            s.position_max = static_cast<int32_t>(std::ceil(q_max[j] * d.counts_per_rad));
-        }
-        s.max_velocity = d.max_velocity_rad_s * 1.25;  // the drive allows a little more than a command may ask
+        s.position_min = static_cast<int32_t>(std::floor(limits.q_min[j] * d.counts_per_rad));
+        s.position_max = static_cast<int32_t>(std::ceil(limits.q_max[j] * d.counts_per_rad));
+        s.max_velocity = limits.dq_max[j] * 1.25;
         s.max_acceleration = 50.0;
         s.inertia = kInertia[j];
         s.rated_torque = d.rated_torque_nm;

@@ -25,10 +25,10 @@ struct SimRobotConfig {
 };
 
 // Simulated drives that match an arm configuration: node ids and encoder scales from `c`, joints
-// starting at `start` [rad], software position limits q_min/q_max [rad] (may be null), the hand
-// (if configured) at `gripper_width` [m].
-SimRobotConfig sim_robot_config(const arm::CanArmConfig& c, const arm::JointPositions& start, const double* q_min,
-                                const double* q_max, double gripper_width = 0.04);
+// starting at `start` [rad], position limits and velocity limits (×1.25: a drive allows a little
+// more than a command may ask) from `limits`, the hand (if configured) at `gripper_width` [m].
+SimRobotConfig sim_robot_config(const arm::CanArmConfig& c, const arm::JointPositions& start,
+                                const arm::JointLimits& limits, double gripper_width = 0.04);
 
 class SimRobot final : public can::SimProcess {
 public:

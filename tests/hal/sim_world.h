@@ -1,0 +1,105 @@
+// svla tests — a whole simulated CAN world in one process, on a SimClock: a SimBus, the arm's master
+// endpoint, one endpoint per simulated drive (separate controllers, as on a real bus), a sniffer
+// endpoint for candump logs, the SimRobot (7 joints + hand), the fault injector, and the
+// FrankaCanArm under test, configured from hal/arm/config/franka_sim.yaml.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "hal/arm/can_arm_config.h"
+#include "hal/arm/franka_can_arm.h"
+#include "hal/can/candump.h"
+#include "hal/can/sim_bus.h"
+#include "hal/sim/fault_injector.h"
+#include "hal/sim/sim_robot.h"
+#include "tests/support/test_paths.h"
+
+namespace svla::test {
+
+// Franka's "ready" pose (franka_ros / libfranka examples), well inside the Panda limits.
+inline hal::arm::JointPositions ready_pose() {
+    hal::arm::JointPositions p;
+    p.q = {0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398};
+    return p;
+}
+
+inline std::string sim_config_path() { return repo_root() + "/hal/arm/config/franka_sim.yaml"; }
+
+inline hal::arm::CanArmConfig load_sim_config() {
+    auto c = hal::arm::load_can_arm_config(sim_config_path().c_str());
+    EXPECT_TRUE(c.ok()) << c.message();
+    return c.ok() ? *c : hal::arm::default_franka_config();
+}
+
+struct SimWorld {
+    static constexpr int kMaxDrives = hal::sim::SimRobotConfig::kMaxDrives;
+
+    hal::can::SimClock clock{20'000};
+    hal::can::SimBus bus;
+    hal::can::SimBusEndpoint master_ep;
+    hal::can::SimBusEndpoint drive_ep[kMaxDrives];
+    hal::can::SimBusEndpoint sniffer_ep;
+    hal::arm::CanArmConfig config;
+    hal::sim::SimRobot robot;
+    hal::sim::FaultInjector faults{robot, &bus};
+    hal::arm::FrankaCanArm arm;
+    hal::can::CandumpWriter log;
+    hal::can::BusRecorder recorder{sniffer_ep, log};
+    bool recording = false;
+
+    // Builds everything; the robot is powered on at t = 0. With log_path, a sniffer writes every
+    // frame on the bus to a candump log.
+    Status setup(const hal::arm::CanArmConfig& cfg, const hal::can::SimBusConfig& bus_cfg = {},
+                 const char* log_path = nullptr, hal::arm::JointPositions start = ready_pose()) {
+        config = cfg;
+        SVLA_TRY(bus.create(clock, bus_cfg));
+        SVLA_TRY(bus.open_endpoint(master_ep, "sim0"));
+        hal::sim::SimRobotConfig rc = hal::sim::sim_robot_config(cfg, start, hal::arm::panda::kJointLimits);
+        hal::can::CanBus* eps[kMaxDrives];
+        for (int i = 0; i < rc.n_drives; i++) {
+            SVLA_TRY(bus.open_endpoint(drive_ep[i], "sim0"));
+            eps[i] = &drive_ep[i];
+        }
+        if (log_path) {
+            SVLA_TRY(bus.open_endpoint(sniffer_ep, "sim0"));
+            SVLA_TRY(sniffer_ep.set_error_mask(hal::can::err::kAll));
+            SVLA_TRY(log.open(log_path));
+            clock.add_process(&recorder);
+            recording = true;
+        }
+        SVLA_TRY(robot.init(rc, eps, rc.n_drives));
+        clock.add_process(&robot);
+        robot.power_on();
+        SVLA_TRY(arm.init(master_ep, cfg, hal::arm::RobotModel::kPanda));
+        return {};
+    }
+    Status setup_default(const char* log_path = nullptr) { return setup(load_sim_config(), {}, log_path); }
+
+    // Endpoint index of drive i on the SimBus (for bus-level faults).
+    int drive_endpoint(int i) const { return drive_ep[i].index(); }
+    int drive_index_of_node(int node) {
+        for (int i = 0; i < robot.drive_count(); i++)
+            if (robot.drive(i).node_id() == node) return i;
+        return -1;
+    }
+    // Runs `n` arm cycles, failing the test on the first error.
+    void cycles(int n) {
+        for (int k = 0; k < n; k++) {
+            Status s = arm.cycle();
+            ASSERT_TRUE(s.ok()) << "cycle " << k << ": " << s.message();
+        }
+    }
+    hal::arm::ArmState state() const {
+        hal::arm::ArmState s;
+        arm.read_state(s);
+        return s;
+    }
+    ~SimWorld() {
+        clock.remove_process(&robot);
+        if (recording) clock.remove_process(&recorder);
+    }
+};
+
+}  // namespace svla::test
