@@ -381,6 +381,7 @@ void SimDrive::on_sync(int64_t now, can::CanBus& out) {
     }
     update_actual_values();
     update_statusword();
+    pos_at_sync_ = pos_;
     for (int k = 0; k < kMaxPdos; k++) {
         if (!pdo_valid(true, k) || tpdo_mapping_[k].count == 0) continue;
         const uint8_t type = tpdo_type_[k];

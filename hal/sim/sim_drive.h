@@ -93,7 +93,8 @@ public:
     uint16_t statusword() const { return statusword_; }
     int32_t position() const { return position_actual_; }
     int32_t target() const { return target_position_; }
-    double position_exact() const { return pos_; }  // [counts], unquantised
+    double position_exact() const { return pos_; }  // [counts], unquantised, now
+    double position_at_last_sync() const { return pos_at_sync_; }  // [counts], what the TPDOs sampled
     uint16_t error_code() const { return error_code_; }
     uint64_t syncs_seen() const { return syncs_; }
     uint32_t malformed_frames() const { return malformed_; }
@@ -194,6 +195,7 @@ private:
     int64_t last_sync_ns_ = 0;
     uint64_t syncs_ = 0;
     double pos_ = 0.0;   // [counts]
+    double pos_at_sync_ = 0.0;
     double vel_ = 0.0;   // [counts/s]
     double acc_ = 0.0;   // [counts/s²]
     double from_target_ = 0.0;  // interpolation: previous and current latched targets [counts]
