@@ -303,21 +303,24 @@ bool FrankaCanArm::none_in_fault() const {
     return true;
 }
 
-Error FrankaCanArm::describe_drives(ErrorCode code, const char* what) const {
+Error FrankaCanArm::describe_drives(ErrorCode code, const char* what, DriveState want) const {
     char list[200] = {};
     size_t used = 0;
     for (int i = 0; i < drive_count(); i++) {
         const NodeStatus& n = master_.node(i);
-        const int w = std::snprintf(list + used, sizeof list - used, "%s%s %s (0x%04X)", used ? ", " : "",
-                                    master_.setup(i).name, drive_state_name(canopen::decode_statusword(n.pd.statusword)),
-                                    n.pd.statusword);
+        const DriveState ds = canopen::decode_statusword(n.pd.statusword);
+        if (ds == want) continue;
+        const int w = std::snprintf(list + used, sizeof list - used, "%s%s in %s (statusword 0x%04X, error 0x%04X)",
+                                    used ? ", " : "", master_.setup(i).name, drive_state_name(ds), n.pd.statusword,
+                                    n.last_emcy.code);
         if (w < 0 || static_cast<size_t>(w) >= sizeof list - used) break;
         used += static_cast<size_t>(w);
     }
     return Error::make(code, "%s: %s", what, list);
 }
 
-Status FrankaCanArm::run_until(bool (FrankaCanArm::*done)() const, int64_t timeout_ns, const char* what) {
+Status FrankaCanArm::run_until(bool (FrankaCanArm::*done)() const, int64_t timeout_ns, const char* what,
+                               DriveState want) {
     const int64_t deadline = bus_->clock().now_ns() + timeout_ns;
     for (;;) {
         Status s = cycle();
@@ -326,7 +329,7 @@ Status FrankaCanArm::run_until(bool (FrankaCanArm::*done)() const, int64_t timeo
         if (bus_->clock().now_ns() >= deadline) {
             char w[96];
             std::snprintf(w, sizeof w, "%s: not done within %lld ms", what, static_cast<long long>(timeout_ns / 1'000'000));
-            return describe_drives(ErrorCode::kTimeout, w);
+            return describe_drives(ErrorCode::kTimeout, w, want);
         }
     }
 }
@@ -337,7 +340,8 @@ Status FrankaCanArm::enable() {
         return Error::make(ErrorCode::kState, "enable: errors are latched, recover() first (last: %s)", last_error_.message());
     for (int i = 0; i < drive_count(); i++) goal_[i] = Goal::kEnabled;
     state_.robot_mode = RobotMode::kEnabling;
-    Status s = run_until(&FrankaCanArm::all_enabled, config_.enable_timeout_ns, "enable (0x06 → 0x07 → 0x0F)");
+    Status s = run_until(&FrankaCanArm::all_enabled, config_.enable_timeout_ns, "enable (0x06 → 0x07 → 0x0F)",
+                         DriveState::kOperationEnabled);
     if (!s.ok()) {
         last_error_ = s.error();
         if (state_.robot_mode == RobotMode::kEnabling) {
@@ -359,7 +363,7 @@ Status FrankaCanArm::disable() {
     for (int i = 0; i < drive_count(); i++)
         if (goal_[i] != Goal::kFaultReset) goal_[i] = Goal::kDisabled;
     if (state_.robot_mode != RobotMode::kFault) state_.robot_mode = RobotMode::kIdle;
-    Status s = run_until(&FrankaCanArm::all_disabled, config_.enable_timeout_ns, "disable");
+    Status s = run_until(&FrankaCanArm::all_disabled, config_.enable_timeout_ns, "disable", DriveState::kSwitchOnDisabled);
     if (!s.ok()) last_error_ = s.error();
     return s;
 }
@@ -385,7 +389,8 @@ Status FrankaCanArm::recover() {
         fault_reset_phase_[i] = 0;
     }
     state_.robot_mode = RobotMode::kIdle;
-    Status s = run_until(&FrankaCanArm::none_in_fault, config_.enable_timeout_ns, "recover (fault reset, bit 7 rising edge)");
+    Status s = run_until(&FrankaCanArm::none_in_fault, config_.enable_timeout_ns, "recover (fault reset, bit 7 rising edge)",
+                         DriveState::kSwitchOnDisabled);
     if (!s.ok()) {
         last_error_ = s.error();
         state_.current_errors.drive_fault = true;

@@ -67,11 +67,12 @@ private:
     void stop_all(const Error& why);
     void stage_outputs();
     void update_state();
-    Status run_until(bool (FrankaCanArm::*done)() const, int64_t timeout_ns, const char* what);
+    // Cycles until done() or the time-out; on time-out the error lists the drives not in `want`.
+    Status run_until(bool (FrankaCanArm::*done)() const, int64_t timeout_ns, const char* what, DriveState want);
     bool all_enabled() const;
     bool all_disabled() const;
     bool none_in_fault() const;
-    Error describe_drives(ErrorCode code, const char* what) const;
+    Error describe_drives(ErrorCode code, const char* what, DriveState want) const;
     int32_t to_counts(int i, double value) const;
 
     can::CanBus* bus_ = nullptr;

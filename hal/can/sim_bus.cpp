@@ -307,6 +307,12 @@ Status SimBus::inject_error_frame(int endpoint, const CanFrame& error_frame) {
     return {};
 }
 
+Status SimBus::set_bitrate(uint32_t bitrate) {
+    if (!shared_) return Error(ErrorCode::kState, "SimBus: not open");
+    shared_->config.bitrate = bitrate;
+    return {};
+}
+
 Status SimBus::inject_raw(const CanFrame& f) {
     if (!shared_) return Error(ErrorCode::kState, "SimBus: not open");
     CanFrame g = f;

@@ -121,6 +121,8 @@ public:
     Status restart(int endpoint);
     // Delivers an error frame to one endpoint (-1: all), e.g. error passive or ACK errors.
     Status inject_error_frame(int endpoint, const CanFrame& error_frame);
+    // Changes the wire's bitrate (0: frames take no wire time) for every endpoint, from now on.
+    Status set_bitrate(uint32_t bitrate);
     // Puts a raw frame on the wire as if sent by no endpoint: every endpoint sees it, even a frame
     // a real controller would have refused (used to test malformed traffic).
     Status inject_raw(const CanFrame& f);

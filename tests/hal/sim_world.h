@@ -33,12 +33,36 @@ inline hal::arm::CanArmConfig load_sim_config() {
     return c.ok() ? *c : hal::arm::default_franka_config();
 }
 
+// Passes everything through and counts what the arm tried to send (sent or not).
+class CountingBus final : public hal::can::CanBus {
+public:
+    explicit CountingBus(hal::can::CanBus& inner) : inner_(inner) {}
+    Status send(const hal::can::CanFrame& f) override {
+        attempts++;
+        if ((f.ident() & 0x780) >= 0x200 && (f.ident() & 0x780) <= 0x500) rpdo_attempts++;
+        return inner_.send(f);
+    }
+    Result<bool> receive(hal::can::CanFrame& f) override { return inner_.receive(f); }
+    Result<bool> wait_readable(int64_t deadline_ns) override { return inner_.wait_readable(deadline_ns); }
+    Status set_filters(const hal::can::CanFilter* filters, int n) override { return inner_.set_filters(filters, n); }
+    Status set_error_mask(uint32_t classes) override { return inner_.set_error_mask(classes); }
+    const hal::can::BusErrorState& error_state() const override { return inner_.error_state(); }
+    hal::can::Clock& clock() override { return inner_.clock(); }
+    const char* name() const override { return inner_.name(); }
+    uint64_t attempts = 0;       // every send() call
+    uint64_t rpdo_attempts = 0;  // … of RPDOs (targets and controlwords)
+
+private:
+    hal::can::CanBus& inner_;
+};
+
 struct SimWorld {
     static constexpr int kMaxDrives = hal::sim::SimRobotConfig::kMaxDrives;
 
     hal::can::SimClock clock{20'000};
     hal::can::SimBus bus;
     hal::can::SimBusEndpoint master_ep;
+    CountingBus master_bus{master_ep};  // what the arm talks through
     hal::can::SimBusEndpoint drive_ep[kMaxDrives];
     hal::can::SimBusEndpoint sniffer_ep;
     hal::arm::CanArmConfig config;
@@ -72,7 +96,7 @@ struct SimWorld {
         SVLA_TRY(robot.init(rc, eps, rc.n_drives));
         clock.add_process(&robot);
         robot.power_on();
-        SVLA_TRY(arm.init(master_ep, cfg, hal::arm::RobotModel::kPanda));
+        SVLA_TRY(arm.init(master_bus, cfg, hal::arm::RobotModel::kPanda));
         return {};
     }
     Status setup_default(const char* log_path = nullptr) { return setup(load_sim_config(), {}, log_path); }
