@@ -174,14 +174,18 @@ void FrankaCanArm::stage_outputs() {
         }
         n.pd.controlword = cw;
         n.pd.modes_of_operation = static_cast<int8_t>(canopen::Mode::kCyclicSynchronousPosition);
-        const bool following = state_.robot_mode == RobotMode::kMove && ds == canopen::DriveState::kOperationEnabled &&
-                               goal_[i] == Goal::kEnabled;
-        if (gripper_index(i)) {
-            n.pd.target_position = following ? to_counts(i, gripper_target_) : n.pd.position_actual_value;
+        const bool enabled = ds == canopen::DriveState::kOperationEnabled;
+        const bool following = state_.robot_mode == RobotMode::kMove && enabled && goal_[i] == Goal::kEnabled;
+        // Not following (enabling, stopping, faulted): a disabled drive ignores its target, so it
+        // tracks the measured position and the moment the drive is enabled nothing jumps; once
+        // enabled the hold target is frozen.
+        if (!enabled) hold_counts_[i] = n.pd.position_actual_value;
+        if (!following) {
+            n.pd.target_position = hold_counts_[i];
+        } else if (gripper_index(i)) {
+            n.pd.target_position = to_counts(i, gripper_target_);
         } else if (i < kJoints) {
-            // Not following (enabling, stopping, faulted): hold where the joint is, so that the
-            // moment the drive is enabled nothing jumps.
-            n.pd.target_position = following ? to_counts(i, target_.q[i]) : n.pd.position_actual_value;
+            n.pd.target_position = to_counts(i, target_.q[i]);
         }
     }
 }

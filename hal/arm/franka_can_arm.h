@@ -85,6 +85,9 @@ private:
     ArmState state_;
     Goal goal_[canopen::kMaxNodes] = {};
     int fault_reset_phase_[canopen::kMaxNodes] = {};
+    // The target of a drive that is enabled but not following commands: its position when it
+    // became enabled, frozen, so that no feedback sample (real, corrupt or forged) moves it.
+    int32_t hold_counts_[canopen::kMaxNodes] = {};
     JointPositions target_;         // last accepted command [rad]
     JointPositions sent_;           // targets sent with the last SYNC
     JointPositions sent_before_;    // … and with the SYNC before (what the drives have reached)

@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+
 #include <string>
 
 #include "hal/arm/can_arm_config.h"
@@ -23,6 +25,13 @@ inline hal::arm::JointPositions ready_pose() {
     hal::arm::JointPositions p;
     p.q = {0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398};
     return p;
+}
+
+// A file under BUILD/hal-logs/ (created), for candump logs the tests write.
+inline std::string hal_log_path(const std::string& name) {
+    const std::string dir = build_dir() + "/hal-logs";
+    ::mkdir(dir.c_str(), 0755);
+    return dir + "/" + name;
 }
 
 inline std::string sim_config_path() { return repo_root() + "/hal/arm/config/franka_sim.yaml"; }
