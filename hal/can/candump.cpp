@@ -298,6 +298,7 @@ Result<uint64_t> replay_candump(CandumpReader& log, CanBus& bus, const ReplayOpt
         if (!*got) return sent;
         if (options.only_iface && std::strcmp(options.only_iface, rec.iface) != 0) continue;
         if (rec.frame.is_error() && options.skip_error_frames) continue;
+        if (options.filter && !options.filter(rec.frame)) continue;
         if (first) {
             log_start = rec.time_ns;
             bus_start = bus.clock().now_ns();

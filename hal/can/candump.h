@@ -120,6 +120,7 @@ struct ReplayOptions {
     bool paced = true;            // keep the log's timing (relative to the first frame)
     const char* only_iface = nullptr;  // replay only lines of this interface
     bool skip_error_frames = true;     // a controller cannot send error frames
+    bool (*filter)(const CanFrame&) = nullptr;  // replay only frames it accepts (e.g. the master's)
 };
 // Sends the frames of a log onto a bus; returns how many were sent.
 Result<uint64_t> replay_candump(CandumpReader& log, CanBus& bus, const ReplayOptions& options = {});

@@ -1,0 +1,270 @@
+// svla-can-bringup — bring a CANopen arm up from power-on to Operation Enabled, on a real SocketCAN
+// interface or on the simulated robot, and optionally move it a little and record a candump log.
+//
+//   svla-can-bringup --config hal/arm/config/franka_can0.yaml            real bus (bus.interface)
+//   svla-can-bringup --config F --interface can1 --enable                 … and enable the drives
+//   svla-can-bringup --sim --enable --move 0.2 --seconds 2 --log b.log    simulated robot, simulated time
+//   svla-can-bringup --sim-realtime --enable --move 0.2 --seconds 2       simulated robot, real time
+//
+// It prints what each step found (node, device type, vendor, name, NMT state, drive state), then a
+// summary line per figure. Motion (--move A) takes every joint A rad away from where it stands and
+// back, in --seconds: only ever give it to a real arm with room around it.
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <thread>
+
+#include "hal/arm/can_arm_config.h"
+#include "hal/arm/franka_can_arm.h"
+#include "hal/can/candump.h"
+#include "hal/can/sim_bus.h"
+#include "hal/can/socketcan_bus.h"
+#include "hal/sim/sim_robot.h"
+
+using namespace svla;
+using namespace svla::hal;
+
+namespace {
+
+struct Options {
+    const char* config = nullptr;
+    const char* interface = nullptr;
+    const char* log = nullptr;
+    const char* model = "panda";
+    bool sim = false;
+    bool sim_realtime = false;
+    bool enable = false;
+    double move = 0.0;
+    double seconds = 2.0;
+};
+
+void usage() {
+    std::fprintf(stderr,
+                 "usage: svla-can-bringup [--config FILE] [--interface IFACE] [--sim | --sim-realtime]\n"
+                 "                        [--enable] [--move RAD] [--seconds S] [--log FILE] [--model panda|fr3]\n");
+}
+
+bool parse(int argc, char** argv, Options& o) {
+    for (int i = 1; i < argc; i++) {
+        const char* a = argv[i];
+        auto value = [&](const char*& out) {
+            if (i + 1 >= argc) return false;
+            out = argv[++i];
+            return true;
+        };
+        const char* v = nullptr;
+        if (!std::strcmp(a, "--config")) { if (!value(o.config)) return false; }
+        else if (!std::strcmp(a, "--interface")) { if (!value(o.interface)) return false; }
+        else if (!std::strcmp(a, "--log")) { if (!value(o.log)) return false; }
+        else if (!std::strcmp(a, "--model")) { if (!value(o.model)) return false; }
+        else if (!std::strcmp(a, "--sim")) o.sim = true;
+        else if (!std::strcmp(a, "--sim-realtime")) o.sim_realtime = true;
+        else if (!std::strcmp(a, "--enable")) o.enable = true;
+        else if (!std::strcmp(a, "--move")) { if (!value(v)) return false; o.move = std::atof(v); }
+        else if (!std::strcmp(a, "--seconds")) { if (!value(v)) return false; o.seconds = std::atof(v); }
+        else return false;
+    }
+    return true;
+}
+
+int fail(const char* what, const Status& s) {
+    std::fprintf(stderr, "svla-can-bringup: %s: %s\n", what, s.message());
+    return 1;
+}
+
+void print_nodes(arm::FrankaCanArm& a) {
+    canopen::Master& m = a.master();
+    for (int i = 0; i < m.node_count(); i++) {
+        const canopen::NodeSetup& s = m.setup(i);
+        char name[48] = {};
+        auto n = m.sdo().upload(s.id, canopen::od::kManufacturerDeviceName, 0, reinterpret_cast<uint8_t*>(name), sizeof name - 1);
+        auto type = m.sdo().read<uint32_t>(s.id, canopen::od::kDeviceType, 0);
+        auto vendor = m.sdo().read<uint32_t>(s.id, canopen::od::kIdentity, 1);
+        std::printf("  %-8s node %3u  device type 0x%08X  vendor 0x%08X  NMT %-15s  \"%s\"\n", s.name, s.id,
+                    type.ok() ? *type : 0, vendor.ok() ? *vendor : 0, canopen::nmt_state_name(m.node(i).nmt),
+                    n.ok() ? name : "(no 0x1008)");
+    }
+}
+
+void print_drives(const arm::ArmState& st) {
+    for (int j = 0; j < arm::kJoints; j++)
+        std::printf("  joint%d  %-22s statusword 0x%04X  q %+.5f rad\n", j + 1, arm::drive_state_name(st.drive_state[j]),
+                    st.statusword[j], st.robot.q[j]);
+    if (st.gripper.present)
+        std::printf("  gripper %-22s width %.5f m\n", arm::drive_state_name(st.gripper.drive_state), st.gripper.width);
+}
+
+// Bring-up, enable, move, disable on an arm whose bus is ready.
+int run(arm::FrankaCanArm& a, const Options& o) {
+    std::printf("bring-up: NMT reset, boot-up, SDO configuration, PDO mapping read back, NMT start ...\n");
+    Status up = a.bring_up();
+    if (!up.ok()) return fail("bring-up", up);
+    print_nodes(a);
+    arm::ArmState st;
+    a.read_state(st);
+    print_drives(st);
+    if (!o.enable) return 0;
+    std::printf("enable: 0x06 -> 0x07 -> 0x0F on every drive ...\n");
+    Status en = a.enable();
+    if (!en.ok()) return fail("enable", en);
+    a.read_state(st);
+    print_drives(st);
+    if (o.move > 0) {
+        const arm::JointPositions start = [&] {
+            arm::JointPositions p;
+            p.q = st.robot.q;
+            return p;
+        }();
+        const double dt = std::chrono::duration<double>(a.cycle_period()).count();
+        const int cycles = static_cast<int>(o.seconds / dt);
+        double max_err = 0, sum_sq = 0;
+        long n = 0;
+        for (int k = 1; k <= cycles; k++) {
+            Status c = a.cycle();
+            if (!c.ok()) return fail("cycle", c);
+            a.read_state(st);
+            for (int j = 0; j < arm::kJoints && k > 2; j++) {
+                const double e = st.robot.q[j] - st.q_followed[j];
+                max_err = std::fmax(max_err, std::fabs(e));
+                sum_sq += e * e;
+                n++;
+            }
+            // Out and back in `seconds`, at rest at both ends: A·(1 − cos(2πt/T))/2.
+            arm::JointPositions q = start;
+            const double t = k * dt;
+            const double phase = t < o.seconds ? (1 - std::cos(2 * M_PI * t / o.seconds)) / 2 : 0;
+            for (int j = 0; j < arm::kJoints; j++) q.q[j] = start.q[j] + o.move * phase * ((j % 2) ? -1 : 1);
+            Status w = a.write_command(q);
+            if (!w.ok()) return fail("write_command", w);
+        }
+        for (int k = 0; k < 100; k++) {  // let the joints settle on the last target
+            Status c = a.cycle();
+            if (!c.ok()) return fail("cycle", c);
+        }
+        const auto& s = a.stats();
+        std::printf("move: %d cycles of %.3f ms; tracking error max %.2f urad rms %.2f urad; SYNC jitter max %.1f us "
+                    "mean %.2f us; feedback in %.1f us after SYNC at most; %llu overruns, %llu incomplete cycles\n",
+                    cycles, dt * 1e3, max_err * 1e6, n ? std::sqrt(sum_sq / n) * 1e6 : 0.0, s.max_sync_jitter_ns / 1e3,
+                    s.sum_sync_jitter_ns / 1e3 / static_cast<double>(s.cycles), s.max_feedback_ns / 1e3,
+                    static_cast<unsigned long long>(s.overruns), static_cast<unsigned long long>(s.incomplete_feedback));
+    }
+    std::printf("disable ...\n");
+    Status dis = a.disable();
+    if (!dis.ok()) return fail("disable", dis);
+    a.read_state(st);
+    print_drives(st);
+    std::printf("done: %llu SYNCs\n", static_cast<unsigned long long>(st.sync_count));
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    Options o;
+    if (!parse(argc, argv, o)) {
+        usage();
+        return 2;
+    }
+    arm::CanArmConfig cfg = arm::default_franka_config();
+    if (o.config) {
+        auto c = arm::load_can_arm_config(o.config);
+        if (!c.ok()) return fail("configuration", c.status());
+        cfg = *c;
+    } else if (!o.sim && !o.sim_realtime) {
+        std::fprintf(stderr, "svla-can-bringup: a real bus needs --config (node ids and encoder scales of your arm)\n");
+        return 2;
+    }
+    if (o.interface) std::snprintf(cfg.interface, sizeof cfg.interface, "%s", o.interface);
+    if (o.sim_realtime) {
+        // The simulated drives run in a thread of this process on a host that is not real-time
+        // (and may be shared): tolerate late feedback and heartbeats rather than stop on them.
+        cfg.max_missed_feedback = 200;
+        if (cfg.heartbeat_consumer_ms < 500) cfg.heartbeat_consumer_ms = 500;
+        std::printf("real-time simulation: feedback may be missing up to 200 cycles, heartbeat consumer %u ms\n",
+                    cfg.heartbeat_consumer_ms);
+    }
+    const arm::RobotModel model = std::strcmp(o.model, "fr3") == 0 ? arm::RobotModel::kFr3 : arm::RobotModel::kPanda;
+    std::printf("configuration %s: %d joints + %s, SYNC %.3f ms, heartbeat %u/%u ms, bus load %.0f %% at %u bit/s\n",
+                cfg.source, arm::kJoints, cfg.gripper.present ? "gripper" : "no gripper", cfg.sync_period_ns / 1e6,
+                cfg.heartbeat_producer_ms, cfg.heartbeat_consumer_ms, arm::bus_load(cfg) * 100, cfg.bitrate);
+
+    can::CandumpWriter log;
+    if (o.log) {
+        Status s = log.open(o.log);
+        if (!s.ok()) return fail("log", s);
+    }
+
+    if (!o.sim && !o.sim_realtime) {
+        can::SocketCanBus bus;
+        can::SocketCanOptions so;
+        so.fd = cfg.fd;
+        Status s = bus.open(cfg.interface, so);
+        if (!s.ok()) return fail("SocketCAN", s);
+        can::RecordingBus rec(bus, log);
+        arm::FrankaCanArm a;
+        Status in = a.init(o.log ? static_cast<can::CanBus&>(rec) : bus, cfg, model);
+        if (!in.ok()) return fail("init", in);
+        return run(a, o);
+    }
+
+    // The simulated robot: one SimBus, one endpoint per drive, one for the arm, one for the log.
+    can::SimClock sim_clock;
+    can::Clock& clock = o.sim ? static_cast<can::Clock&>(sim_clock) : can::monotonic_clock();
+    can::SimBus bus;
+    Status s = bus.create(clock);
+    if (!s.ok()) return fail("SimBus", s);
+    can::SimBusEndpoint arm_ep, log_ep, drive_ep[sim::SimRobotConfig::kMaxDrives];
+    (void)bus.open_endpoint(arm_ep, "sim0");
+    arm::JointPositions start;
+    start.q = {0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398};
+    sim::SimRobotConfig rc = sim::sim_robot_config(cfg, start, arm::joint_limits(model));
+    if (o.sim_realtime) {
+        // A shared desktop is not a real-time system: let the simulated drives tolerate a control
+        // thread that is descheduled for up to 200 SYNC periods before their SYNC watchdog trips.
+        for (int i = 0; i < rc.n_drives; i++) rc.drives[i].sync_loss_periods = 200;
+    }
+    can::CanBus* eps[sim::SimRobotConfig::kMaxDrives];
+    for (int i = 0; i < rc.n_drives; i++) {
+        (void)bus.open_endpoint(drive_ep[i], "sim0");
+        eps[i] = &drive_ep[i];
+    }
+    sim::SimRobot robot;
+    s = robot.init(rc, eps, rc.n_drives);
+    if (!s.ok()) return fail("SimRobot", s);
+    can::BusRecorder recorder(log_ep, log);
+    if (o.log) {
+        (void)bus.open_endpoint(log_ep, "sim0");
+        (void)log_ep.set_error_mask(can::err::kAll);
+    }
+    std::atomic<bool> stop{false};
+    std::thread robot_thread, log_thread;
+    if (o.sim) {
+        sim_clock.add_process(&robot);
+        if (o.log) sim_clock.add_process(&recorder);
+    } else {
+        // Real time: the drives in a thread of their own; so is the recorder (it must keep up).
+        robot_thread = std::thread([&] { (void)robot.run(stop); });
+        if (o.log)
+            log_thread = std::thread([&] {
+                while (!stop.load()) {
+                    (void)log_ep.wait_readable(clock.now_ns() + 2'000'000);
+                    recorder.poll(clock.now_ns());
+                }
+            });
+    }
+    robot.power_on();
+    arm::FrankaCanArm a;
+    s = a.init(arm_ep, cfg, model);
+    int rc_main = s.ok() ? run(a, o) : fail("init", s);
+    stop = true;
+    if (robot_thread.joinable()) robot_thread.join();
+    if (log_thread.joinable()) log_thread.join();
+    if (o.log) {
+        recorder.poll(clock.now_ns());
+        (void)log.flush();
+        std::printf("candump log: %s (%llu frames)\n", o.log, static_cast<unsigned long long>(log.frames()));
+    }
+    return rc_main;
+}
