@@ -145,11 +145,12 @@ Status parse_candump_line(const char* line, size_t len, CandumpRecord& out) {
     uint64_t sec = 0;
     size_t start = i;
     while (i < len && line[i] >= '0' && line[i] <= '9') {
-        if (i - start >= 12) return bad(i, "seconds have too many digits");
+        if (i - start >= 11) return bad(i, "seconds have too many digits");
         sec = sec * 10 + static_cast<uint64_t>(line[i] - '0');
         i++;
     }
     if (i == start || i >= len || line[i] != '.') return bad(i, "expected seconds, '.' and microseconds");
+    if (sec > 9'000'000'000ull) return bad(start, "seconds out of range (after the year 2255)");
     i++;
     uint64_t usec = 0;
     start = i;
@@ -165,7 +166,10 @@ Status parse_candump_line(const char* line, size_t len, CandumpRecord& out) {
     if (i >= len || line[i] != ' ') return bad(i, "expected a space after the time");
     while (i < len && line[i] == ' ') i++;
     start = i;
-    while (i < len && line[i] != ' ' && line[i] != '\t') i++;
+    while (i < len && line[i] != ' ' && line[i] != '\t') {
+        if (line[i] < 0x21 || line[i] > 0x7E) return bad(i, "interface names are printable characters");
+        i++;
+    }
     if (i == start) return bad(i, "missing interface name");
     if (i - start >= sizeof out.iface) return bad(start, "interface name longer than 15 characters");
     std::memcpy(out.iface, line + start, i - start);

@@ -77,6 +77,10 @@ Status validate_master_mapping(const PdoMapping& m, bool to_drive) {
         if (o->bits != e.bits)
             return Error::make(ErrorCode::kInvalidArgument, "PDO mapping: 0x%04X:%02X (%s) has %u bits, not %u",
                                e.index, e.sub, o->name, o->bits, e.bits);
+        for (int k = 0; k < i; k++)
+            if (m.entries[k].index == e.index && m.entries[k].sub == e.sub)
+                return Error::make(ErrorCode::kInvalidArgument, "PDO mapping: 0x%04X:%02X (%s) is mapped twice", e.index,
+                                   e.sub, o->name);
         if (o->to_drive != to_drive)
             return Error::make(ErrorCode::kInvalidArgument, "PDO mapping: 0x%04X:%02X (%s) goes %s, it cannot be in a%s",
                                e.index, e.sub, o->name, o->to_drive ? "to the drive" : "from the drive",

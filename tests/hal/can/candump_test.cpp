@@ -91,9 +91,13 @@ TEST(Candump, RefusesBadLinesSayingWhere) {
         "(1.0) vcan0 20000040#00",                 // error frame of 1 byte
         "(1.0) vcan0 123#00 junk",
         "(1.0) vcan0",
+        "(99999999999.0) vcan0 123#00",            // seconds past what int64 nanoseconds hold
         "(1.0)",
         "",
     };
+    const char nul_iface[] = "(0.0) \0an0 123#R3";  // found by tests/fuzz/candump_fuzz.cpp
+    CandumpRecord nr;
+    EXPECT_FALSE(parse_candump_line(nul_iface, sizeof nul_iface - 1, nr).ok());
     for (const char* l : bad) {
         CandumpRecord r;
         Status s = parse_candump_line(l, std::strlen(l), r);

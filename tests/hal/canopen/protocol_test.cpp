@@ -203,6 +203,10 @@ TEST(Pdo, PackUnpackAndLengthCheck) {
     PdoMapping odd;
     odd.add(od402::kStatusword, 0, 12);
     EXPECT_FALSE(validate_mapping(odd).ok());
+    PdoMapping twice;  // found by tests/fuzz/pdo_fuzz.cpp: an object mapped twice cannot round-trip
+    twice.add(od402::kStatusword, 0, 16);
+    twice.add(od402::kStatusword, 0, 16);
+    EXPECT_FALSE(validate_master_mapping(twice, false).ok());
 }
 
 // The SDO client against the SDO server over a SimBus on a SimClock: expedited and segmented in
