@@ -125,13 +125,7 @@ uint32_t ObjectDictionary::write_from_pdo(const OdEntry& e, uint64_t raw) {
 
 bool SdoServer::abort(uint16_t index, uint8_t sub, uint32_t code, CanFrame& response) {
     state_ = State::kIdle;
-    SdoMessage m;
-    m.kind = SdoKind::kAbort;
-    m.node = node_;
-    m.index = index;
-    m.sub = sub;
-    m.abort_code = code;
-    response = encode_sdo(m, true);
+    response = encode_sdo(sdo_abort_message(node_, index, sub, code), true);
     return true;
 }
 
@@ -202,16 +196,9 @@ bool SdoServer::handle(const CanFrame& request, CanFrame& response) {
             state_ = State::kIdle;
             size_t n = 0;
             if (uint32_t a = od_->read(q.index, q.sub, buffer_, sizeof buffer_, n)) return abort(q.index, q.sub, a, response);
-            r.kind = SdoKind::kInitiateUpload;
-            r.index = q.index;
-            r.sub = q.sub;
-            if (n >= 1 && n <= 4) {
-                r.expedited = true;
-                r.n = static_cast<uint8_t>(n);
-                std::memcpy(r.data, buffer_, n);
-            } else {
-                r.size_indicated = true;
-                r.size = static_cast<uint32_t>(n);
+            r = sdo_message(SdoKind::kInitiateUpload, node_, q.index, q.sub);
+            sdo_set_payload(r, buffer_, n);
+            if (!r.expedited) {
                 state_ = State::kUploading;
                 index_ = q.index;
                 sub_ = q.sub;

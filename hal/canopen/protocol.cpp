@@ -88,6 +88,32 @@ Result<Emergency> decode_emcy(const CanFrame& f) {
     return e;
 }
 
+SdoMessage sdo_message(SdoKind kind, uint8_t node, uint16_t index, uint8_t sub) {
+    SdoMessage m;
+    m.kind = kind;
+    m.node = node;
+    m.index = index;
+    m.sub = sub;
+    return m;
+}
+
+SdoMessage sdo_abort_message(uint8_t node, uint16_t index, uint8_t sub, uint32_t code) {
+    SdoMessage m = sdo_message(SdoKind::kAbort, node, index, sub);
+    m.abort_code = code;
+    return m;
+}
+
+void sdo_set_payload(SdoMessage& m, const uint8_t* data, size_t n) {
+    if (n >= 1 && n <= 4) {
+        m.expedited = true;
+        m.n = static_cast<uint8_t>(n);
+        for (size_t i = 0; i < n; i++) m.data[i] = data[i];
+    } else {
+        m.size_indicated = true;
+        m.size = static_cast<uint32_t>(n);
+    }
+}
+
 Result<SdoMessage> decode_sdo(const CanFrame& f, bool from_server) {
     const int node = node_of(f.ident(), from_server ? cob::kSdoTx : cob::kSdoRx);
     if (!is_plain_sff(f) || node == 0) return corrupt(from_server ? "not an SDO response" : "not an SDO request", f);

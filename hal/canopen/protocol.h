@@ -71,6 +71,14 @@ struct SdoMessage {
     uint32_t size = 0;       // initiate, non-expedited with size indicated: total bytes
     uint32_t abort_code = 0; // abort
 };
+// A message of `kind` about object index:sub of `node` (the rest zero).
+SdoMessage sdo_message(SdoKind kind, uint8_t node, uint16_t index, uint8_t sub);
+// An abort with its code.
+SdoMessage sdo_abort_message(uint8_t node, uint16_t index, uint8_t sub, uint32_t code);
+// The payload of an initiate (client download request, server upload response): the data itself
+// when it fits (1..4 bytes, expedited), otherwise the size of the segmented transfer to follow.
+void sdo_set_payload(SdoMessage& m, const uint8_t* data, size_t n);
+
 // `from_server`: decode a response (0x580 + node) rather than a request (0x600 + node).
 Result<SdoMessage> decode_sdo(const CanFrame& f, bool from_server);
 CanFrame encode_sdo(const SdoMessage& m, bool from_server);

@@ -5,14 +5,8 @@ namespace svla::hal::canopen {
 using can::CanFrame;
 
 Status SdoClient::abort_transfer(uint8_t node, uint16_t index, uint8_t sub, SdoAbort code) {
-    SdoMessage a;
-    a.kind = SdoKind::kAbort;
-    a.node = node;
-    a.index = index;
-    a.sub = sub;
-    a.abort_code = static_cast<uint32_t>(code);
-    last_abort_ = a.abort_code;
-    return bus_->send(encode_sdo(a, false));
+    last_abort_ = static_cast<uint32_t>(code);
+    return bus_->send(encode_sdo(sdo_abort_message(node, index, sub, last_abort_), false));
 }
 
 Error SdoClient::protocol_error(const SdoMessage& req, const SdoMessage& resp, SdoAbort code, const char* what) {
@@ -66,19 +60,8 @@ Result<SdoMessage> SdoClient::exchange(const SdoMessage& request, const char* wh
 
 Status SdoClient::download(uint8_t node, uint16_t index, uint8_t sub, const uint8_t* data, size_t n) {
     last_abort_ = 0;
-    SdoMessage req;
-    req.kind = SdoKind::kInitiateDownload;
-    req.node = node;
-    req.index = index;
-    req.sub = sub;
-    if (n >= 1 && n <= 4) {
-        req.expedited = true;
-        req.n = static_cast<uint8_t>(n);
-        std::memcpy(req.data, data, n);
-    } else {
-        req.size_indicated = true;
-        req.size = static_cast<uint32_t>(n);
-    }
+    SdoMessage req = sdo_message(SdoKind::kInitiateDownload, node, index, sub);
+    sdo_set_payload(req, data, n);
     SVLA_ASSIGN_OR_RETURN(SdoMessage resp, exchange(req, "download"));
     if (resp.kind != SdoKind::kInitiateDownload) return protocol_error(req, resp, SdoAbort::kCommand, "not a download response");
     if (resp.index != index || resp.sub != sub)
@@ -89,11 +72,7 @@ Status SdoClient::download(uint8_t node, uint16_t index, uint8_t sub, const uint
     size_t done = 0;
     bool toggle = false;
     while (done < n || n == 0) {
-        SdoMessage seg;
-        seg.kind = SdoKind::kDownloadSegment;
-        seg.node = node;
-        seg.index = index;
-        seg.sub = sub;
+        SdoMessage seg = sdo_message(SdoKind::kDownloadSegment, node, index, sub);
         seg.toggle = toggle;
         const size_t chunk = n - done > 7 ? 7 : n - done;
         seg.n = static_cast<uint8_t>(chunk);
@@ -112,11 +91,7 @@ Status SdoClient::download(uint8_t node, uint16_t index, uint8_t sub, const uint
 
 Result<size_t> SdoClient::upload(uint8_t node, uint16_t index, uint8_t sub, uint8_t* buf, size_t cap) {
     last_abort_ = 0;
-    SdoMessage req;
-    req.kind = SdoKind::kInitiateUpload;
-    req.node = node;
-    req.index = index;
-    req.sub = sub;
+    const SdoMessage req = sdo_message(SdoKind::kInitiateUpload, node, index, sub);
     SVLA_ASSIGN_OR_RETURN(SdoMessage resp, exchange(req, "upload"));
     if (resp.kind != SdoKind::kInitiateUpload) return protocol_error(req, resp, SdoAbort::kCommand, "not an upload response");
     if (resp.index != index || resp.sub != sub)
@@ -137,11 +112,7 @@ Result<size_t> SdoClient::upload(uint8_t node, uint16_t index, uint8_t sub, uint
     size_t got = 0;
     bool toggle = false;
     for (;;) {
-        SdoMessage seg;
-        seg.kind = SdoKind::kUploadSegment;
-        seg.node = node;
-        seg.index = index;
-        seg.sub = sub;
+        SdoMessage seg = sdo_message(SdoKind::kUploadSegment, node, index, sub);
         seg.toggle = toggle;
         SVLA_ASSIGN_OR_RETURN(SdoMessage part, exchange(seg, "upload segment"));
         if (part.kind != SdoKind::kUploadSegment) return protocol_error(seg, part, SdoAbort::kCommand, "not an upload segment");

@@ -73,26 +73,27 @@ Status FaultInjector::set_rule(int endpoint, const can::LinkFault& rule) {
     return bus_->set_link_faults(endpoint, &rule, 1);
 }
 
-Status FaultInjector::drop_frames(int endpoint, uint32_t per_million, uint8_t node) {
+can::LinkFault FaultInjector::rule_for(uint8_t node) {
     can::LinkFault r;
     r.id = node;
     r.mask = node ? 0x7F : 0;
+    return r;
+}
+
+Status FaultInjector::drop_frames(int endpoint, uint32_t per_million, uint8_t node) {
+    can::LinkFault r = rule_for(node);
     r.drop_per_million = per_million;
     return set_rule(endpoint, r);
 }
 
 Status FaultInjector::delay_frames(int endpoint, int64_t delay_ns, uint8_t node) {
-    can::LinkFault r;
-    r.id = node;
-    r.mask = node ? 0x7F : 0;
+    can::LinkFault r = rule_for(node);
     r.extra_delay_ns = delay_ns;
     return set_rule(endpoint, r);
 }
 
 Status FaultInjector::corrupt_frames(int endpoint, uint32_t per_million, uint8_t node) {
-    can::LinkFault r;
-    r.id = node;
-    r.mask = node ? 0x7F : 0;
+    can::LinkFault r = rule_for(node);
     r.corrupt_per_million = per_million;
     return set_rule(endpoint, r);
 }

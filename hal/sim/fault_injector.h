@@ -46,6 +46,8 @@ private:
     Status with_drive(uint8_t node, SimDrive*& d);
     Status need_bus() const;
     Status set_rule(int endpoint, const can::LinkFault& rule);
+    // A rule for every frame (node 0) or for the frames of one node id, any function code.
+    static can::LinkFault rule_for(uint8_t node);
 
     SimRobot& robot_;
     can::SimBus* bus_;

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "hal/canopen/cia402.h"
+#include "tests/hal/can_frames.h"
 #include "tests/hal/sim_world.h"
 
 namespace svla::test {
@@ -14,14 +15,6 @@ namespace {
 using namespace hal;
 using can::CanFrame;
 
-CanFrame frame(uint32_t id, std::initializer_list<uint8_t> bytes) {
-    CanFrame f;
-    f.id = id;
-    f.len = static_cast<uint8_t>(bytes.size());
-    int i = 0;
-    for (uint8_t b : bytes) f.data[i++] = b;
-    return f;
-}
 
 void bring_up_and_enable(SimWorld& w) {
     ASSERT_TRUE(w.setup_default().ok());

@@ -5,6 +5,7 @@
 #include <cstring>
 
 #include "hal/can/sim_bus.h"
+#include "tests/hal/can_frames.h"
 #include "hal/canopen/cia402.h"
 #include "hal/canopen/object_dictionary.h"
 #include "hal/canopen/pdo.h"
@@ -16,14 +17,7 @@ namespace {
 
 using can::CanFrame;
 
-CanFrame frame(uint32_t id, std::initializer_list<uint8_t> bytes) {
-    CanFrame f;
-    f.id = id;
-    f.len = static_cast<uint8_t>(bytes.size());
-    int i = 0;
-    for (uint8_t b : bytes) f.data[i++] = b;
-    return f;
-}
+using svla::test::frame;
 
 TEST(Protocol, NmtSyncHeartbeatEmcyLayouts) {
     CanFrame nmt = encode_nmt(NmtCommand::kResetNode, 0);
