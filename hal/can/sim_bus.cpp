@@ -183,6 +183,11 @@ Status SimBus::attach_shared(const char* path) {
 
 void SimBus::unlink_shared(const char* path) { ::unlink(path); }
 
+void SimBus::release_local(int64_t now) {
+    for (SimBusEndpoint* ep : local_)
+        if (ep) (void)ep->release_delayed(now);
+}
+
 Status SimBus::open_endpoint(SimBusEndpoint& ep, const char* name) {
     if (!shared_) return Error(ErrorCode::kState, "SimBus: not open");
     ep.close();
@@ -205,8 +210,10 @@ Status SimBus::open_endpoint(SimBusEndpoint& ep, const char* name) {
         ep.filters_[0] = CanFilter{0, 0};
         ep.error_mask_ = 0;
         for (auto& t : ep.in_flight_) t = 0;
+        for (bool& d : ep.delayed_used_) d = false;
         ep.overruns_ = 0;
         ep.rng_ = shared_->config.seed * 0x100000001B3ull + static_cast<uint64_t>(i) + 1;
+        local_[i] = &ep;
         return {};
     }
     return Error::make(ErrorCode::kOutOfMemory, "SimBus: all %d endpoints are in use", kMaxEndpoints);
@@ -331,6 +338,7 @@ uint64_t SimBus::frames_corrupted() const { return shared_ ? shared_->corrupted.
 SimBusEndpoint::~SimBusEndpoint() { close(); }
 
 void SimBusEndpoint::close() {
+    if (bus_) bus_->local_[index_] = nullptr;
     if (bus_ && bus_->shared_) bus_->shared_->endpoints[index_].in_use.store(0, std::memory_order_release);
     bus_ = nullptr;
     index_ = -1;
@@ -370,7 +378,9 @@ Status SimBusEndpoint::send(const CanFrame& f) {
         return Error::make(ErrorCode::kDevice, "SimBus %s: controller is bus-off; frame 0x%X not sent", name(), f.ident());
 
     const int64_t now = bus_->clock().now_ns();
-    // TX queue: frames still on the wire occupy it, as the qlen of a CAN interface.
+    bus_->release_local(now);
+    // TX queue: frames still on the wire (or held back by a delay rule) occupy it, as the qlen of
+    // a CAN interface.
     int free_slot = -1;
     for (int i = 0; i < kTxQueueLength; i++)
         if (in_flight_[i] <= now) { free_slot = i; break; }
@@ -407,21 +417,44 @@ Status SimBusEndpoint::send(const CanFrame& f) {
         }
     }
 
+    if (extra_delay > 0) {
+        delayed_[free_slot] = out;
+        delayed_until_[free_slot] = now + extra_delay;
+        delayed_used_[free_slot] = true;
+        in_flight_[free_slot] = INT64_MAX;  // taken until transmitted
+        return {};
+    }
+    transmit(out, now, free_slot);
+    return {};
+}
+
+void SimBusEndpoint::transmit(const CanFrame& out, int64_t at, int slot) {
+    SimBus::Shared& s = *bus_->shared_;
     // The wire: frames occupy it one after another.
     const int64_t wire = bus_->wire_time_ns(out);
-    int64_t start = now, wire_end = now;
+    int64_t wire_end = at;
     if (wire > 0) {
         int64_t free_at = s.wire_free_ns.load(std::memory_order_acquire);
         do {
-            start = free_at > now ? free_at : now;
-            wire_end = start + wire;
+            wire_end = (free_at > at ? free_at : at) + wire;
         } while (!s.wire_free_ns.compare_exchange_weak(free_at, wire_end, std::memory_order_acq_rel));
     }
-    in_flight_[free_slot] = wire_end;
+    in_flight_[slot] = wire_end;
     int64_t jitter = 0;
     if (s.config.jitter_ns > 0) jitter = static_cast<int64_t>(next_random(rng_) % static_cast<uint64_t>(s.config.jitter_ns + 1));
-    bus_->publish(out, wire_end + s.config.latency_ns + jitter + extra_delay, index_, -1);
-    return {};
+    bus_->publish(out, wire_end + s.config.latency_ns + jitter, index_, -1);
+}
+
+int64_t SimBusEndpoint::release_delayed(int64_t now) {
+    for (;;) {  // oldest first, so one node's frames keep their order
+        int oldest = -1;
+        for (int i = 0; i < kTxQueueLength; i++)
+            if (delayed_used_[i] && (oldest < 0 || delayed_until_[i] < delayed_until_[oldest])) oldest = i;
+        if (oldest < 0) return INT64_MAX;
+        if (delayed_until_[oldest] > now) return delayed_until_[oldest];
+        delayed_used_[oldest] = false;
+        transmit(delayed_[oldest], delayed_until_[oldest], oldest);
+    }
 }
 
 int SimBusEndpoint::peek(CanFrame& f, int64_t now, int64_t& next_visible_ns, bool consume) {
@@ -478,6 +511,7 @@ int SimBusEndpoint::peek(CanFrame& f, int64_t now, int64_t& next_visible_ns, boo
 Result<bool> SimBusEndpoint::receive(CanFrame& f) {
     if (!bus_) return Error(ErrorCode::kState, "SimBus: endpoint not open");
     const int64_t now = bus_->clock().now_ns();
+    bus_->release_local(now);
     for (;;) {
         int64_t next_visible = 0;
         const int r = peek(f, now, next_visible, true);
@@ -495,6 +529,8 @@ Result<bool> SimBusEndpoint::wait_readable(int64_t deadline_ns) {
     for (;;) {
         const uint32_t seen = s.futex_word.load(std::memory_order_acquire);
         const int64_t now = bus_->clock().now_ns();
+        bus_->release_local(now);
+        const int64_t release = release_delayed(now);
         // Look without consuming: skip what is not for us, stop at the first frame we accept.
         int64_t next_visible = INT64_MAX;
         for (;;) {
@@ -504,7 +540,9 @@ Result<bool> SimBusEndpoint::wait_readable(int64_t deadline_ns) {
             if (r == 0) break;
         }
         if (now >= deadline_ns) return false;
-        bus_->wait_for_change(seen, next_visible < deadline_ns ? next_visible : deadline_ns);
+        int64_t until = next_visible < deadline_ns ? next_visible : deadline_ns;
+        if (release < until) until = release;  // wake to send our own delayed frames
+        bus_->wait_for_change(seen, until);
     }
 }
 

@@ -16,7 +16,8 @@
 // in flight, as a CAN interface's default qlen of 10; a full queue is the same back-pressure error
 // as ENOBUFS on SocketCAN. Fault injection per endpoint: drop, corrupt or delay frames (all of them
 // or those matching an id/mask), bus-off and restart of the endpoint's controller, and arbitrary
-// error frames (error passive, ACK errors).
+// error frames (error passive, ACK errors). Delayed frames wait in the sender's TX queue and go out
+// when any endpoint of the sender's process is next used, so they hold up no other node.
 #pragma once
 
 #include <atomic>
@@ -76,6 +77,10 @@ private:
     // The next frame at read_: 1 one for us (consumed only when `consume`), 0 none yet
     // (next_visible_ns set when one waits for its delivery time), -1 skipped one not for us, -2 lost.
     int peek(CanFrame& f, int64_t now, int64_t& next_visible_ns, bool consume);
+    // Puts a frame on the wire from TX queue slot `slot` at time `at`.
+    void transmit(const CanFrame& f, int64_t at, int slot);
+    // Transmits the delayed frames whose time has come; returns the next release time (or INT64_MAX).
+    int64_t release_delayed(int64_t now);
 
     SimBus* bus_ = nullptr;
     int index_ = -1;
@@ -84,7 +89,12 @@ private:
     CanFilter filters_[kMaxFilters];
     int n_filters_ = 1;  // default: one filter that passes everything (as a fresh CAN_RAW socket)
     uint32_t error_mask_ = 0;
-    int64_t in_flight_[kTxQueueLength] = {};  // visible times of our frames still on the wire
+    int64_t in_flight_[kTxQueueLength] = {};  // until when each TX queue slot is taken
+    // Frames a fault rule delays wait here, in the sender's TX queue, so that they hold up nobody
+    // else's frames (as a slow node on a real bus would).
+    CanFrame delayed_[kTxQueueLength];
+    int64_t delayed_until_[kTxQueueLength] = {};
+    bool delayed_used_[kTxQueueLength] = {};
     uint64_t overruns_ = 0;
     uint64_t rng_ = 0;
 };
@@ -145,6 +155,11 @@ private:
     void wake_readers();
     void wait_for_change(uint32_t seen, int64_t deadline_ns);
     int64_t wire_time_ns(const CanFrame& f) const;
+
+    // Endpoints of this process on this bus: any of them, when used, sends the others' delayed
+    // frames whose time has come (a controller transmits on its own; here somebody must call in).
+    void release_local(int64_t now);
+    SimBusEndpoint* local_[kMaxEndpoints] = {};
 
     Shared* shared_ = nullptr;
     size_t mapped_bytes_ = 0;

@@ -8,6 +8,7 @@
 #include <cstring>
 
 #include "hal/can/can_frame.h"
+#include "hal/canopen/pdo.h"
 
 namespace svla::fuzz {
 
@@ -34,5 +35,16 @@ struct FrameReader {
         return true;
     }
 };
+
+// Two process images compared field by field (the struct has padding, which copies need not keep).
+inline bool same_image(const hal::canopen::DriveProcessData& a, const hal::canopen::DriveProcessData& b) {
+    return a.controlword == b.controlword && a.modes_of_operation == b.modes_of_operation &&
+           a.target_position == b.target_position && a.target_velocity == b.target_velocity &&
+           a.target_torque == b.target_torque && a.statusword == b.statusword &&
+           a.modes_of_operation_display == b.modes_of_operation_display &&
+           a.position_actual_value == b.position_actual_value && a.velocity_actual_value == b.velocity_actual_value &&
+           a.torque_actual_value == b.torque_actual_value &&
+           a.following_error_actual_value == b.following_error_actual_value && a.error_code == b.error_code;
+}
 
 }  // namespace svla::fuzz

@@ -51,7 +51,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         if (i >= 0) before = w.master.node(i).pd;
         w.master.on_frame(f);
         if (i < 0) continue;
-        if (std::memcmp(&before, &w.master.node(i).pd, sizeof before) != 0) {
+        if (!svla::fuzz::same_image(before, w.master.node(i).pd)) {
             const uint32_t fn = f.ident() & 0x780;
             const bool tpdo1 = fn == 0x180 && f.len == 6, tpdo2 = fn == 0x280 && f.len == 4;
             if (!(tpdo1 || tpdo2) || f.is_extended() || f.is_remote() || f.is_fd()) std::abort();

@@ -35,7 +35,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         const canopen::DriveProcessData before = d;
         svla::Status s = canopen::unpack_tpdo(m, f, d);
         if (!s.ok()) {
-            if (std::memcmp(&before, &d, sizeof d) != 0) std::abort();  // refused, yet changed
+            if (!svla::fuzz::same_image(before, d)) std::abort();  // refused, yet changed
             continue;
         }
         if (f.len != m.bytes() || f.is_fd() || f.is_remote() || f.is_extended()) std::abort();

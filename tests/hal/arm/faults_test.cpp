@@ -302,5 +302,59 @@ TEST(Faults, TxQueueFullIsReportedAndStops) {
     EXPECT_GT(w.master_ep.error_state().tx_backpressure, 0u);
 }
 
+// Frames of one drive lost now and then: the cycles without its feedback are counted (success
+// rate), the arm runs on; three in a row would stop it.
+TEST(Faults, OccasionallyDroppedFramesAreToleratedAndCounted) {
+    SimWorld w;
+    bring_up_and_enable(w);
+    const int i3 = w.drive_index_of_node(3);
+    ASSERT_TRUE(w.faults.drop_frames(w.drive_endpoint(i3), 20'000, 3).ok());  // 2 %
+    for (int k = 0; k < 1000; k++) {
+        Status s = w.arm.cycle();
+        ASSERT_TRUE(s.ok()) << "cycle " << k << ": " << s.message();
+    }
+    const arm::ArmState s = w.state();
+    EXPECT_FALSE(s.current_errors.any_stop());
+    EXPECT_LT(s.control_command_success_rate, 1.0);
+    EXPECT_GT(s.control_command_success_rate, 0.9);
+    EXPECT_GT(w.arm.stats().incomplete_feedback, 5u);
+    EXPECT_GT(w.bus.frames_dropped(), 20u);
+}
+
+// A drive whose frames arrive later than the feedback deadline (but within the period) every time:
+// a clear communication error after max_missed_cycles, and every drive stopped. (Feedback a whole
+// period late or more cannot be told from on-time feedback: CANopen's TPDOs carry no SYNC number.)
+TEST(Faults, FramesDelayedPastTheDeadlineStopTheArm) {
+    SimWorld w;
+    bring_up_and_enable(w);
+    const int i2 = w.drive_index_of_node(2);
+    ASSERT_TRUE(w.faults.delay_frames(w.drive_endpoint(i2), 850'000, 2).ok());  // 0.85 ms > 0.7 ms deadline
+    Status err;
+    const int k = cycle_until_error(w, 20, &err);
+    ASSERT_GE(k, 0);
+    EXPECT_TRUE(contains(err.message(), "joint2 (node 2): no TPDOs for 3 SYNCs")) << err.message();
+    EXPECT_EQ(w.state().robot_mode, arm::RobotMode::kFault);
+}
+
+// Corrupted frames from a drive (bits flipped, wrong DLCs): refused by the decoders or, when they
+// decode to something alarming, a stop — never motion.
+TEST(Faults, CorruptedFramesNeverMoveAJoint) {
+    SimWorld w;
+    bring_up_and_enable(w);
+    const int i5 = w.drive_index_of_node(5);
+    ASSERT_TRUE(w.faults.corrupt_frames(w.drive_endpoint(i5), 100'000, 5).ok());  // 10 %
+    const arm::JointPositions hold = ready_pose();
+    for (int k = 0; k < 500; k++) {
+        (void)w.arm.cycle();
+        if (w.state().robot_mode == arm::RobotMode::kMove) (void)w.arm.write_command(hold);
+    }
+    EXPECT_GT(w.bus.frames_corrupted(), 20u);
+    EXPECT_GT(w.arm.master().node(w.arm.master().index_of_node(5)).malformed_frames, 0u);
+    for (int j = 0; j < 7; j++) {
+        const double truth = w.robot.drive(j).position_exact() / w.config.joints[j].counts_per_rad;
+        EXPECT_NEAR(truth, hold.q[j], 2e-5) << j;
+    }
+}
+
 }  // namespace
 }  // namespace svla::test
