@@ -23,7 +23,7 @@ CanArmConfig default_franka_config() {
     const double counts_per_rad = 1048576.0 / (2.0 * M_PI);
     for (int j = 0; j < kJoints; j++) {
         JointDriveConfig& d = c.joints[j];
-        std::snprintf(d.name, sizeof d.name, "joint%d", j + 1);
+        std::snprintf(d.name, sizeof d.name, "joint%c", static_cast<char>('1' + j));  // joint1 … joint7
         d.node_id = static_cast<uint8_t>(j + 1);
         d.counts_per_rad = counts_per_rad;
         d.velocity_counts_per_rad_s = counts_per_rad;

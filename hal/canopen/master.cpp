@@ -44,6 +44,7 @@ Status Master::init(can::CanBus& bus, const MasterConfig& config) {
     config_ = config;
     for (auto& n : nodes_) n = NodeStatus{};
     sdo_.init(bus, this, config.sdo_timeout_ns);
+    sdo_.set_retries(config.sdo_retries);
     sync_count_ = 0;
     monitoring_ = false;
     unexpected_ = 0;
@@ -86,6 +87,7 @@ void Master::on_frame(const CanFrame& f) {
             }
             if (hb->state == NmtState::kInitializing) {
                 st.booted = true;
+                st.boot_count++;
                 if (monitoring_) st.rebooted = true;  // a node that resets itself has lost its setup
             } else if (monitoring_ && hb->state != NmtState::kOperational) {
                 st.left_operational = true;
@@ -402,8 +404,19 @@ Status Master::start_nodes() {
 Status Master::bring_up() {
     SVLA_TRY(reset_and_wait_boot());
     for (int i = 0; i < config_.n_nodes; i++) {
-        SVLA_TRY(configure_node(i));
-        SVLA_TRY(verify_node(i));
+        // A boot-up that was already on its way when the reset went out looks like the answer to
+        // it; the node then reboots under our first SDO requests and forgets what they wrote. If
+        // a node boots again while it is being configured, configure it again (once).
+        for (int attempt = 0;; attempt++) {
+            const uint32_t boots = nodes_[i].boot_count;
+            SVLA_TRY(configure_node(i));
+            SVLA_TRY(verify_node(i));
+            process_received();
+            if (nodes_[i].boot_count == boots) break;
+            if (attempt == 1)
+                return Error::make(ErrorCode::kDevice, "bring-up: %s (node %u) keeps rebooting while it is configured",
+                                   config_.nodes[i].name, config_.nodes[i].id);
+        }
     }
     return start_nodes();
 }

@@ -59,6 +59,7 @@ struct MasterConfig {
     int64_t sdo_timeout_ns = 50'000'000;
     int64_t boot_timeout_ns = 2'000'000'000;
     int max_missed_feedback = 3;  // cycles in a row without a node's TPDOs → feedback_lost
+    int sdo_retries = 1;          // initiate requests repeated once when unanswered
     int n_nodes = 0;
     NodeSetup nodes[kMaxNodes];
 };
@@ -68,6 +69,7 @@ struct MasterConfig {
 struct NodeStatus {
     NmtState nmt = NmtState::kUnknown;
     bool booted = false;            // boot-up seen since the last NMT reset
+    uint32_t boot_count = 0;        // boot-up messages seen in all
     int64_t last_heartbeat_ns = 0;  // master clock
     bool heartbeat_lost = false;
     bool rebooted = false;          // a boot-up message after start

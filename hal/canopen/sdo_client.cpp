@@ -19,18 +19,27 @@ Error SdoClient::protocol_error(const SdoMessage& req, const SdoMessage& resp, S
 Result<SdoMessage> SdoClient::exchange(const SdoMessage& request, const char* what) {
     if (!bus_) return Error(ErrorCode::kState, "SDO client: not initialised");
     SVLA_TRY(bus_->send(encode_sdo(request, false)));
-    const int64_t deadline = bus_->clock().now_ns() + timeout_ns_;
+    int64_t deadline = bus_->clock().now_ns() + timeout_ns_;
     const uint32_t response_id = cob::kSdoTx + request.node;
+    const bool may_repeat = request.kind == SdoKind::kInitiateUpload || request.kind == SdoKind::kInitiateDownload;
+    int retries = may_repeat ? retries_ : 0;
     CanFrame f;
     for (;;) {
         Result<bool> got = bus_->receive(f);
         if (!got.ok()) return got.error();
         if (!*got) {
+            if (bus_->clock().now_ns() >= deadline && retries > 0) {
+                retries--;
+                SVLA_TRY(bus_->send(encode_sdo(request, false)));
+                deadline = bus_->clock().now_ns() + timeout_ns_;
+                continue;
+            }
             if (bus_->clock().now_ns() >= deadline) {
                 (void)abort_transfer(request.node, request.index, request.sub, SdoAbort::kTimeout);
                 return Error::make(ErrorCode::kTimeout, "SDO %s 0x%04X:%02X with node %u: no response within %lld ms "
-                                   "(sent abort 0x%08X)", what, request.index, request.sub, request.node,
-                                   static_cast<long long>(timeout_ns_ / 1'000'000), static_cast<uint32_t>(SdoAbort::kTimeout));
+                                   "(%d attempt%s; sent abort 0x%08X)", what, request.index, request.sub, request.node,
+                                   static_cast<long long>(timeout_ns_ / 1'000'000), (may_repeat ? retries_ : 0) + 1,
+                                   (may_repeat && retries_) ? "s" : "", static_cast<uint32_t>(SdoAbort::kTimeout));
             }
             Result<bool> ready = bus_->wait_readable(deadline);
             if (!ready.ok()) return ready.error();

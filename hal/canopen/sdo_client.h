@@ -32,6 +32,10 @@ public:
         others_ = others;
         timeout_ns_ = timeout_ns;
     }
+    // How often an unanswered initiate request is sent again before the transfer times out (a
+    // node that was rebooting drops requests silently). Segments are never repeated: the toggle
+    // bit would no longer match.
+    void set_retries(int retries) { retries_ = retries < 0 ? 0 : retries; }
 
     // Writes n bytes (expedited up to 4, segmented above).
     Status download(uint8_t node, uint16_t index, uint8_t sub, const uint8_t* data, size_t n);
@@ -72,6 +76,7 @@ private:
     can::CanBus* bus_ = nullptr;
     FrameHandler* others_ = nullptr;
     int64_t timeout_ns_ = 50'000'000;
+    int retries_ = 0;
     uint32_t last_abort_ = 0;
     uint32_t ignored_ = 0;
 };

@@ -3,7 +3,9 @@
 # by tools/deps/vm.post.sh: apt-get download + dpkg -x, never installed) under qemu-system-x86_64
 # without KVM, with a busybox initramfs that loads can, can-raw, can-dev and vcan, creates vcan0
 # (classic, MTU 16) and vcan1 (CAN FD, MTU 72), and runs build/vm/svla-vm-tests — the SocketCAN backend, then the
-# CANopen bring-up and fault tests with the simulated drives on the same vcan0.
+# CANopen bring-up and fault tests with the simulated drives on the same vcan0. Then Debian's own
+# can-utils replay a candump log of the simulated bring-up and motion onto vcan0 (canplayer) while
+# candump records it: both count as two more tests inside the VM.
 # Prints the inside-VM counts as "N passed, N failed"; exits 0 only when every test inside passed.
 #   make test-vm     (runs this alone: tests/run.sh BUILD --only vm)
 set -uo pipefail
@@ -34,6 +36,18 @@ mkdir -p "$initrd"/{bin,dev,proc,sys,tmp,modules}
 cp "$busybox" "$initrd/bin/busybox"
 cp "$kernel"/{can,can-raw,can-dev,vcan}.ko "$initrd/modules/"
 cp "$bin" "$initrd/svla-vm-tests"
+# can-utils and the libc they need, and a log of the simulated robot (svla-can-bringup --sim).
+canutils=0
+if command -v canplayer > /dev/null && command -v candump > /dev/null && [[ -x $build/bin/svla-can-bringup ]]; then
+    mkdir -p "$initrd/canutils" "$initrd/lib64" "$initrd/lib/x86_64-linux-gnu"
+    cp "$(command -v canplayer)" "$(command -v candump)" "$initrd/bin/"
+    for lib in $(ldd "$(command -v canplayer)" "$(command -v candump)" | grep -o '/[^ ]*' | sort -u); do
+        mkdir -p "$initrd$(dirname "$lib")"
+        cp -L "$lib" "$initrd$lib"
+    done
+    "$build/bin/svla-can-bringup" --sim --config "$root/hal/arm/config/franka_sim.yaml" --enable --move 0.05 \
+        --seconds 0.2 --log "$initrd/canutils/sim.log" > "$work/bringup.log" 2>&1 && canutils=1
+fi
 cat > "$initrd/init" <<'INIT'
 #!/bin/busybox sh
 /bin/busybox --install -s /bin
@@ -51,6 +65,16 @@ ip -details link show vcan0 | head -3
 echo "SVLA-VM: running tests"
 /svla-vm-tests --gtest_color=no
 echo "SVLA-VM-EXIT: $?"
+if [ -f /canutils/sim.log ]; then
+    candump -L -r 8000000 vcan0 > /tmp/replayed.log &  # a big receive buffer: the emulated CPU is slow
+    dump=$!
+    sleep 1
+    canplayer -I /canutils/sim.log vcan0=sim0
+    echo "SVLA-VM-CANPLAYER: $?"
+    sleep 1
+    kill $dump
+    echo "SVLA-VM-CANDUMP: $(wc -l < /tmp/replayed.log) of $(wc -l < /canutils/sim.log) frames"
+fi
 poweroff -f
 INIT
 chmod +x "$initrd/init"
@@ -71,6 +95,16 @@ passed=$(tr -d '\r' < "$console" | sed -n 's/^\[  PASSED  \] \([0-9]*\) tests\{0
 failed=$(tr -d '\r' < "$console" | sed -n 's/^\[  FAILED  \] \([0-9]*\) tests\{0,1\}, listed below:.*/\1/p' | tail -1)
 passed=${passed:-0}
 failed=${failed:-0}
+# can-utils inside the VM: canplayer read and replayed our log; candump saw every frame of it.
+if [[ $canutils == 1 ]]; then
+    player=$(tr -d '\r' < "$console" | sed -n 's/^SVLA-VM-CANPLAYER: \([0-9]*\).*/\1/p' | tail -1)
+    counts=$(tr -d '\r' < "$console" | sed -n 's/^SVLA-VM-CANDUMP: \([0-9]*\) of \([0-9]*\) frames.*/\1 \2/p' | tail -1)
+    if [[ $player == 0 ]]; then passed=$((passed + 1)); else failed=$((failed + 1)); echo "canplayer -I failed ($player)"; fi
+    read -r seen total <<< "${counts:-0 1}"
+    if [[ $seen == "$total" && $total -gt 1000 ]]; then passed=$((passed + 1)); else failed=$((failed + 1)); echo "candump saw $seen of $total"; fi
+else
+    echo "can-utils or svla-can-bringup missing: the canplayer replay was not run"
+fi
 if [[ -z $exit_line ]]; then
     echo "socketcan_vm_test: the VM did not finish the tests (qemu exit $qrc); console in $console"
     tail -30 "$console"

@@ -115,5 +115,23 @@ TEST(Bringup, PdoMappingVerifiedBySdoReadBack) {
     }
 }
 
+// The NMT reset goes out while the drives' own boot-up messages (from power-on) are still on the
+// wire: the master takes them for the answer, the drives reboot under its first SDO requests. The
+// requests are repeated and the nodes that booted again are configured again.
+TEST(Bringup, BootUpInFlightDuringTheResetIsHandled) {
+    SimWorld w;
+    ASSERT_TRUE(w.setup_default().ok());
+    const int64_t t0 = w.clock.now_ns();
+    // Boot-ups leave the drives at 20 ms and arrive 50 µs later; the reset leaves at 20.02 ms.
+    w.clock.sleep_until(t0 + w.robot.drive(0).config().boot_time_ns + 20'000);
+    Status up = w.arm.bring_up();
+    ASSERT_TRUE(up.ok()) << up.message();
+    for (int i = 0; i < w.robot.drive_count(); i++) {
+        EXPECT_EQ(w.robot.drive(i).nmt_state(), canopen::NmtState::kOperational) << i;
+        EXPECT_GE(w.arm.master().node(i).boot_count, 2u) << i;  // power-on and reset
+    }
+    ASSERT_TRUE(w.arm.enable().ok());
+}
+
 }  // namespace
 }  // namespace svla::test

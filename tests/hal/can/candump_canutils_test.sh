@@ -15,6 +15,7 @@ check() {  # name, command...
 }
 
 if ! command -v log2asc > /dev/null; then echo "can-utils is not installed (tools/deps/install.sh test)"; exit 77; fi
+if [[ ! -x $build/bin/svla-can-bringup ]]; then echo "$build/bin/svla-can-bringup is missing (make builds it)"; exit 1; fi
 
 check "record bring-up and motion" \
     "$build/bin/svla-can-bringup" --sim --config "$root/hal/arm/config/franka_sim.yaml" --enable --move 0.1 \
