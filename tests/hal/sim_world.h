@@ -8,6 +8,7 @@
 
 #include <sys/stat.h>
 
+#include <cstdlib>
 #include <string>
 
 #include "hal/arm/can_arm_config.h"
@@ -27,9 +28,12 @@ inline hal::arm::JointPositions ready_pose() {
     return p;
 }
 
-// A file under BUILD/hal-logs/ (created), for candump logs the tests write.
+// A file under hal-logs/ (created) for candump logs the tests write: in the job's own TEST_TMPDIR
+// when tests/run.sh set one (the same binary runs once per emulated CPU, at the same time), else
+// under BUILD/.
 inline std::string hal_log_path(const std::string& name) {
-    const std::string dir = build_dir() + "/hal-logs";
+    const char* tmp = std::getenv("TEST_TMPDIR");
+    const std::string dir = (tmp && *tmp ? std::string(tmp) : build_dir()) + "/hal-logs";
     ::mkdir(dir.c_str(), 0755);
     return dir + "/" + name;
 }
