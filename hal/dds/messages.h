@@ -14,6 +14,7 @@
 namespace svla::hal::dds {
 
 using TimeMsg = builtin_interfaces::msg::dds_::Time_;
+using BoolMsg = std_msgs::msg::dds_::Bool_;
 using JointStateMsg = sensor_msgs::msg::dds_::JointState_;
 using CompressedImageMsg = sensor_msgs::msg::dds_::CompressedImage_;
 using ActionChunkMsg = svla_msgs::msg::dds_::ActionChunk_;
@@ -22,6 +23,7 @@ using ExecutiveStatusMsg = svla_msgs::msg::dds_::ExecutiveStatus_;
 using InferPolicyRequestMsg = svla_msgs::srv::dds_::InferPolicy_Request_;
 using InferPolicyResponseMsg = svla_msgs::srv::dds_::InferPolicy_Response_;
 
+using BoolType = std_msgs::msg::dds_::Bool_PubSubType;
 using JointStateType = sensor_msgs::msg::dds_::JointState_PubSubType;
 using CompressedImageType = sensor_msgs::msg::dds_::CompressedImage_PubSubType;
 using ActionChunkType = svla_msgs::msg::dds_::ActionChunk_PubSubType;

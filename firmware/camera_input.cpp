@@ -1,0 +1,95 @@
+// svla executive — camera input. See camera_input.h.
+#include "firmware/camera_input.h"
+
+#include <cstdio>
+
+#ifndef SVLA_NO_DDS
+#include "hal/camera/dds_source.h"
+#endif
+
+namespace svla::firmware {
+
+Result<std::unique_ptr<CameraInput>> CameraInput::create(const ExecutiveConfig& c, hal::dds::Participant* dds) {
+    std::unique_ptr<CameraInput> in(new CameraInput());
+    if (c.cameras.size() > static_cast<std::size_t>(kMaxViews))
+        return Error::make(ErrorCode::kInvalidArgument, "cameras: at most %d", kMaxViews);
+    in->n_ = static_cast<int>(c.cameras.size());
+    for (int i = 0; i < in->n_; ++i) {
+        const CameraConfig& cam = c.cameras[i];
+        std::snprintf(in->names_[i], sizeof in->names_[i], "%s", cam.name);
+        switch (cam.kind) {
+            case CameraKind::kFiles:
+                in->sources_[i] = std::make_unique<hal::camera::FileListSource>(cam.files, cam.loop);
+                in->period_ns_[i] = 1e9 / cam.fps;
+                break;
+            case CameraKind::kDirectory: {
+                auto s = hal::camera::DirectoryReplaySource::open(cam.path, cam.fps, cam.loop);
+                if (!s.ok()) return s.error().with_context("camera '%s'", cam.name);
+                in->replay_[i] = s->get();
+                in->sources_[i] = std::move(*s);
+                break;
+            }
+            case CameraKind::kDds: {
+#ifndef SVLA_NO_DDS
+                if (!dds) return Error::make(ErrorCode::kInvalidArgument, "camera '%s': a DDS topic needs dds.enabled: true", cam.name);
+                auto s = hal::camera::DdsImageSource::create(*dds, cam.topic, c.frame_bytes);
+                if (!s.ok()) return s.error().with_context("camera '%s'", cam.name);
+                in->sources_[i] = std::move(*s);
+#else
+                (void)dds;
+                return Error::make(ErrorCode::kUnsupported, "camera '%s': this svla-run was built without DDS (SVLA_DDS=0)", cam.name);
+#endif
+                break;
+            }
+        }
+        in->current_[i].reserve(c.frame_bytes);
+    }
+    for (FrameSet& set : in->frames_.slots()) set.reserve(in->n_, c.frame_bytes);
+    return in;
+}
+
+void CameraInput::poll(std::int64_t now) {
+    bool changed = false;
+    for (int i = 0; i < n_; ++i) {
+        if (period_ns_[i] > 0) {  // a file list: one file per frame period
+            if (now < next_due_ns_[i]) continue;
+            next_due_ns_[i] = (next_due_ns_[i] == 0 ? now : next_due_ns_[i]) + static_cast<std::int64_t>(period_ns_[i]);
+        }
+        Result<bool> got = replay_[i] ? replay_[i]->newest_at(&current_[i], now) : sources_[i]->newest(&current_[i]);
+        if (!got.ok()) {
+            // Report each distinct error once (a list that ended stays ended).
+            if (status_[i].ok() || status_[i].code() != got.error().code() || std::strcmp(status_[i].message(), got.message()) != 0) {
+                status_[i] = got.error();
+                have_[i] = false;
+                ++stats_.errors[i];
+                changed = true;
+            }
+            continue;
+        }
+        if (!*got) continue;
+        if (!replay_[i] && period_ns_[i] > 0) current_[i].info.arrival_ns = now;  // file lists: our clock
+        status_[i] = Status();
+        have_[i] = true;
+        ++stats_.frames[i];
+        changed = true;
+    }
+    if (!changed) return;
+    FrameSet& set = frames_.back();
+    set.id = next_set_id_++;
+    set.newest_arrival_ns = 0;
+    for (int i = 0; i < n_; ++i) {
+        set.status[i] = status_[i];
+        if (have_[i]) {
+            (void)set.views[i].assign(current_[i].data(), current_[i].size(), current_[i].info.origin);
+            set.views[i].info = current_[i].info;
+            set.newest_arrival_ns = std::max(set.newest_arrival_ns, current_[i].info.arrival_ns);
+        } else {
+            set.views[i].set_size(0);
+            if (status_[i].ok()) set.status[i] = Error::make(ErrorCode::kNotFound, "camera '%s': no frame yet", names_[i]);
+        }
+    }
+    ++stats_.sets;
+    frames_.publish();
+}
+
+}  // namespace svla::firmware

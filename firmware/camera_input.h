@@ -1,0 +1,59 @@
+// svla executive — camera input: the configured frame sources (a list of files, a directory replayed
+// at a rate, a DDS CompressedImage topic), polled by the camera thread, handed to the policy worker
+// as one FrameSet of the newest frame of every view (lock-free, newest wins).
+//
+// A source's error (a corrupt or missing frame, the end of a file list) is handed over in the view's
+// slot, once per change, so the worker reports it and does not step on it; the next good frame
+// clears it. Frame buffers are reserved at start-up (memory.frame_kb); polling never allocates.
+#pragma once
+
+#include <memory>
+
+#include "firmware/config.h"
+#include "firmware/policy_backend.h"
+#include "hal/camera/file_source.h"
+#include "hal/dds/latest.h"
+
+namespace svla::hal::dds {
+class Participant;
+}
+
+namespace svla::firmware {
+
+struct CameraStats {
+    std::uint64_t frames[kMaxViews] = {};
+    std::uint64_t errors[kMaxViews] = {};
+    std::uint64_t sets = 0;
+};
+
+class CameraInput {
+public:
+    // `dds` may be null when no camera is a DDS topic.
+    static Result<std::unique_ptr<CameraInput>> create(const ExecutiveConfig& config, hal::dds::Participant* dds);
+
+    // One look at every source at time now_ns (the executive's clock); publishes a FrameSet when a
+    // view has a new frame or a new error.
+    void poll(std::int64_t now_ns);
+
+    hal::dds::LatestValue<FrameSet>& frames() { return frames_; }
+    int views() const { return n_; }
+    const char* view_name(int i) const { return names_[i]; }
+    const CameraStats& stats() const { return stats_; }
+
+private:
+    CameraInput() = default;
+    int n_ = 0;
+    char names_[kMaxViews][32] = {};
+    std::unique_ptr<hal::camera::FrameSource> sources_[kMaxViews];
+    hal::camera::DirectoryReplaySource* replay_[kMaxViews] = {};  // the directory sources (timed by now_ns)
+    double period_ns_[kMaxViews] = {};                            // file lists: paced at their fps
+    std::int64_t next_due_ns_[kMaxViews] = {};
+    hal::camera::Frame current_[kMaxViews];
+    Status status_[kMaxViews];
+    bool have_[kMaxViews] = {};
+    std::uint64_t next_set_id_ = 1;
+    hal::dds::LatestValue<FrameSet> frames_;
+    CameraStats stats_;
+};
+
+}  // namespace svla::firmware

@@ -1,0 +1,161 @@
+// svla executive — the deployment configuration of svla-run, read from YAML at start-up.
+//
+// One file says everything the executive reserves and does: the model image and memory budgets, the
+// HAL (the simulated robot, or a CAN bus with its node table), the cameras, the control rate, how
+// many actions of each chunk to execute (k), the limits profile (Panda or FR3), the workspace box and
+// the watchdog times. Every key is optional; a missing key keeps the default below. Unknown keys and
+// bad values are errors that name the file and line ("demo.yaml:12: control.rate_hz: out of range
+// 100..4000"). docs/executive.md documents every key; firmware/config/*.yaml are examples.
+//
+// Relative paths in the file are relative to the directory of the file itself, so a configuration
+// can be run from anywhere.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "hal/arm/franka_types.h"
+#include "kernels/base/status.h"
+
+namespace svla::firmware {
+
+enum class Role : std::uint8_t {
+    kRobot,         // the executive: HAL, control loop, policy (local, remote or replay)
+    kPolicyServer,  // serves policy steps over DDS request/reply for a remote robot
+};
+const char* role_name(Role r);
+
+enum class PolicyBackendKind : std::uint8_t {
+    kLocal,   // the runtime Policy on this computer (model image)
+    kRemote,  // a policy server over DDS request/reply (svla-run --role policy-server)
+    kReplay,  // recorded action chunks from real episodes (BridgeData), for bring-up
+};
+const char* backend_name(PolicyBackendKind k);
+
+enum class HalKind : std::uint8_t { kSim, kCan };
+enum class CameraKind : std::uint8_t { kFiles, kDirectory, kDds };
+
+// How a model's 7-D actions become end-effector motion (firmware/action_adapter.h).
+enum class RotationDelta : std::uint8_t { kRpy, kAxisAngle };
+enum class DeltaFrame : std::uint8_t { kBase, kTool };
+enum class GripperEncoding : std::uint8_t {
+    kOpenFraction,  // Bridge: 1 = open, 0 = closed, continuous in between
+    kCloseSign,     // LIBERO / CALVIN: > 0 closes, ≤ 0 opens (−1 open, +1 close)
+};
+struct ActionConvention {
+    char name[16] = "bridge";
+    double translation_scale = 1.0;  // m per action unit
+    double rotation_scale = 1.0;     // rad per action unit
+    RotationDelta rotation = RotationDelta::kRpy;
+    DeltaFrame frame = DeltaFrame::kBase;
+    GripperEncoding gripper = GripperEncoding::kOpenFraction;
+};
+// Presets: "bridge" (BridgeData / SimplerEnv WidowX: metres and radians, rpy, base frame, gripper
+// 1 = open) and "libero" (robosuite OSC_POSE inputs in [−1, 1]: 0.05 m and 0.5 rad per unit,
+// axis-angle, base frame, gripper −1 open / +1 close).
+bool action_convention_preset(const char* name, ActionConvention* out);
+
+struct CameraConfig {
+    char name[32] = "front";
+    CameraKind kind = CameraKind::kDirectory;
+    std::vector<std::string> files;  // kFiles: in order
+    std::string path;                // kDirectory: *.jpg in name order
+    double fps = 5.0;                // kDirectory: replay rate
+    bool loop = true;                // kFiles / kDirectory: start again after the last frame
+    std::string topic;               // kDds: a sensor_msgs/CompressedImage topic (rt/...)
+};
+
+struct ExecutiveConfig {
+    std::string source = "(built-in)";  // the file it came from
+
+    Role role = Role::kRobot;
+    hal::arm::RobotModel robot_model = hal::arm::RobotModel::kPanda;  // limits profile
+
+    // control:
+    double control_rate_hz = 1000.0;   // servo rate (the HAL's SYNC period follows it)
+    int chunk_execute = 2;             // k: actions executed from each chunk
+    double action_period_ms = 200.0;   // time one action step takes (Bridge 5 Hz)
+    bool realtime = true;              // SCHED_FIFO + mlockall when permitted (warns when not)
+    int realtime_priority = 80;        // SCHED_FIFO priority of the control thread
+    int control_cpu = -1;              // pin the control thread (−1: no pinning)
+    double homing_speed = 0.3;         // rad/s of the fastest joint on the way home
+    bool home_on_start = true;
+    hal::arm::JointVector home{0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398};
+
+    // policy:
+    PolicyBackendKind backend = PolicyBackendKind::kReplay;
+    std::string model;                 // local: the model image (.svm)
+    std::string instruction;           // local/remote: the task; replay: taken from the episode when empty
+    std::string replay_episodes;       // replay: episodes.json of tests/data/bridge_v1_octo_debug
+    int replay_episode = -1;           // replay: record index, −1 = every episode in turn
+    int replay_chunk_steps = 5;        // replay: K of the chunks it makes (Bridge: 5)
+    double min_step_period_ms = 0;     // policy worker: at most one step per this period (0: k·action period)
+    std::string remote_service = "svla/infer_policy";
+    double remote_deadline_ms = 500;   // remote: a reply later than this is a missed step
+    double remote_connect_ms = 10000;  // remote: wait this long for the server at start-up
+    std::string server_backend = "replay";  // policy-server: what it serves (local or replay)
+
+    // action:
+    ActionConvention convention;       // preset (action.convention) plus overrides
+    bool convention_from_model = false;  // take the convention from the model image when it has one
+    double max_translation_per_action = 0.05;  // m: larger deltas are clamped (counted)
+    double max_rotation_per_action = 0.35;     // rad
+    double gripper_speed = 0.1;        // m/s
+
+    // memory:
+    std::size_t frame_bytes = 256 * 1024;   // per camera frame buffer
+    std::size_t model_arena_mb = 0;         // local policy: activation/KV budget (0: the model's plan)
+    int trace_capacity = 1 << 14;           // trace records buffered between control and writer
+
+    // hal:
+    HalKind hal = HalKind::kSim;
+    std::string arm_config;            // CAN arm configuration (node table, PDOs): hal/arm/config/*.yaml
+    std::string interface;             // overrides the arm configuration's bus.interface
+    hal::arm::JointVector sim_start{0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398};
+    double sim_gripper_width = 0.08;
+
+    // cameras:
+    std::vector<CameraConfig> cameras;
+    double camera_timeout_ms = 1000;   // no new frame for this long: reported, no policy steps on old frames
+
+    // safety:
+    std::array<double, 3> workspace_min{0.25, -0.35, 0.05};  // m, base frame, end-effector (TCP) position
+    std::array<double, 3> workspace_max{0.75, 0.35, 0.70};
+    double chunk_max_age_ms = 1000;    // a chunk whose observation is older than this is refused
+    double feedback_timeout_ms = 3;    // no HAL feedback for this long: quick stop (→ HAL missed cycles)
+    double heartbeat_timeout_ms = 0;   // 0: the arm configuration's consumer time
+    std::string estop_file;            // e-stop when this file exists (polled); empty: none
+    bool estop_dds = true;             // e-stop on rt/svla/estop (std_msgs/Bool true)
+
+    // dds:
+    bool dds = false;
+    int dds_domain = 0;
+    bool dds_loopback_only = false;
+    bool dds_udp_only = false;
+    double joint_state_rate_hz = 100;
+
+    // observability:
+    std::string trace_path;            // CSV; empty: no trace
+    int trace_every = 10;              // one trace row per this many control cycles
+    std::string plot_dir;              // SVG plots at exit; empty: none
+    double status_period_s = 1.0;
+
+    // run:
+    double duration_s = 0;             // 0: until SIGINT/SIGTERM
+};
+
+// Reads a YAML file (path relative to the working directory); relative paths inside are resolved
+// against the file's directory.
+Result<ExecutiveConfig> load_executive_config(const char* path);
+// The same from text; `name` stands in for the file name in messages, `base_dir` for its directory.
+Result<ExecutiveConfig> parse_executive_config(const char* yaml_text, const char* name, const char* base_dir = ".");
+
+// Cross-key consistency (home pose inside the limits, workspace box ordered, k ≥ 1, ...).
+Status validate_executive_config(const ExecutiveConfig& c);
+
+// The "ready" pose of franka_ros / libfranka's examples.
+inline constexpr hal::arm::JointVector kReadyPose{0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398};
+
+}  // namespace svla::firmware

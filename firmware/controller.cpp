@@ -1,0 +1,361 @@
+// svla executive — the control loop. See controller.h.
+#include "firmware/controller.h"
+
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+
+namespace svla::firmware {
+namespace {
+
+using hal::arm::JointVector;
+using hal::arm::kNumJoints;
+
+WorkspaceBox box_of(const ExecutiveConfig& c) {
+    WorkspaceBox b;
+    b.min = Eigen::Vector3d(c.workspace_min[0], c.workspace_min[1], c.workspace_min[2]);
+    b.max = Eigen::Vector3d(c.workspace_max[0], c.workspace_max[1], c.workspace_max[2]);
+    return b;
+}
+
+void to_floats(const JointVector& q, float (&out)[7]) {
+    for (std::size_t j = 0; j < kNumJoints; ++j) out[j] = static_cast<float>(q[j]);
+}
+
+// A chunk whose observation is this much "in the future" of our clock is refused (clocks disagree).
+constexpr std::int64_t kFutureToleranceNs = 5'000'000;
+
+}  // namespace
+
+Controller::Controller(const ExecutiveConfig& config, hal::arm::Arm& arm, hal::can::Clock& clock, EventLog& log, ControllerIo io)
+    : config_(config),
+      arm_(arm),
+      clock_(clock),
+      log_(log),
+      io_(io),
+      machine_(log),
+      adapter_(config.convention, box_of(config), config.max_translation_per_action, config.max_rotation_per_action,
+               hal::arm::kHandMaxWidth),
+      filter_(arm, config.robot_model, box_of(config), hal::arm::kHandMaxWidth, config.gripper_speed),
+      period_ns_(static_cast<std::int64_t>(std::llround(1e9 / config.control_rate_hz))),
+      action_period_ns_(static_cast<std::int64_t>(std::llround(config.action_period_ms * 1e6))),
+      execute_(std::min(config.chunk_execute, kMaxExecute)) {
+    // Streaming targets stay close to the seed: a bounded solve keeps the cycle's worst case short.
+    ik_options_.max_iterations = 50;
+}
+
+void Controller::fault(ExecState to, std::int64_t now, const char* fmt, ...) {
+    const ExecState s = machine_.state();
+    if (s == ExecState::kFault || s == ExecState::kEstop) {
+        if (to != ExecState::kEstop || s == ExecState::kEstop) return;
+    }
+    va_list ap;
+    va_start(ap, fmt);
+    std::vsnprintf(stats_.fault, sizeof stats_.fault, fmt, ap);
+    va_end(ap);
+    (void)filter_.quick_stop();
+    has_pending_ = false;
+    machine_.transition(to, now, "%s", stats_.fault);
+}
+
+Status Controller::boot() {
+    const std::int64_t t0 = clock_.now_ns();
+    Status s = arm_.bring_up();
+    if (s.ok()) s = arm_.enable();
+    if (s.ok()) {
+        for (int k = 0; k < 3 && s.ok(); ++k) s = arm_.cycle();  // fresh feedback of the enabled drives
+    }
+    if (s.ok()) {
+        arm_.read_state(arm_state_);
+        s = filter_.start(arm_state_.robot.q);
+    }
+    const std::int64_t now = clock_.now_ns();
+    if (!s.ok()) {
+        fault(ExecState::kFault, now, "boot: %s", s.message());
+        return s;
+    }
+    last_cycle_ns_ = now;
+    if (config_.home_on_start) {
+        double distance = 0;
+        for (std::size_t j = 0; j < kNumJoints; ++j) distance = std::max(distance, std::abs(config_.home[j] - arm_state_.robot.q[j]));
+        plan_ = Plan();
+        plan_.n = 1;
+        plan_.planned = 1;
+        plan_.q_from = arm_state_.robot.q;
+        plan_.points[0].q = config_.home;
+        plan_.segment_start_ns = now;
+        plan_.duration_ns = static_cast<std::int64_t>(distance / config_.homing_speed * 1e9);
+        homing_deadline_ns_ = now + plan_.duration_ns + 10'000'000'000LL;
+        machine_.transition(ExecState::kHoming, now, "HAL up in %.0f ms; homing %.3f rad in %.2f s", (now - t0) * 1e-6, distance,
+                            plan_.duration_ns * 1e-9);
+    } else {
+        machine_.transition(ExecState::kReady, now, "HAL up in %.0f ms; holding where the arm stands", (now - t0) * 1e-6);
+    }
+    return Status();
+}
+
+bool Controller::quiescent() const {
+    const ExecState s = machine_.state();
+    if (s == ExecState::kFault || s == ExecState::kEstop || s == ExecState::kBoot) return true;
+    return (s == ExecState::kHold || s == ExecState::kReady) && filter_.settled();
+}
+
+void Controller::refuse(std::uint64_t* counter, std::int64_t now, std::uint64_t chunk_id, const char* fmt, ...) {
+    ++*counter;
+    Event e;
+    e.t_ns = now;
+    e.kind = EventKind::kChunkRefused;
+    e.chunk_id = chunk_id;
+    va_list ap;
+    va_start(ap, fmt);
+    std::vsnprintf(e.text, sizeof e.text, fmt, ap);
+    va_end(ap);
+    log_.post(EventLog::kControl, e);
+}
+
+void Controller::receive(const ActionChunk& c, std::int64_t now) {
+    ++stats_.chunks_received;
+    if (stopping_) return refuse(&stats_.refused_stopping, now, c.chunk_id, "chunk %llu: shutting down", (unsigned long long)c.chunk_id);
+    if (c.steps < 1 || c.steps > kMaxChunkSteps)
+        return refuse(&stats_.refused_shape, now, c.chunk_id, "chunk %llu: %d steps (1..%d)", (unsigned long long)c.chunk_id, c.steps,
+                      kMaxChunkSteps);
+    for (int s = 0; s < c.steps; ++s)
+        for (int d = 0; d < kActionDims; ++d)
+            if (!std::isfinite(c.actions[s][d]))
+                return refuse(&stats_.refused_nonfinite, now, c.chunk_id, "chunk %llu: step %d dim %d is %g", (unsigned long long)c.chunk_id,
+                              s, d, static_cast<double>(c.actions[s][d]));
+    if (c.chunk_id <= last_chunk_id_)
+        return refuse(&stats_.refused_order, now, c.chunk_id, "chunk %llu: not newer than chunk %llu", (unsigned long long)c.chunk_id,
+                      (unsigned long long)last_chunk_id_);
+    const std::int64_t age = now - c.observation_ns;
+    if (age > static_cast<std::int64_t>(config_.chunk_max_age_ms * 1e6))
+        return refuse(&stats_.refused_stale, now, c.chunk_id, "chunk %llu: its observation is %.0f ms old (limit %.0f ms)",
+                      (unsigned long long)c.chunk_id, age * 1e-6, config_.chunk_max_age_ms);
+    if (age < -kFutureToleranceNs)
+        return refuse(&stats_.refused_future, now, c.chunk_id, "chunk %llu: its observation is %.1f ms in the future",
+                      (unsigned long long)c.chunk_id, -age * 1e-6);
+    if (has_pending_) ++stats_.chunks_superseded;
+    pending_ = c;
+    has_pending_ = true;
+    last_chunk_id_ = c.chunk_id;
+    last_chunk_ns_ = now;
+}
+
+// Solves the next waypoint: the adapter on the previous target pose, then IK seeded by the previous
+// waypoint. False when it cannot (the plan then ends before it).
+bool Controller::plan_next(std::int64_t now) {
+    Plan& p = plan_;
+    const int i = p.planned;
+    const Eigen::Isometry3d from = i == 0 ? filter_.model().forward(hal::arm::to_vector7(p.q_from)) : p.points[i - 1].pose.target;
+    const JointVector& seed = i == 0 ? p.q_from : p.points[i - 1].q;
+    Waypoint& w = p.points[i];
+    Status a = adapter_.apply(from, w.action, &w.pose);
+    if (!a.ok()) {
+        p.n = i;
+        return false;
+    }
+    Result<hal::arm::IkSolution> ik = filter_.model().inverse(w.pose.target, hal::arm::to_vector7(seed), ik_options_);
+    if (!ik.ok()) {
+        ++stats_.ik_failures;
+        log_.post(EventLog::kControl, EventKind::kChunkRefused, now, p.chunk_id, "chunk %llu action %d: IK: %s",
+                  (unsigned long long)p.chunk_id, i, ik.message());
+        p.n = i;
+        return false;
+    }
+    w.q = hal::arm::to_joint_vector(ik->q);
+    p.planned = i + 1;
+    return true;
+}
+
+bool Controller::start_plan(std::int64_t now) {
+    has_pending_ = false;
+    const ActionChunk& c = pending_;
+    const std::int64_t age = now - c.observation_ns;
+    if (age > static_cast<std::int64_t>(config_.chunk_max_age_ms * 1e6)) {
+        refuse(&stats_.refused_stale, now, c.chunk_id, "chunk %llu: %.0f ms old when its turn came (limit %.0f ms)",
+               (unsigned long long)c.chunk_id, age * 1e-6, config_.chunk_max_age_ms);
+        return false;
+    }
+    plan_ = Plan();
+    plan_.chunk_id = c.chunk_id;
+    plan_.n = std::min(execute_, c.steps);
+    plan_.duration_ns = action_period_ns_;
+    plan_.q_from = filter_.target();
+    for (int i = 0; i < plan_.n; ++i)
+        for (int d = 0; d < kActionDims; ++d) plan_.points[i].action[d] = c.actions[i][d];
+    if (!plan_next(now)) {
+        ++stats_.refused_ik;
+        return false;
+    }
+    ++stats_.chunks_executed;
+    log_.post(EventLog::kControl, EventKind::kChunkAccepted, now, c.chunk_id, "chunk %llu (%s, K=%d): executing %d action(s); policy %.1f ms",
+              (unsigned long long)c.chunk_id, c.source, c.steps, plan_.n, c.total_ms);
+    begin_segment(now);
+    return true;
+}
+
+void Controller::begin_segment(std::int64_t now) {
+    Plan& p = plan_;
+    p.segment_start_ns = now;
+    const Waypoint& w = p.points[p.segment];
+    (void)filter_.gripper(w.pose.gripper_width);
+    ++stats_.actions_executed;
+    if (io_.executed) {
+        ExecutedRecord r;
+        r.t_ns = now;
+        r.chunk_id = p.chunk_id;
+        r.step = p.segment;
+        for (int d = 0; d < kActionDims; ++d) r.action[d] = w.action[d];
+        for (std::size_t j = 0; j < kNumJoints; ++j) r.q_target[j] = w.q[j], r.q_measured[j] = arm_state_.robot.q[j];
+        r.gripper_width = w.pose.gripper_width;
+        io_.executed->push(r);
+    }
+}
+
+Status Controller::run_plan(std::int64_t now) {
+    Plan& p = plan_;
+    if (p.planned < p.n) plan_next(now);  // one IK solve per cycle, ahead of its segment
+    const double f = std::min(1.0, static_cast<double>(now - p.segment_start_ns) / static_cast<double>(p.duration_ns));
+    const Waypoint& w = p.points[p.segment];
+    JointVector target{};
+    for (std::size_t j = 0; j < kNumJoints; ++j) target[j] = p.q_from[j] + f * (w.q[j] - p.q_from[j]);
+    Status s = filter_.track(target);
+    if (f < 1.0) return s;
+    // The segment is done: the next waypoint, the next chunk, or hold.
+    if (p.segment + 1 < p.n && p.segment + 1 < p.planned) {
+        p.q_from = w.q;
+        ++p.segment;
+        begin_segment(now);
+        return s;
+    }
+    if (has_pending_ && start_plan(now)) return s;
+    ++stats_.holds;
+    const double since = last_chunk_ns_ ? (now - last_chunk_ns_) * 1e-6 : 0.0;
+    machine_.transition(ExecState::kHold, now, stopping_ ? "stopping: the last chunk is done" :
+                        "no fresh chunk: chunk %llu done, the newest arrived %.0f ms ago; holding position",
+                        (unsigned long long)p.chunk_id, since);
+    return s;
+}
+
+Status Controller::run_homing(std::int64_t now) {
+    Plan& p = plan_;
+    const double f = p.duration_ns > 0 ? std::min(1.0, static_cast<double>(now - p.segment_start_ns) / static_cast<double>(p.duration_ns)) : 1.0;
+    JointVector target{};
+    for (std::size_t j = 0; j < kNumJoints; ++j) target[j] = p.q_from[j] + f * (p.points[0].q[j] - p.q_from[j]);
+    Status s = filter_.track(target);
+    if (f >= 1.0 && filter_.settled()) {
+        machine_.transition(ExecState::kReady, now, "at home; waiting for the first chunk");
+    } else if (now > homing_deadline_ns_) {
+        fault(ExecState::kFault, now, "homing: not at home 10 s after the planned time (the workspace box or the limits stand in the way)");
+    }
+    return s;
+}
+
+void Controller::publish(std::int64_t now) {
+    const Eigen::Vector3d ee_cmd = filter_.model().forward(hal::arm::to_vector7(filter_.last_command().q)).translation();
+    if (io_.robot) {
+        RobotSnapshot& r = io_.robot->back();
+        r.stamp_ns = now;
+        r.q = arm_state_.robot.q;
+        r.O_T_EE = arm_state_.robot.O_T_EE;
+        r.gripper_width = arm_state_.gripper.width;
+        io_.robot->publish();
+    }
+    if (io_.trace && stats_.cycles % static_cast<std::uint64_t>(config_.trace_every) == 0) {
+        TraceRecord t;
+        t.t_ns = now;
+        t.state = machine_.state();
+        t.chunk_id = machine_.state() == ExecState::kRunning ? plan_.chunk_id : 0;
+        t.segment = static_cast<std::int8_t>(machine_.state() == ExecState::kRunning ? plan_.segment : -1);
+        to_floats(filter_.last_command().q, t.q_cmd);
+        to_floats(arm_state_.robot.q, t.q_meas);
+        for (int i = 0; i < 3; ++i) {
+            t.ee_cmd[i] = static_cast<float>(ee_cmd[i]);
+            t.ee_meas[i] = static_cast<float>(arm_state_.robot.O_T_EE[12 + i]);
+        }
+        t.gripper_cmd = static_cast<float>(filter_.gripper_command());
+        t.gripper_meas = static_cast<float>(arm_state_.gripper.width);
+        io_.trace->push(t);
+    }
+    if (io_.status && now >= next_status_ns_) {
+        next_status_ns_ = now + 10'000'000;
+        ControlStatus& s = io_.status->back();
+        s.t_ns = now;
+        s.state = machine_.state();
+        s.cycles = stats_.cycles;
+        s.deadline_misses = stats_.deadline_misses;
+        s.chunks_received = stats_.chunks_received;
+        s.chunks_executed = stats_.chunks_executed;
+        s.chunks_refused = stats_.refused();
+        s.actions_executed = stats_.actions_executed;
+        const SafetyStats& f = filter_.stats();
+        const AdapterStats& a = adapter_.stats();
+        s.clamps = f.clamped_targets + f.workspace_brakes + f.gripper_clamps + a.clamped_translation + a.clamped_rotation + a.clamped_workspace;
+        s.jitter_max_us_window = jitter_window_max_us_;
+        jitter_window_max_us_ = 0;
+        s.arm = arm_state_;
+        for (int i = 0; i < 3; ++i) s.ee_cmd[i] = ee_cmd[i];
+        s.gripper_cmd = filter_.gripper_command();
+        s.last_chunk_ns = last_chunk_ns_;
+        io_.status->publish();
+    }
+}
+
+void Controller::cycle() {
+    Status hal = arm_.cycle();
+    const std::int64_t now = clock_.now_ns();
+    ++stats_.cycles;
+    if (last_cycle_ns_ != 0) {
+        const std::int64_t period = now - last_cycle_ns_;
+        const double jitter_us = std::abs(static_cast<double>(period - period_ns_)) * 1e-3;
+        stats_.jitter_us.record(jitter_us);
+        jitter_window_max_us_ = std::max(jitter_window_max_us_, jitter_us);
+        if (period > period_ns_ + period_ns_ / 2) ++stats_.deadline_misses;
+    }
+    last_cycle_ns_ = now;
+    arm_.read_state(arm_state_);
+
+    if (io_.estop && io_.estop->load(std::memory_order_relaxed)) fault(ExecState::kEstop, now, "e-stop input");
+    if (!hal.ok()) {
+        ++stats_.hal_errors;
+        log_.post(EventLog::kControl, EventKind::kHalError, now, 0, "%s", hal.message());
+        fault(ExecState::kFault, now, "HAL: %s", hal.message());
+    } else if (arm_state_.robot_mode != hal::arm::RobotMode::kMove && machine_.state() != ExecState::kFault &&
+               machine_.state() != ExecState::kEstop && machine_.state() != ExecState::kBoot) {
+        fault(ExecState::kFault, now, "HAL: the arm left move mode (%s)", hal::arm::robot_mode_name(arm_state_.robot_mode));
+    }
+    if (io_.chunks) {
+        if (const ActionChunk* c = io_.chunks->take()) {
+            const ExecState st = machine_.state();
+            if (st != ExecState::kFault && st != ExecState::kEstop) receive(*c, now);
+        }
+    }
+
+    Status cmd;
+    switch (machine_.state()) {
+        case ExecState::kBoot:
+        case ExecState::kFault:
+        case ExecState::kEstop:
+            break;  // nothing is commanded: the drives are quick-stopped (or not up yet)
+        case ExecState::kHoming:
+            cmd = run_homing(now);
+            break;
+        case ExecState::kReady:
+        case ExecState::kHold:
+            if (has_pending_ && start_plan(now)) {
+                machine_.transition(ExecState::kRunning, now, "chunk %llu", (unsigned long long)plan_.chunk_id);
+                cmd = run_plan(now);
+            } else {
+                cmd = filter_.track(filter_.target());
+            }
+            break;
+        case ExecState::kRunning:
+            cmd = run_plan(now);
+            break;
+    }
+    if (!cmd.ok()) fault(ExecState::kFault, now, "safety: %s", cmd.message());
+    publish(now);
+    stats_.work_us.record(static_cast<double>(clock_.now_ns() - now) * 1e-3);
+}
+
+}  // namespace svla::firmware

@@ -1,0 +1,225 @@
+// svla-run — the edge executive: policy, safety, control and I/O on the robot (or on the simulated
+// HAL on any host), from one deployment configuration.
+//
+//   svla-run --config firmware/config/demo.yaml [--seconds S] [--model M.svm] [--trace T.csv] [--plots DIR]
+//   svla-run --config server.yaml --role policy-server          serve policy steps over DDS
+//   svla-run --check-config FILE                                 read and validate, print the result
+//   svla-run --plot TRACE.csv --out DIR                          SVG plots of a trace
+//
+// Exit status: 0 clean stop, 2 usage or configuration error, 3 ended in FAULT, 4 ended in ESTOP,
+// 1 any other start-up failure.
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include "firmware/config.h"
+#include "firmware/executive.h"
+#include "firmware/plot.h"
+
+#ifndef SVLA_NO_DDS
+#include "hal/dds/participant.h"
+#endif
+
+using namespace svla;
+using namespace svla::firmware;
+
+namespace {
+
+std::atomic<Executive*> g_executive{nullptr};
+std::atomic<bool> g_stop{false};
+
+void on_signal(int sig) {
+    g_stop.store(true);
+    Executive* ex = g_executive.load();
+    if (!ex) return;
+    if (sig == SIGUSR1) ex->trigger_estop();
+    else ex->request_stop();
+}
+
+void usage() {
+    std::fprintf(stderr,
+                 "usage: svla-run --config FILE [--role robot|policy-server] [--seconds S] [--model FILE.svm]\n"
+                 "                [--backend local|remote|replay] [--trace FILE.csv] [--plots DIR] [--no-realtime]\n"
+                 "                [--quiet] [--verbose]\n"
+                 "       svla-run --check-config FILE\n"
+                 "       svla-run --plot TRACE.csv --out DIR\n"
+                 "SIGINT/SIGTERM: stop (finish the chunk, hold, disable); SIGUSR1: e-stop.\n");
+}
+
+int run_server(const ExecutiveConfig& c) {
+#ifndef SVLA_NO_DDS
+    auto participant = create_participant(c, "svla-policy-server");
+    if (!participant.ok()) {
+        std::fprintf(stderr, "svla-run: DDS: %s\n", participant.message());
+        return 1;
+    }
+    const PolicyBackendKind kind = c.server_backend == "local" ? PolicyBackendKind::kLocal : PolicyBackendKind::kReplay;
+    auto backend = make_backend(c, kind, participant->get());
+    if (!backend.ok()) {
+        std::fprintf(stderr, "svla-run: policy server: %s\n", backend.message());
+        return 1;
+    }
+    std::signal(SIGINT, on_signal);
+    std::signal(SIGTERM, on_signal);
+    Status s = serve_policy(c, **participant, **backend, g_stop, stdout);
+    if (!s.ok()) {
+        std::fprintf(stderr, "svla-run: policy server: %s\n", s.message());
+        return 1;
+    }
+    return 0;
+#else
+    (void)c;
+    std::fprintf(stderr, "svla-run: --role policy-server needs DDS; this build has SVLA_DDS=0\n");
+    return 2;
+#endif
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    const char* config_path = nullptr;
+    const char* check_path = nullptr;
+    const char* plot_path = nullptr;
+    const char* out_dir = nullptr;
+    const char* role = nullptr;
+    const char* model = nullptr;
+    const char* backend = nullptr;
+    const char* trace = nullptr;
+    const char* plots = nullptr;
+    double seconds = -1;
+    bool no_realtime = false, quiet = false, verbose = false;
+    for (int i = 1; i < argc; ++i) {
+        const char* a = argv[i];
+        auto value = [&](const char*& out) {
+            if (i + 1 >= argc) return false;
+            out = argv[++i];
+            return true;
+        };
+        const char* v = nullptr;
+        bool ok = true;
+        if (!std::strcmp(a, "--config")) ok = value(config_path);
+        else if (!std::strcmp(a, "--check-config")) ok = value(check_path);
+        else if (!std::strcmp(a, "--plot")) ok = value(plot_path);
+        else if (!std::strcmp(a, "--out")) ok = value(out_dir);
+        else if (!std::strcmp(a, "--role")) ok = value(role);
+        else if (!std::strcmp(a, "--model")) ok = value(model);
+        else if (!std::strcmp(a, "--backend")) ok = value(backend);
+        else if (!std::strcmp(a, "--trace")) ok = value(trace);
+        else if (!std::strcmp(a, "--plots")) ok = value(plots);
+        else if (!std::strcmp(a, "--seconds")) {
+            ok = value(v);
+            if (ok) seconds = std::atof(v);
+        } else if (!std::strcmp(a, "--no-realtime")) no_realtime = true;
+        else if (!std::strcmp(a, "--quiet")) quiet = true;
+        else if (!std::strcmp(a, "--verbose")) verbose = true;
+        else if (!std::strcmp(a, "--help") || !std::strcmp(a, "-h")) {
+            usage();
+            return 0;
+        } else ok = false;
+        if (!ok) {
+            usage();
+            return 2;
+        }
+    }
+
+    if (plot_path) {
+        if (!out_dir) {
+            std::fprintf(stderr, "svla-run: --plot needs --out DIR\n");
+            return 2;
+        }
+        auto files = render_trace_plots(plot_path, out_dir);
+        if (!files.ok()) {
+            std::fprintf(stderr, "svla-run: plot: %s\n", files.message());
+            return 1;
+        }
+        for (const std::string& f : *files) std::printf("%s\n", f.c_str());
+        return 0;
+    }
+    if (check_path) {
+        auto c = load_executive_config(check_path);
+        if (!c.ok()) {
+            std::fprintf(stderr, "svla-run: %s\n", c.message());
+            return 2;
+        }
+        std::printf("%s: ok (role %s, backend %s, hal %s, %zu camera(s), %s limits)\n", check_path, role_name(c->role),
+                    backend_name(c->backend), c->hal == HalKind::kSim ? "sim" : "can", c->cameras.size(),
+                    hal::arm::robot_model_name(c->robot_model));
+        return 0;
+    }
+    if (!config_path) {
+        usage();
+        return 2;
+    }
+    auto loaded = load_executive_config(config_path);
+    if (!loaded.ok()) {
+        std::fprintf(stderr, "svla-run: %s\n", loaded.message());
+        return 2;
+    }
+    ExecutiveConfig c = *loaded;
+    if (role) {
+        if (!std::strcmp(role, "robot")) c.role = Role::kRobot;
+        else if (!std::strcmp(role, "policy-server")) c.role = Role::kPolicyServer;
+        else {
+            std::fprintf(stderr, "svla-run: --role %s: robot or policy-server\n", role);
+            return 2;
+        }
+    }
+    if (backend) {
+        if (!std::strcmp(backend, "local")) c.backend = PolicyBackendKind::kLocal;
+        else if (!std::strcmp(backend, "remote")) c.backend = PolicyBackendKind::kRemote;
+        else if (!std::strcmp(backend, "replay")) c.backend = PolicyBackendKind::kReplay;
+        else {
+            std::fprintf(stderr, "svla-run: --backend %s: local, remote or replay\n", backend);
+            return 2;
+        }
+    }
+    if (model) {
+        c.model = model;
+        if (!backend && c.role == Role::kRobot) c.backend = PolicyBackendKind::kLocal;
+        if (c.role == Role::kPolicyServer) c.server_backend = "local";
+    }
+    if (seconds >= 0) c.duration_s = seconds;
+    if (trace) c.trace_path = trace;
+    if (plots) c.plot_dir = plots;
+    if (no_realtime) c.realtime = false;
+    Status valid = validate_executive_config(c);
+    if (!valid.ok()) {
+        std::fprintf(stderr, "svla-run: %s\n", valid.message());
+        return 2;
+    }
+    if (c.role == Role::kPolicyServer) return run_server(c);
+
+    ExecutiveOptions options;
+    options.quiet = quiet;
+    options.verbose = verbose;
+    auto ex = Executive::create(c, std::move(options));
+    if (!ex.ok()) {
+        std::fprintf(stderr, "svla-run: start-up: %s\n", ex.message());
+        return 1;
+    }
+    g_executive.store(ex->get());
+    std::signal(SIGINT, on_signal);
+    std::signal(SIGTERM, on_signal);
+    std::signal(SIGUSR1, on_signal);
+    Status boot = (*ex)->boot();
+    if (!boot.ok()) std::fprintf(stderr, "svla-run: boot: %s\n", boot.message());
+    if (boot.ok()) {
+        Status r = (*ex)->run();
+        if (!r.ok()) std::fprintf(stderr, "svla-run: %s\n", r.message());
+    }
+    g_executive.store(nullptr);
+    (*ex)->print_summary(stdout);
+    if (!c.plot_dir.empty() && (*ex)->trace().is_open()) {
+        auto files = render_trace_plots(c.trace_path, c.plot_dir);
+        if (files.ok()) {
+            std::printf("plots      ");
+            for (const std::string& f : *files) std::printf("%s ", f.c_str());
+            std::printf("\n");
+        } else {
+            std::printf("plots      not written: %s\n", files.message());
+        }
+    }
+    return boot.ok() ? (*ex)->exit_code() : 3;
+}

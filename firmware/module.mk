@@ -1,0 +1,11 @@
+# firmware — the executive (svla-run). Its DDS parts (*_dds.cpp: telemetry, remote inference, the
+# policy server) need Fast DDS like hal/dds; with SVLA_DDS=0 they are left out and the rest is built
+# with -DSVLA_NO_DDS.
+SVLA_DDS ?= 1
+ifneq ($(SVLA_DDS),1)
+EXCLUDE_SRCS += $(wildcard firmware/*_dds.cpp)
+CPPFLAGS     += -DSVLA_NO_DDS
+else
+# Everything in firmware/ may include the generated DDS headers through hal/dds/messages.h.
+$(patsubst %.cpp,$(OBJ)/%.o,$(wildcard firmware/*.cpp tests/firmware/*.cpp tests/peers/executive_*.cpp)): | $(DDS_GEN_HDRS)
+endif

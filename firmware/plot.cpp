@@ -1,0 +1,314 @@
+// svla executive — SVG plots of a trace. See plot.h.
+#include "firmware/plot.h"
+
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+namespace svla::firmware {
+namespace {
+
+struct Sample {
+    double t;
+    std::string state;
+    double q_cmd[7], q_meas[7], ee_cmd[3], ee_meas[3], g_cmd, g_meas;
+};
+struct Mark {
+    double t;
+    std::string kind, state, text;
+};
+struct Trace {
+    std::vector<Sample> samples;
+    std::vector<Mark> events;
+    double box_min[3] = {NAN, NAN, NAN}, box_max[3] = {NAN, NAN, NAN};
+    std::string robot = "?";
+};
+
+// Splits one CSV line; the last field may be quoted with doubled quotes.
+std::vector<std::string> split_csv(const std::string& line) {
+    std::vector<std::string> out;
+    std::string cur;
+    bool quoted = false;
+    for (std::size_t i = 0; i < line.size(); ++i) {
+        const char ch = line[i];
+        if (quoted) {
+            if (ch == '"') {
+                if (i + 1 < line.size() && line[i + 1] == '"') cur += '"', ++i;
+                else quoted = false;
+            } else {
+                cur += ch;
+            }
+        } else if (ch == '"') {
+            quoted = true;
+        } else if (ch == ',') {
+            out.push_back(cur);
+            cur.clear();
+        } else {
+            cur += ch;
+        }
+    }
+    out.push_back(cur);
+    return out;
+}
+
+Result<Trace> read_trace(const std::string& path) {
+    std::ifstream in(path);
+    if (!in) return Error::make(ErrorCode::kNotFound, "trace '%s': cannot open it", path.c_str());
+    Trace tr;
+    std::string line;
+    int line_no = 0;
+    bool header = false;
+    while (std::getline(in, line)) {
+        ++line_no;
+        if (line.empty()) continue;
+        if (line[0] == '#') {
+            const char* w = std::strstr(line.c_str(), "workspace ");
+            if (w) std::sscanf(w, "workspace %lf %lf %lf %lf %lf %lf", &tr.box_min[0], &tr.box_min[1], &tr.box_min[2], &tr.box_max[0],
+                               &tr.box_max[1], &tr.box_max[2]);
+            const char* r = std::strstr(line.c_str(), "robot ");
+            if (r) {
+                char name[16] = {};
+                if (std::sscanf(r, "robot %15[^;]", name) == 1) tr.robot = name;
+            }
+            continue;
+        }
+        if (!header) {
+            if (line.rfind("t_s,kind,", 0) != 0) return Error::make(ErrorCode::kCorrupt, "trace '%s':%d: not an svla-run trace header", path.c_str(), line_no);
+            header = true;
+            continue;
+        }
+        const std::vector<std::string> f = split_csv(line);
+        if (f.size() != 27) return Error::make(ErrorCode::kCorrupt, "trace '%s':%d: %zu fields, expected 27", path.c_str(), line_no, f.size());
+        const double t = std::atof(f[0].c_str());
+        if (f[1] == "sample") {
+            Sample s;
+            s.t = t;
+            s.state = f[2];
+            for (int j = 0; j < 7; ++j) s.q_cmd[j] = std::atof(f[4 + j].c_str()), s.q_meas[j] = std::atof(f[11 + j].c_str());
+            for (int i = 0; i < 3; ++i) s.ee_cmd[i] = std::atof(f[18 + i].c_str()), s.ee_meas[i] = std::atof(f[21 + i].c_str());
+            s.g_cmd = std::atof(f[24].c_str());
+            s.g_meas = std::atof(f[25].c_str());
+            tr.samples.push_back(s);
+        } else {
+            tr.events.push_back({t, f[1], f[2], f[26]});
+        }
+    }
+    if (tr.samples.empty()) return Error::make(ErrorCode::kCorrupt, "trace '%s': no samples", path.c_str());
+    return tr;
+}
+
+const char* state_colour(const std::string& s) {
+    if (s == "RUNNING") return "#cfe8cf";
+    if (s == "HOLD") return "#fff0b3";
+    if (s == "HOMING") return "#d6e4f5";
+    if (s == "READY") return "#e6e6e6";
+    if (s == "FAULT") return "#f5b7b1";
+    if (s == "ESTOP") return "#e74c3c";
+    return "#ffffff";
+}
+
+std::string escape(const std::string& s) {
+    std::string o;
+    for (char c : s) {
+        if (c == '<') o += "&lt;";
+        else if (c == '>') o += "&gt;";
+        else if (c == '&') o += "&amp;";
+        else if (c == '"') o += "&quot;";
+        else o += c;
+    }
+    return o;
+}
+
+// One figure of stacked panels sharing the time axis.
+class Figure {
+public:
+    static constexpr double kLeft = 80, kRight = 20, kTop = 50, kPanel = 120, kGap = 28, kWidth = 1100;
+    Figure(std::string title, int panels, double t0, double t1)
+        : title_(std::move(title)), panels_(panels), t0_(t0), t1_(t1 > t0 ? t1 : t0 + 1) {}
+
+    double height() const { return kTop + panels_ * (kPanel + kGap) + 40; }
+    double x(double t) const { return kLeft + (t - t0_) / (t1_ - t0_) * (kWidth - kLeft - kRight); }
+
+    // Panel p with y range [lo, hi].
+    void panel(int p, const char* label, double lo, double hi, const Trace& tr) {
+        if (!(hi > lo)) hi = lo + 1e-3;
+        const double pad = 0.06 * (hi - lo);
+        lo_[p] = lo - pad, hi_[p] = hi + pad;
+        const double top = kTop + p * (kPanel + kGap);
+        // State bands.
+        std::size_t i = 0;
+        while (i < tr.samples.size()) {
+            std::size_t k = i;
+            while (k + 1 < tr.samples.size() && tr.samples[k + 1].state == tr.samples[i].state) ++k;
+            const double xa = x(tr.samples[i].t), xb = x(k + 1 < tr.samples.size() ? tr.samples[k + 1].t : tr.samples[k].t);
+            body_ << "<rect x='" << xa << "' y='" << top << "' width='" << std::max(0.5, xb - xa) << "' height='" << kPanel << "' fill='"
+                  << state_colour(tr.samples[i].state) << "'/>\n";
+            i = k + 1;
+        }
+        body_ << "<rect x='" << kLeft << "' y='" << top << "' width='" << kWidth - kLeft - kRight << "' height='" << kPanel
+              << "' fill='none' stroke='#888'/>\n";
+        char buf[64];
+        for (int g = 0; g <= 4; ++g) {
+            const double v = lo_[p] + (hi_[p] - lo_[p]) * g / 4.0;
+            const double yy = y(p, v);
+            std::snprintf(buf, sizeof buf, "%.4g", v);
+            body_ << "<line x1='" << kLeft << "' x2='" << kWidth - kRight << "' y1='" << yy << "' y2='" << yy
+                  << "' stroke='#ccc' stroke-width='0.5'/>\n<text x='" << kLeft - 6 << "' y='" << yy + 4
+                  << "' font-size='10' text-anchor='end' font-family='sans-serif'>" << buf << "</text>\n";
+        }
+        body_ << "<text x='" << kLeft + 6 << "' y='" << top + 14 << "' font-size='12' font-family='sans-serif' font-weight='bold'>"
+              << escape(label) << "</text>\n";
+        // Time axis labels under every panel.
+        const double step = nice_step((t1_ - t0_) / 10);
+        for (double t = std::ceil(t0_ / step) * step; t <= t1_ + 1e-9; t += step) {
+            std::snprintf(buf, sizeof buf, "%g", std::round(t / step) * step);
+            body_ << "<text x='" << x(t) << "' y='" << top + kPanel + 12 << "' font-size='9' text-anchor='middle' font-family='sans-serif'>"
+                  << buf << "</text>\n";
+        }
+    }
+    double y(int p, double v) const {
+        const double top = kTop + p * (kPanel + kGap);
+        return top + kPanel - (v - lo_[p]) / (hi_[p] - lo_[p]) * kPanel;
+    }
+    template <class Fn>
+    void series(int p, const Trace& tr, Fn&& value, const char* colour, bool dashed) {
+        const std::size_t n = tr.samples.size();
+        const std::size_t stride = std::max<std::size_t>(1, n / 3000);
+        body_ << "<polyline fill='none' stroke='" << colour << "' stroke-width='1.3'" << (dashed ? " stroke-dasharray='4,3'" : "")
+              << " points='";
+        char buf[48];
+        for (std::size_t i = 0; i < n; i += stride) {
+            const double v = value(tr.samples[i]);
+            std::snprintf(buf, sizeof buf, "%.1f,%.1f ", x(tr.samples[i].t), y(p, std::clamp(v, lo_[p], hi_[p])));
+            body_ << buf;
+        }
+        body_ << "'/>\n";
+    }
+    void hline(int p, double v, const char* colour, const char* label) {
+        const double yy = y(p, v);
+        body_ << "<line x1='" << kLeft << "' x2='" << kWidth - kRight << "' y1='" << yy << "' y2='" << yy << "' stroke='" << colour
+              << "' stroke-width='1' stroke-dasharray='2,2'/>\n<text x='" << kWidth - kRight - 4 << "' y='" << yy - 3
+              << "' font-size='9' text-anchor='end' fill='" << colour << "' font-family='sans-serif'>" << escape(label) << "</text>\n";
+    }
+    void marks(int p, const Trace& tr, bool with_actions) {
+        const double top = kTop + p * (kPanel + kGap);
+        for (const Mark& m : tr.events) {
+            const char* colour = nullptr;
+            double len = 6;
+            if (m.kind == "action" && with_actions) colour = "#555", len = 5;
+            else if (m.kind == "chunk") colour = "#2e86c1", len = 9;
+            else if (m.kind == "chunk refused") colour = "#e67e22", len = kPanel;
+            else if (m.kind == "policy") colour = "#8e44ad", len = kPanel;
+            else if (m.kind == "hal") colour = "#c0392b", len = kPanel;
+            else if (m.kind == "transition") colour = "#000", len = kPanel;
+            if (!colour) continue;
+            const double xx = x(m.t);
+            body_ << "<line x1='" << xx << "' x2='" << xx << "' y1='" << top + kPanel << "' y2='" << top + kPanel - len << "' stroke='"
+                  << colour << "' stroke-width='" << (len == kPanel ? 0.8 : 1) << "' opacity='0.7'><title>" << m.t << " s " << escape(m.kind)
+                  << ": " << escape(m.text) << "</title></line>\n";
+        }
+    }
+    void legend(const std::string& text) { legend_ = text; }
+
+    Status write(const std::string& path) const {
+        std::FILE* f = std::fopen(path.c_str(), "w");
+        if (!f) return Error::make(ErrorCode::kIo, "plot '%s': %s", path.c_str(), std::strerror(errno));
+        std::fprintf(f, "<?xml version='1.0' encoding='UTF-8'?>\n<svg xmlns='http://www.w3.org/2000/svg' width='%g' height='%g' "
+                        "viewBox='0 0 %g %g'>\n<rect width='100%%' height='100%%' fill='white'/>\n",
+                     kWidth, height(), kWidth, height());
+        std::fprintf(f, "<text x='%g' y='22' font-size='16' font-family='sans-serif' font-weight='bold'>%s</text>\n", kLeft, escape(title_).c_str());
+        std::fprintf(f, "<text x='%g' y='38' font-size='11' font-family='sans-serif' fill='#333'>%s</text>\n", kLeft, escape(legend_).c_str());
+        std::fputs(body_.str().c_str(), f);
+        std::fprintf(f, "<text x='%g' y='%g' font-size='11' text-anchor='middle' font-family='sans-serif'>time [s]</text>\n</svg>\n",
+                     (kLeft + kWidth - kRight) / 2, height() - 10);
+        std::fclose(f);
+        return Status();
+    }
+
+private:
+    static double nice_step(double raw) {
+        const double p = std::pow(10, std::floor(std::log10(raw)));
+        for (double m : {1.0, 2.0, 5.0, 10.0})
+            if (m * p >= raw) return m * p;
+        return 10 * p;
+    }
+    std::string title_, legend_;
+    int panels_;
+    double t0_, t1_;
+    double lo_[16] = {}, hi_[16] = {};
+    std::ostringstream body_;
+};
+
+const char* kStateLegend =
+    "bands: HOMING blue, READY grey, RUNNING green, HOLD yellow, FAULT pink, ESTOP red; marks: chunk started (blue), "
+    "action step (grey), refused chunk (orange), policy error (purple), HAL error (red), transition (black)";
+
+}  // namespace
+
+Result<std::vector<std::string>> render_trace_plots(const std::string& csv, const std::string& dir) {
+    SVLA_ASSIGN_OR_RETURN(Trace tr, read_trace(csv));
+    if (::mkdir(dir.c_str(), 0755) != 0 && errno != EEXIST)
+        return Error::make(ErrorCode::kIo, "plots: cannot create '%s': %s", dir.c_str(), std::strerror(errno));
+    const double t0 = tr.samples.front().t, t1 = tr.samples.back().t;
+    std::vector<std::string> files;
+
+    Figure joints("svla-run: joint positions [rad], commanded (blue) vs measured (orange, dashed) — " + tr.robot, 7, t0, t1);
+    joints.legend(kStateLegend);
+    for (int j = 0; j < 7; ++j) {
+        double lo = 1e9, hi = -1e9;
+        for (const Sample& s : tr.samples) lo = std::min({lo, s.q_cmd[j], s.q_meas[j]}), hi = std::max({hi, s.q_cmd[j], s.q_meas[j]});
+        char label[32];
+        std::snprintf(label, sizeof label, "joint %d", j + 1);
+        joints.panel(j, label, lo, hi, tr);
+        joints.series(j, tr, [j](const Sample& s) { return s.q_cmd[j]; }, "#1f77b4", false);
+        joints.series(j, tr, [j](const Sample& s) { return s.q_meas[j]; }, "#ff7f0e", true);
+        joints.marks(j, tr, j == 0);
+    }
+    files.push_back(dir + "/joints.svg");
+    SVLA_TRY(joints.write(files.back()));
+
+    Figure ee("svla-run: end effector (TCP) position [m] and gripper opening [m]", 4, t0, t1);
+    ee.legend(std::string("commanded (blue) vs measured (orange, dashed); red dashes: workspace box. ") + kStateLegend);
+    const char* axis[3] = {"x", "y", "z"};
+    for (int i = 0; i < 3; ++i) {
+        double lo = 1e9, hi = -1e9;
+        for (const Sample& s : tr.samples) lo = std::min({lo, s.ee_cmd[i], s.ee_meas[i]}), hi = std::max({hi, s.ee_cmd[i], s.ee_meas[i]});
+        const bool box = std::isfinite(tr.box_min[i]);
+        if (box) lo = std::min(lo, tr.box_min[i]), hi = std::max(hi, tr.box_max[i]);
+        ee.panel(i, axis[i], lo, hi, tr);
+        if (box) ee.hline(i, tr.box_min[i], "#c0392b", "box min"), ee.hline(i, tr.box_max[i], "#c0392b", "box max");
+        ee.series(i, tr, [i](const Sample& s) { return s.ee_cmd[i]; }, "#1f77b4", false);
+        ee.series(i, tr, [i](const Sample& s) { return s.ee_meas[i]; }, "#ff7f0e", true);
+        ee.marks(i, tr, false);
+    }
+    ee.panel(3, "gripper", 0, 0.08, tr);
+    ee.series(3, tr, [](const Sample& s) { return s.g_cmd; }, "#1f77b4", false);
+    ee.series(3, tr, [](const Sample& s) { return s.g_meas; }, "#ff7f0e", true);
+    ee.marks(3, tr, true);
+    files.push_back(dir + "/end_effector.svg");
+    SVLA_TRY(ee.write(files.back()));
+
+    Figure track("svla-run: tracking — largest joint error |q_cmd - q_meas| [mrad] and executed actions", 1, t0, t1);
+    track.legend(kStateLegend);
+    double hi = 0;
+    auto err = [](const Sample& s) {
+        double e = 0;
+        for (int j = 0; j < 7; ++j) e = std::max(e, std::abs(s.q_cmd[j] - s.q_meas[j]));
+        return e * 1e3;
+    };
+    for (const Sample& s : tr.samples) hi = std::max(hi, err(s));
+    track.panel(0, "max joint error [mrad]", 0, hi, tr);
+    track.series(0, tr, err, "#1f77b4", false);
+    track.marks(0, tr, true);
+    files.push_back(dir + "/tracking.svg");
+    SVLA_TRY(track.write(files.back()));
+    return files;
+}
+
+}  // namespace svla::firmware

@@ -1,0 +1,101 @@
+// svla executive — what a policy step takes and gives, and the backends that make action chunks.
+//
+// A backend turns an observation (the newest camera frames, the arm's state) into one action chunk:
+// K steps × 7 dims in the model's action units (already un-normalised from [q01, q99]). Backends:
+//   local   the runtime Policy on this computer (firmware/local_backend.cpp, when runtime/policy.h is in)
+//   remote  a policy server over DDS request/reply (firmware/remote_backend_dds.cpp)
+//   replay  real recorded actions from BridgeData episodes (firmware/replay_backend.cpp): the arm
+//           moves as the demonstrator's commands said — a bring-up mode for the whole chain from
+//           camera to drives, with no model in the loop.
+// A step makes no heap allocation after start(); errors are values.
+#pragma once
+
+#include <cstdint>
+#include <cstdio>
+
+#include "hal/arm/franka_types.h"
+#include "hal/camera/frame.h"
+#include "kernels/base/status.h"
+
+namespace svla::firmware {
+
+inline constexpr int kActionDims = 7;      // Δx Δy Δz Δroll Δpitch Δyaw gripper
+inline constexpr int kMaxChunkSteps = 64;  // ≥ K of every StructVLA setting (Bridge 5, LIBERO/CALVIN 10, ALOHA 20)
+inline constexpr int kMaxViews = 4;
+inline constexpr int kMaxStages = 8;
+
+// One stage of a policy step and how long it took (vision, prefill, decode, FAST; or the round trip).
+struct StageTime {
+    char name[16] = {};
+    double ms = 0;
+};
+
+struct ActionChunk {
+    std::uint64_t chunk_id = 0;           // increasing per backend
+    std::uint64_t observation_id = 0;     // the observation it was computed from
+    std::int64_t observation_ns = 0;      // when that observation's newest frame arrived (steady clock)
+    std::int64_t produced_ns = 0;         // when the chunk was ready (steady clock)
+    int steps = 0;                        // K
+    float actions[kMaxChunkSteps][kActionDims] = {};
+    int n_stages = 0;
+    StageTime stages[kMaxStages];
+    double total_ms = 0;                  // observation in → chunk out
+    int n_tokens = 0;                     // action tokens decoded (0 when not a model)
+    char source[40] = {};                 // "replay ep17 t3", "local", "remote"
+
+    void add_stage(const char* name, double ms);
+};
+
+// The arm as the policy sees it (proprioception), handed from the control thread.
+struct RobotSnapshot {
+    std::int64_t stamp_ns = 0;
+    hal::arm::JointVector q{};
+    hal::arm::Pose16 O_T_EE{};
+    double gripper_width = 0;
+};
+
+// The newest frame of every view, handed from the camera thread. A view whose source failed carries
+// the error instead of a frame (status not ok), so the worker can report it and refuse to step.
+struct FrameSet {
+    int n_views = 0;
+    hal::camera::Frame views[kMaxViews];
+    Status status[kMaxViews];
+    std::uint64_t id = 0;              // increasing per frame set
+    std::int64_t newest_arrival_ns = 0;
+    void reserve(int views, std::size_t frame_bytes);
+};
+
+struct Observation {
+    std::uint64_t id = 0;
+    std::int64_t stamp_ns = 0;
+    const FrameSet* frames = nullptr;  // may be null for a backend that needs none (replay)
+    RobotSnapshot robot;
+};
+
+class PolicyBackend {
+public:
+    virtual ~PolicyBackend() = default;
+    virtual const char* name() const = 0;
+    // K of the chunks it produces.
+    virtual int chunk_steps() const = 0;
+    virtual bool needs_frames() const { return true; }
+    // One chunk for the observation. kTimeout when it came too late (remote), kCorrupt for bad frames,
+    // anything else for a failed step; `out` is then not to be used.
+    virtual Status step(const Observation& obs, ActionChunk* out) = 0;
+    // The task instruction it runs (for status and requests).
+    virtual const char* instruction() const { return ""; }
+};
+
+inline void ActionChunk::add_stage(const char* name, double ms) {
+    if (n_stages >= kMaxStages) return;
+    StageTime& s = stages[n_stages++];
+    std::snprintf(s.name, sizeof s.name, "%s", name);
+    s.ms = ms;
+}
+
+inline void FrameSet::reserve(int views, std::size_t frame_bytes) {
+    n_views = views;
+    for (int i = 0; i < views; ++i) this->views[i].reserve(frame_bytes);
+}
+
+}  // namespace svla::firmware

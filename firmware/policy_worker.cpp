@@ -1,0 +1,107 @@
+// svla executive — policy worker. See policy_worker.h.
+#include "firmware/policy_worker.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <cstring>
+
+namespace svla::firmware {
+
+PolicyWorker::PolicyWorker(const ExecutiveConfig& c, PolicyBackend& backend, EventLog& log, hal::dds::LatestValue<FrameSet>* frames,
+                           hal::dds::LatestValue<RobotSnapshot>& robot, hal::dds::LatestValue<ActionChunk>& chunks,
+                           SpscRing<ActionChunk>* published)
+    : backend_(backend), log_(log), frames_(frames), robot_(robot), chunks_(chunks), published_(published) {
+    const double period_ms = c.min_step_period_ms > 0 ? c.min_step_period_ms : 0.9 * c.chunk_execute * c.action_period_ms;
+    step_period_ns_ = static_cast<std::int64_t>(period_ms * 1e6);
+    camera_timeout_ns_ = static_cast<std::int64_t>(c.camera_timeout_ms * 1e6);
+    for (Histogram& h : stats_.stage_ms) h = Histogram(0.001);
+}
+
+void PolicyWorker::report(EventKind kind, std::int64_t now, const char* fmt, ...) {
+    Event e;
+    e.t_ns = now;
+    e.kind = kind;
+    va_list ap;
+    va_start(ap, fmt);
+    std::vsnprintf(e.text, sizeof e.text, fmt, ap);
+    va_end(ap);
+    std::snprintf(stats_.last_error, sizeof stats_.last_error, "%s", e.text);
+    log_.post(EventLog::kPolicy, e);
+}
+
+void PolicyWorker::record_stages(const ActionChunk& c) {
+    for (int s = 0; s < c.n_stages; ++s) {
+        int k = 0;
+        while (k < stats_.n_stages && std::strcmp(stats_.stage_names[k], c.stages[s].name) != 0) ++k;
+        if (k == stats_.n_stages) {
+            if (k == kMaxStages) continue;
+            std::snprintf(stats_.stage_names[k], sizeof stats_.stage_names[k], "%s", c.stages[s].name);
+            ++stats_.n_stages;
+        }
+        stats_.stage_ms[k].record(c.stages[s].ms);
+    }
+}
+
+bool PolicyWorker::poll(std::int64_t now) {
+    if (const RobotSnapshot* r = robot_.take()) robot_state_ = *r;
+    const FrameSet* set = nullptr;
+    if (frames_) {
+        if (const FrameSet* f = frames_->take()) {
+            for (int i = 0; i < f->n_views; ++i) {
+                if (!f->status[i].ok()) {
+                    ++stats_.frame_errors;
+                    report(EventKind::kPolicyError, now, "frames refused: %s", f->status[i].message());
+                    fresh_frames_ = false;
+                    return false;
+                }
+            }
+            fresh_frames_ = true;
+            last_frame_ns_ = f->newest_arrival_ns;
+            camera_silent_ = false;
+        }
+        if (!fresh_frames_) {
+            const std::int64_t since = now - (last_frame_ns_ ? last_frame_ns_ : last_step_ns_);
+            if (!camera_silent_ && (last_frame_ns_ || last_step_ns_) && since > camera_timeout_ns_) {
+                camera_silent_ = true;
+                ++stats_.camera_silences;
+                report(EventKind::kPolicyError, now, "cameras: no new frame for %.0f ms; no steps on old frames", since * 1e-6);
+            }
+            return false;
+        }
+        set = &frames_->front();
+    }
+    if (last_step_ns_ != 0 && now - last_step_ns_ < step_period_ns_) return false;
+    last_step_ns_ = now;
+    fresh_frames_ = false;
+
+    Observation obs;
+    obs.id = next_observation_id_++;
+    obs.stamp_ns = set ? set->newest_arrival_ns : now;
+    obs.frames = set;
+    obs.robot = robot_state_;
+    ActionChunk& out = chunks_.back();
+    const auto t0 = std::chrono::steady_clock::now();
+    Status s = backend_.step(obs, &out);
+    const std::int64_t elapsed = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
+    if (!s.ok()) {
+        ++stats_.failures;
+        if (s.code() == ErrorCode::kTimeout) ++stats_.timeouts;
+        report(EventKind::kPolicyError, now, "policy step %llu (%s): %s", (unsigned long long)obs.id, backend_.name(), s.message());
+        return false;
+    }
+    out.observation_id = obs.id;
+    out.observation_ns = obs.stamp_ns;
+    // Times on the executive's clock: the step began at `now` and took `elapsed` of compute.
+    out.produced_ns = now + elapsed;
+    out.total_ms = static_cast<double>(out.produced_ns - obs.stamp_ns) * 1e-6;
+    ++stats_.steps;
+    stats_.total_ms.record(out.total_ms);
+    record_stages(out);
+    if (published_) published_->push(out);
+    chunks_.publish();
+    return true;
+}
+
+}  // namespace svla::firmware

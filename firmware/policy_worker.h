@@ -1,0 +1,69 @@
+// svla executive — the policy worker: runs policy steps asynchronously beside the control loop, on
+// the newest frames, and hands each chunk to the control thread (lock-free, newest wins).
+//
+// poll(now) is one iteration (the worker thread calls it in a loop; tests call it in simulated
+// time): when a step is due (policy.min_step_period_ms since the last one; by default 0.9·k·action
+// period, so that a fresh chunk is waiting when the current one is done) and — with cameras — a new
+// frame set is there, it builds the observation (the frames, the arm's newest state), runs the
+// backend, timestamps the chunk and publishes it. A frame set with a failed view (corrupt, missing)
+// is reported and not stepped on; so is a camera that has been silent for safety.camera_timeout_ms;
+// a failed step (late remote reply, model error) is reported. In all those cases no chunk comes, and
+// the control loop's chunk watchdog holds the arm. No allocation per step.
+#pragma once
+
+#include "firmware/config.h"
+#include "firmware/histogram.h"
+#include "firmware/policy_backend.h"
+#include "firmware/spsc_ring.h"
+#include "firmware/state_machine.h"
+#include "hal/dds/latest.h"
+
+namespace svla::firmware {
+
+struct PolicyStats {
+    std::uint64_t steps = 0;           // chunks produced
+    std::uint64_t failures = 0;        // steps that returned an error
+    std::uint64_t timeouts = 0;        // … of which kTimeout (a late or missing remote reply)
+    std::uint64_t frame_errors = 0;    // frame sets refused (a view failed)
+    std::uint64_t camera_silences = 0; // times a camera went quiet past the timeout
+    Histogram total_ms{0.001};         // observation → chunk
+    int n_stages = 0;
+    char stage_names[kMaxStages][16] = {};
+    Histogram stage_ms[kMaxStages];
+    char last_error[200] = {};
+};
+
+class PolicyWorker {
+public:
+    PolicyWorker(const ExecutiveConfig& config, PolicyBackend& backend, EventLog& log, hal::dds::LatestValue<FrameSet>* frames,
+                 hal::dds::LatestValue<RobotSnapshot>& robot, hal::dds::LatestValue<ActionChunk>& chunks,
+                 SpscRing<ActionChunk>* published = nullptr);
+
+    // One iteration at time now_ns (the executive's clock). True when it produced a chunk.
+    bool poll(std::int64_t now_ns);
+    std::int64_t step_period_ns() const { return step_period_ns_; }
+    const PolicyStats& stats() const { return stats_; }
+    PolicyBackend& backend() { return backend_; }
+
+private:
+    void record_stages(const ActionChunk& c);
+    void report(EventKind kind, std::int64_t now, const char* fmt, ...) __attribute__((format(printf, 4, 5)));
+
+    PolicyBackend& backend_;
+    EventLog& log_;
+    hal::dds::LatestValue<FrameSet>* frames_;
+    hal::dds::LatestValue<RobotSnapshot>& robot_;
+    hal::dds::LatestValue<ActionChunk>& chunks_;
+    SpscRing<ActionChunk>* published_;
+    std::int64_t step_period_ns_;
+    std::int64_t camera_timeout_ns_;
+    std::int64_t last_step_ns_ = 0;
+    std::int64_t last_frame_ns_ = 0;
+    bool fresh_frames_ = false;
+    bool camera_silent_ = false;
+    std::uint64_t next_observation_id_ = 1;
+    RobotSnapshot robot_state_;
+    PolicyStats stats_;
+};
+
+}  // namespace svla::firmware
