@@ -1,0 +1,158 @@
+// The executive driven by random and adversarial chunks for ≥ 100,000 control cycles per arm, in
+// simulated time on the simulated robot: huge values, NaN and inf, discontinuities, rotations of
+// ±π, pushes into the workspace walls, garbage gripper commands, bad shapes, duplicate ids, stale
+// and future timestamps, bursts and silences. Every command the safety filter sends is checked
+// independently (tests/firmware/executive_world.h CommandChecker): joint position, velocity,
+// acceleration and jerk within the documented limits, and the end effector inside the workspace box.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <limits>
+#include <random>
+
+#include "tests/firmware/executive_world.h"
+
+namespace svla::test {
+namespace {
+
+// One adversarial chunk; which kind is random.
+void adversarial_chunk(std::mt19937_64& rng, ActionChunk* out, std::uint64_t* last_id) {
+    std::uniform_int_distribution<int> kind_of(0, 11);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+    const int kind = kind_of(rng);
+    out->steps = std::uniform_int_distribution<int>(1, 12)(rng);
+    for (int s = 0; s < out->steps; ++s) {
+        for (int d = 0; d < 7; ++d) out->actions[s][d] = 0.01f * u(rng);
+        out->actions[s][6] = u(rng) > 0 ? 1.0f : 0.0f;
+    }
+    switch (kind) {
+        case 0:  // huge
+            for (int s = 0; s < out->steps; ++s)
+                for (int d = 0; d < 7; ++d) out->actions[s][d] = u(rng) * 1e30f;
+            break;
+        case 1:  // NaN / inf somewhere
+            out->actions[std::uniform_int_distribution<int>(0, out->steps - 1)(rng)][std::uniform_int_distribution<int>(0, 6)(rng)] =
+                u(rng) > 0 ? nan : -inf;
+            break;
+        case 2:  // discontinuities: full-scale flips every step
+            for (int s = 0; s < out->steps; ++s)
+                for (int d = 0; d < 6; ++d) out->actions[s][d] = (s % 2 ? 1.0f : -1.0f) * (d < 3 ? 0.5f : 3.14f);
+            break;
+        case 3:  // push into a wall
+        {
+            const int axis = std::uniform_int_distribution<int>(0, 2)(rng);
+            const float sign = u(rng) > 0 ? 1.0f : -1.0f;
+            for (int s = 0; s < out->steps; ++s) out->actions[s][axis] = sign * 0.05f;
+            break;
+        }
+        case 4:  // large rotations
+            for (int s = 0; s < out->steps; ++s)
+                for (int d = 3; d < 6; ++d) out->actions[s][d] = 3.14f * u(rng);
+            break;
+        case 5:  // garbage gripper
+            for (int s = 0; s < out->steps; ++s) out->actions[s][6] = u(rng) * 1e9f;
+            break;
+        case 6:  // a duplicate (old) id
+            out->chunk_id = *last_id > 3 ? *last_id - 2 : 1;
+            break;
+        case 7:  // bad shape
+            out->steps = u(rng) > 0 ? 0 : firmware::kMaxChunkSteps + 1;
+            break;
+        case 8:  // tiny denormals and signed zeros
+            for (int s = 0; s < out->steps; ++s)
+                for (int d = 0; d < 7; ++d) out->actions[s][d] = (d % 2 ? -0.0f : 1e-40f);
+            break;
+        default:  // gentle Bridge-like motion, most of the time the robot does something sensible
+            gentle_chunk(rng, out, out->steps);
+            break;
+    }
+    *last_id = std::max(*last_id, out->chunk_id);
+}
+
+void run_property(hal::arm::RobotModel model, int cycles, std::uint64_t seed) {
+    ExecutiveConfig c = sim_config(model);
+    c.min_step_period_ms = 60;  // the worker asks often; arrival gaps come from the script below
+    c.chunk_max_age_ms = 400;
+    std::mt19937_64 rng(seed);
+    std::uint64_t last_id = 0;
+    bool silent = false;
+    int silent_steps = 0;
+    auto backend = std::make_unique<ScriptedBackend>([&](const firmware::Observation&, ActionChunk* out) -> Status {
+        // Bursts and silences: sometimes the policy says nothing for a while (the watchdog holds).
+        if (silent) {
+            if (--silent_steps <= 0) silent = false;
+            return Error(ErrorCode::kTimeout, "scripted silence");
+        }
+        if (std::uniform_int_distribution<int>(0, 30)(rng) == 0) {
+            silent = true;
+            silent_steps = std::uniform_int_distribution<int>(3, 40)(rng);
+        }
+        adversarial_chunk(rng, out, &last_id);
+        return Status();
+    });
+    SimExecutive w;
+    Status s = w.create(c, std::move(backend));
+    ASSERT_TRUE(s.ok()) << s.message();
+    s = w.boot();
+    ASSERT_TRUE(s.ok()) << s.message();
+    const auto t0 = std::chrono::steady_clock::now();
+    std::uniform_int_distribution<int> inject_every(0, 400);
+    for (int k = 0; k < cycles; ++k) {
+        // Chunks straight into the inbox with stale and future timestamps and odd ids.
+        if (inject_every(rng) == 0) {
+            ActionChunk bad;
+            gentle_chunk(rng, &bad);
+            const std::int64_t now = w.ex->now_ns();
+            const int which = std::uniform_int_distribution<int>(0, 2)(rng);
+            bad.observation_ns = which == 0 ? now - 10'000'000'000LL : which == 1 ? now + 3'600'000'000'000LL : now - 399'000'000;
+            bad.chunk_id = which == 2 ? last_id + 1 : std::uniform_int_distribution<std::uint64_t>(0, last_id + 10)(rng);
+            last_id = std::max(last_id, bad.chunk_id);
+            w.inject(bad);
+        }
+        if (!w.step()) FAIL() << "cycle " << k << ": " << w.checker->first_violation();
+        ASSERT_NE(w.state(), ExecState::kFault) << w.ex->controller().stats().fault;
+    }
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const auto& cs = w.ex->controller().stats();
+    const auto& ss = w.ex->controller().filter().stats();
+    const auto& as = w.ex->controller().adapter().stats();
+    EXPECT_EQ(w.checker->violations(), 0);
+    EXPECT_EQ(ss.violations, 0);
+    EXPECT_EQ(ss.arm_refusals, 0) << "the Arm refused commands the filter let through";
+    EXPECT_GE(w.checker->commands(), cycles - 10);
+    // The adversary was really there: each kind of refusal and clamp happened.
+    EXPECT_GT(cs.refused_nonfinite, 0u);
+    EXPECT_GT(cs.refused_stale, 0u);
+    EXPECT_GT(cs.refused_future, 0u);
+    EXPECT_GT(cs.refused_order, 0u);
+    EXPECT_GT(cs.refused_shape, 0u);
+    EXPECT_GT(as.clamped_translation, 0);
+    EXPECT_GT(as.clamped_rotation, 0);
+    EXPECT_GT(as.clamped_workspace, 0);
+    EXPECT_GT(cs.chunks_executed, 100u);
+    EXPECT_GT(cs.holds, 0u);
+    std::printf("[ figures  ] %s: %d cycles (%.1f s simulated, %.1f s wall), %lld commands checked, 0 violations; peak share of the "
+                "documented limits v %.3f a %.3f jerk %.3f; closest approach to a workspace wall %.1f mm; chunks %llu received, %llu "
+                "executed, %llu refused (%llu NaN, %llu stale, %llu future, %llu order, %llu shape, %llu IK); clamps: %lld translation, "
+                "%lld rotation, %lld workspace target, %lld workspace brakes (%lld brake runs simulated), %lld gripper; %llu IK "
+                "failures, %llu holds\n",
+                hal::arm::robot_model_name(model), cycles, cycles * 1e-3, wall, (long long)w.checker->commands(), w.checker->peak(0),
+                w.checker->peak(1), w.checker->peak(2), w.checker->min_depth() * 1e3, (unsigned long long)cs.chunks_received,
+                (unsigned long long)cs.chunks_executed, (unsigned long long)cs.refused(), (unsigned long long)cs.refused_nonfinite,
+                (unsigned long long)cs.refused_stale, (unsigned long long)cs.refused_future, (unsigned long long)cs.refused_order,
+                (unsigned long long)cs.refused_shape, (unsigned long long)cs.refused_ik, (long long)as.clamped_translation,
+                (long long)as.clamped_rotation, (long long)as.clamped_workspace, (long long)ss.workspace_brakes, (long long)ss.workspace_checks,
+                (long long)ss.gripper_clamps, (unsigned long long)cs.ik_failures, (unsigned long long)cs.holds);
+}
+
+int property_cycles() {
+    if (const char* n = std::getenv("SVLA_PROPERTY_CYCLES")) return std::atoi(n);
+    return 100'000;
+}
+
+TEST(SafetyProperty, PandaAdversarialChunks) { run_property(hal::arm::RobotModel::kPanda, property_cycles(), 1); }
+TEST(SafetyProperty, Fr3AdversarialChunks) { run_property(hal::arm::RobotModel::kFr3, property_cycles(), 2); }
+
+}  // namespace
+}  // namespace svla::test
