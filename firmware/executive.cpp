@@ -166,6 +166,7 @@ void Executive::observe(std::int64_t now) {
     Event e;
     while (events_.pop(&e)) {
         print_event(e);
+        if (options_.on_event) options_.on_event(e);
         trace_.event(e, controller_->state());
     }
     TraceRecord r;

@@ -19,6 +19,7 @@
 
 #include <atomic>
 #include <cstdio>
+#include <functional>
 #include <memory>
 
 #include "firmware/arm_hal.h"
@@ -38,6 +39,7 @@ struct ExecutiveOptions {
     bool verbose = false;                      // print every chunk event too
     std::FILE* out = stdout;
     std::unique_ptr<PolicyBackend> backend;    // instead of the configured one (tests)
+    std::function<void(const Event&)> on_event; // sees every event the observer drains (tests, tools)
 };
 
 // Makes the configured backend (replay, remote over `dds`, or the local runtime Policy).

@@ -1,0 +1,285 @@
+// Fault scenarios of the executive in simulated time, each ending in the right safe state with the
+// right report: the policy late or dead (finish the chunk, then HOLD, resume on a fresh chunk),
+// camera frames corrupt or missing (reported, never stepped on, HOLD), a drive's heartbeat lost, an
+// EMCY, the CAN controller bus-off (FAULT: every drive quick-stopped, nothing commanded after), and
+// the e-stop (ESTOP) from the API and from the e-stop file. The remote policy server going away is
+// tested with DDS in tests/peers/executive_dds_test.cpp.
+#include <gtest/gtest.h>
+
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "hal/camera/file_source.h"
+#include "tests/firmware/executive_world.h"
+
+namespace svla::test {
+namespace {
+
+using firmware::Event;
+using firmware::EventKind;
+
+bool contains(const std::string& haystack, const std::string& needle) { return haystack.find(needle) != std::string::npos; }
+
+struct Scenario {
+    SimExecutive w;
+    std::vector<Event> events;
+    std::mt19937_64 rng{7};
+    bool dead = false;      // the backend produces nothing (crashed)
+    bool late = false;      // the backend's answer comes after its deadline
+    int steps = 0;
+
+    std::string transitions_to(ExecState to) const {
+        std::string out;
+        for (const Event& e : events)
+            if (e.kind == EventKind::kTransition && e.to == to) out += std::string(e.text) + "\n";
+        return out;
+    }
+    std::string events_of(EventKind k) const {
+        std::string out;
+        for (const Event& e : events)
+            if (e.kind == k) out += std::string(e.text) + "\n";
+        return out;
+    }
+};
+
+// Builds an executive whose events are recorded in `s.events`.
+Status make(Scenario& s, ExecutiveConfig c, bool scripted = true) {
+    std::unique_ptr<firmware::PolicyBackend> backend;
+    if (scripted) {
+        backend = std::make_unique<ScriptedBackend>([&s](const firmware::Observation&, ActionChunk* out) -> Status {
+            if (s.dead) return Error(ErrorCode::kInternal, "policy worker crashed");
+            if (s.late) return Error(ErrorCode::kTimeout, "remote policy: no reply within 500.0 ms");
+            ++s.steps;
+            gentle_chunk(s.rng, out);
+            return Status();
+        });
+    }
+    ExecutiveOptions o;
+    o.simulated_time = true;
+    o.sim_tick_ns = 50'000;
+    o.quiet = std::getenv("SVLA_TEST_VERBOSE") == nullptr;
+    o.backend = std::move(backend);
+    o.on_event = [&s](const Event& e) { s.events.push_back(e); };
+    SVLA_ASSIGN_OR_RETURN(s.w.ex, Executive::create(c, std::move(o)));
+    s.w.checker = std::make_unique<CommandChecker>(c.robot_model, box_of(c));
+    return s.w.boot();
+}
+
+// Until RUNNING with a few chunks done.
+void get_running(Scenario& s) {
+    ASSERT_TRUE(s.w.run_until([&] { return s.w.ex->controller().stats().chunks_executed >= 3; }, 5000))
+        << s.w.checker->first_violation() << " state " << firmware::exec_state_name(s.w.state());
+    ASSERT_EQ(s.w.state(), ExecState::kRunning);
+}
+
+TEST(ExecutiveFaults, PolicyDeadFinishesTheChunkThenHoldsThenResumes) {
+    Scenario s;
+    ASSERT_TRUE(make(s, sim_config()).ok());
+    get_running(s);
+    s.dead = true;
+    const std::int64_t t_dead = s.w.ex->now_ns();
+    ASSERT_TRUE(s.w.run_until([&] { return s.w.state() == ExecState::kHold; }, 3000)) << firmware::exec_state_name(s.w.state());
+    const double hold_after_ms = (s.w.ex->now_ns() - t_dead) * 1e-6;
+    // A chunk already waiting may still run, so at most two chunks of k = 2 actions at 200 ms.
+    EXPECT_LE(hold_after_ms, 2 * 2 * 200 + 50);
+    EXPECT_TRUE(contains(s.transitions_to(ExecState::kHold), "no fresh chunk")) << s.transitions_to(ExecState::kHold);
+    EXPECT_TRUE(contains(s.events_of(EventKind::kPolicyError), "policy worker crashed"));
+    // Holding: the arm comes to rest and stays enabled, no quick stop.
+    ASSERT_TRUE(s.w.run(1500));
+    EXPECT_TRUE(s.w.ex->controller().filter().settled());
+    EXPECT_EQ(s.w.ex->controller().arm_state().robot_mode, hal::arm::RobotMode::kMove);
+    EXPECT_EQ(s.w.ex->controller().filter().stats().quick_stops, 0);
+    EXPECT_EQ(s.w.state(), ExecState::kHold);
+    // The policy comes back: RUNNING again.
+    s.dead = false;
+    ASSERT_TRUE(s.w.run_until([&] { return s.w.state() == ExecState::kRunning; }, 2000));
+    EXPECT_EQ(s.w.checker->violations(), 0);
+    std::printf("[ figures  ] policy dead: HOLD %.0f ms after the last good step (k = 2 actions of 200 ms, one chunk may wait)\n",
+                hold_after_ms);
+}
+
+TEST(ExecutiveFaults, PolicyLateIsReportedAndHolds) {
+    Scenario s;
+    ASSERT_TRUE(make(s, sim_config()).ok());
+    get_running(s);
+    s.late = true;
+    ASSERT_TRUE(s.w.run_until([&] { return s.w.state() == ExecState::kHold; }, 3000));
+    ASSERT_TRUE(s.w.run(1000));
+    EXPECT_EQ(s.w.state(), ExecState::kHold);
+    EXPECT_GT(s.w.ex->worker().stats().timeouts, 0u);
+    EXPECT_TRUE(contains(s.events_of(EventKind::kPolicyError), "no reply within")) << s.events_of(EventKind::kPolicyError);
+    EXPECT_TRUE(s.w.ex->controller().filter().settled());
+    s.late = false;
+    ASSERT_TRUE(s.w.run_until([&] { return s.w.state() == ExecState::kRunning; }, 2000));
+}
+
+// A directory of camera frames: real Bridge JPEGs, and broken ones where `broken` says.
+std::string frames_dir(const char* name, const std::vector<bool>& broken) {
+    const std::string dir = build_dir() + "/test-tmp-" + name;
+    ::mkdir(dir.c_str(), 0755);
+    for (std::size_t i = 0; i < broken.size(); ++i) {
+        char path[512], src[512];
+        std::snprintf(path, sizeof path, "%s/f%02zu.jpg", dir.c_str(), i);
+        std::snprintf(src, sizeof src, "%s/image_0_t%02zu.jpg", bridge_frames().c_str(), i % 10);
+        std::ifstream in(src, std::ios::binary);
+        std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        if (broken[i]) {
+            if (i % 3 == 0) bytes = bytes.substr(0, bytes.size() / 2);                   // truncated
+            else if (i % 3 == 1) bytes = std::string("\x89PNG\r\n\x1a\n", 8) + bytes;    // not a JPEG
+            else bytes.clear();                                                            // empty file
+        }
+        std::ofstream(path, std::ios::binary) << bytes;
+    }
+    return dir;
+}
+
+ExecutiveConfig camera_config(const std::string& dir) {
+    ExecutiveConfig c = sim_config();
+    firmware::CameraConfig cam;
+    cam.kind = firmware::CameraKind::kDirectory;
+    cam.path = dir;
+    cam.fps = 5;
+    c.cameras.push_back(cam);
+    return c;
+}
+
+TEST(ExecutiveFaults, CorruptFramesAreRefusedAndNeverSteppedOn) {
+    Scenario s;
+    ASSERT_TRUE(make(s, camera_config(frames_dir("corrupt", std::vector<bool>(6, true))), true).ok());
+    ASSERT_TRUE(s.w.run(4000));
+    EXPECT_EQ(s.steps, 0) << "the policy stepped on corrupt frames";
+    EXPECT_EQ(s.w.state(), ExecState::kReady);
+    EXPECT_GT(s.w.ex->worker().stats().frame_errors, 3u);
+    const std::string errors = s.events_of(EventKind::kPolicyError);
+    EXPECT_TRUE(contains(errors, "JPEG")) << errors;
+    EXPECT_TRUE(contains(errors, "PNG")) << errors;
+    EXPECT_EQ(s.w.ex->controller().filter().stats().quick_stops, 0);
+}
+
+TEST(ExecutiveFaults, MixedFramesRunOnTheGoodOnesOnly) {
+    Scenario s;
+    ASSERT_TRUE(make(s, camera_config(frames_dir("mixed", {false, true, false, false, true, false, true, false})), true).ok());
+    ASSERT_TRUE(s.w.run(8000));
+    EXPECT_GT(s.steps, 3);
+    EXPECT_GT(s.w.ex->worker().stats().frame_errors, 2u);
+    EXPECT_GT(s.w.ex->controller().stats().chunks_executed, 2u);
+    EXPECT_EQ(s.w.checker->violations(), 0);
+}
+
+TEST(ExecutiveFaults, MissingAndSilentCamerasHold) {
+    Scenario s;
+    ExecutiveConfig c = sim_config();
+    firmware::CameraConfig cam;
+    cam.kind = firmware::CameraKind::kFiles;
+    for (int i = 0; i < 10; ++i) {
+        char f[512];
+        std::snprintf(f, sizeof f, "%s/image_0_t%02d.jpg", bridge_frames().c_str(), i);
+        cam.files.push_back(f);
+    }
+    cam.files[6] = bridge_frames() + "/no_such_frame.jpg";
+    cam.fps = 5;
+    cam.loop = false;
+    c.cameras.push_back(cam);
+    c.camera_timeout_ms = 800;
+    ASSERT_TRUE(make(s, c).ok());
+    ASSERT_TRUE(s.w.run_until([&] { return s.w.ex->controller().stats().chunks_executed >= 1; }, 3000));
+    // The missing file, then the end of the list: reported; no more steps; the arm holds.
+    ASSERT_TRUE(s.w.run(5000));
+    const std::string errors = s.events_of(EventKind::kPolicyError);
+    EXPECT_TRUE(contains(errors, "no_such_frame.jpg")) << errors;
+    EXPECT_TRUE(contains(errors, "end of the list")) << errors;
+    EXPECT_EQ(s.w.state(), ExecState::kHold);
+    EXPECT_TRUE(s.w.ex->controller().filter().settled());
+    EXPECT_TRUE(contains(s.transitions_to(ExecState::kHold), "no fresh chunk"));
+}
+
+// A HAL fault while running: FAULT with the HAL's message, every drive quick-stopped, nothing
+// commanded afterwards.
+void expect_hal_fault(Scenario& s, const char* needle) {
+    const std::int64_t commands = s.w.ex->controller().filter().stats().commands;
+    ASSERT_TRUE(s.w.run_until([&] { return s.w.state() == ExecState::kFault; }, 500)) << firmware::exec_state_name(s.w.state());
+    const std::int64_t at_fault = s.w.ex->controller().filter().stats().commands;
+    EXPECT_TRUE(contains(s.w.ex->controller().stats().fault, needle)) << s.w.ex->controller().stats().fault;
+    EXPECT_TRUE(contains(s.transitions_to(ExecState::kFault), needle));
+    EXPECT_GE(s.w.ex->controller().filter().stats().quick_stops, 1);
+    s.w.run(50);
+    EXPECT_EQ(s.w.ex->controller().filter().stats().commands, at_fault) << "commands after FAULT";
+    EXPECT_GT(at_fault, commands - 1);
+    hal::sim::SimRobot* robot = s.w.ex->hal().robot();
+    int stopped = 0;
+    for (int i = 0; i < robot->drive_count(); ++i) {
+        const hal::arm::DriveState d = robot->drive(i).state();
+        stopped += d == hal::arm::DriveState::kQuickStopActive || d == hal::arm::DriveState::kFault ||
+                   d == hal::arm::DriveState::kSwitchOnDisabled || d == hal::arm::DriveState::kFaultReactionActive;
+    }
+    EXPECT_EQ(stopped, robot->drive_count()) << "drives still enabled after the fault";
+    EXPECT_EQ(s.w.ex->exit_code(), 3);
+    EXPECT_EQ(s.w.checker->violations(), 0);
+}
+
+TEST(ExecutiveFaults, HeartbeatLostQuickStops) {
+    Scenario s;
+    ASSERT_TRUE(make(s, sim_config()).ok());
+    get_running(s);
+    ASSERT_TRUE(s.w.ex->hal().faults()->heartbeat_loss(4).ok());
+    expect_hal_fault(s, "heartbeat of joint4 (node 4) lost");
+}
+
+TEST(ExecutiveFaults, EmcyQuickStops) {
+    Scenario s;
+    ASSERT_TRUE(make(s, sim_config()).ok());
+    get_running(s);
+    ASSERT_TRUE(s.w.ex->hal().faults()->emergency(3, 0x7300, 0x01).ok());
+    expect_hal_fault(s, "EMCY from joint3 (node 3): 0x7300");
+}
+
+TEST(ExecutiveFaults, BusOffQuickStops) {
+    Scenario s;
+    ASSERT_TRUE(make(s, sim_config()).ok());
+    get_running(s);
+    ASSERT_TRUE(s.w.ex->hal().faults()->bus_off(s.w.ex->hal().master_endpoint()).ok());
+    expect_hal_fault(s, "bus-off");
+}
+
+TEST(ExecutiveFaults, EstopFromTheApi) {
+    Scenario s;
+    ASSERT_TRUE(make(s, sim_config()).ok());
+    get_running(s);
+    s.w.ex->trigger_estop();
+    ASSERT_TRUE(s.w.run_until([&] { return s.w.state() == ExecState::kEstop; }, 5));
+    EXPECT_TRUE(contains(s.transitions_to(ExecState::kEstop), "e-stop"));
+    EXPECT_GE(s.w.ex->controller().filter().stats().quick_stops, 1);
+    const std::int64_t n = s.w.ex->controller().filter().stats().commands;
+    s.w.run(100);
+    EXPECT_EQ(s.w.ex->controller().filter().stats().commands, n);
+    EXPECT_EQ(s.w.ex->exit_code(), 4);
+    // Latched: chunks do not bring it back.
+    ActionChunk c;
+    gentle_chunk(s.rng, &c);
+    c.chunk_id = 1 << 30;
+    c.observation_ns = s.w.ex->now_ns();
+    s.w.inject(c);
+    s.w.run(100);
+    EXPECT_EQ(s.w.state(), ExecState::kEstop);
+}
+
+TEST(ExecutiveFaults, EstopFromTheFile) {
+    Scenario s;
+    ExecutiveConfig c = sim_config();
+    c.estop_file = build_dir() + "/test-tmp-estop";
+    ::unlink(c.estop_file.c_str());
+    ASSERT_TRUE(make(s, c).ok());
+    get_running(s);
+    std::ofstream(c.estop_file) << "stop\n";
+    ASSERT_TRUE(s.w.run_until([&] { return s.w.state() == ExecState::kEstop; }, 50));
+    ::unlink(c.estop_file.c_str());
+    EXPECT_GE(s.w.ex->controller().filter().stats().quick_stops, 1);
+}
+
+}  // namespace
+}  // namespace svla::test
