@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# A short `make demo` (4 s instead of 20): svla-run on the simulated HAL with real BridgeData frames,
+# the policy the demo would use, the summary, the trace and the plots. Asserts that the run ends
+# cleanly and that chunks were executed and written down — not how well it kept time (a shared host).
+set -uo pipefail
+root=${SVLA_ROOT:-$(cd "$(dirname "$0")/../.." && pwd)}
+build=${SVLA_BUILD:-$root/build}
+out=$build/demo-test
+rm -rf "$out"
+log=$out.log
+SVLA_BUILD=$build "$root/tools/demo/run-demo.sh" --seconds 4 --out "$out" -- --no-realtime > "$log" 2>&1
+rc=$?
+cat "$log"
+pass=0 fail=0
+check() {  # name condition...
+    local name=$1; shift
+    if "$@"; then pass=$((pass + 1)); echo "ok   $name"; else fail=$((fail + 1)); echo "FAIL $name"; fi
+}
+check "svla-run exits 0" test "$rc" -eq 0
+check "summary printed" grep -q '^== svla-run summary' "$log"
+check "jitter percentiles reported" grep -qE 'period jitter p50 [0-9.]+ us, p99 [0-9.]+ us, p99.9 [0-9.]+ us, max' "$log"
+check "chunks executed" grep -qE '^chunks +[0-9]+ received, [1-9][0-9]* executed' "$log"
+check "no fault" grep -qE '^faults +none' "$log"
+check "says what the policy is" grep -qE 'NO SKILL|replay backend|model image' "$log"
+check "trace written" test -s "$out/trace.csv"
+check "trace has samples and chunk events" bash -c "grep -q ',sample,RUNNING,' '$out/trace.csv' && grep -q ',action,' '$out/trace.csv'"
+for f in joints end_effector tracking; do
+    check "$f.svg is an SVG" bash -c "head -2 '$out/plots/$f.svg' | grep -q '<svg'"
+done
+echo "$pass passed, $fail failed"
+[[ $fail -eq 0 ]]
