@@ -273,7 +273,8 @@ void Controller::publish(std::int64_t now) {
             t.ee_cmd[i] = static_cast<float>(ee_cmd[i]);
             t.ee_meas[i] = static_cast<float>(arm_state_.robot.O_T_EE[12 + i]);
         }
-        t.gripper_cmd = static_cast<float>(filter_.gripper_command());
+        // Before the first gripper command the hand stays where it is.
+        t.gripper_cmd = static_cast<float>(filter_.gripper_command() >= 0 ? filter_.gripper_command() : arm_state_.gripper.width);
         t.gripper_meas = static_cast<float>(arm_state_.gripper.width);
         io_.trace->push(t);
     }
@@ -295,7 +296,7 @@ void Controller::publish(std::int64_t now) {
         jitter_window_max_us_ = 0;
         s.arm = arm_state_;
         for (int i = 0; i < 3; ++i) s.ee_cmd[i] = ee_cmd[i];
-        s.gripper_cmd = filter_.gripper_command();
+        s.gripper_cmd = filter_.gripper_command() >= 0 ? filter_.gripper_command() : arm_state_.gripper.width;
         s.last_chunk_ns = last_chunk_ns_;
         io_.status->publish();
     }

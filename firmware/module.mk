@@ -11,3 +11,12 @@ else
 $(patsubst %.cpp,$(OBJ)/%.o,$(wildcard firmware/*.cpp tests/firmware/*.cpp tests/peers/executive_*.cpp)): | \
     $(GEN)/hal/dds/svla_msgs.h $(GEN)/hal/dds/svla_msgsPubSubTypes.h
 endif
+
+# The Cyclone DDS peer of the executive's topics (tests/peers/dds_executive_test.cpp) links the C
+# types Cyclone's idlc makes from the same IDL (rules in hal/dds/module.mk). Host only.
+ifeq ($(SVLA_DDS),1)
+ifeq ($(CROSS),)
+$(OBJ)/tests/peers/dds_executive_test.o: | $(GEN)/tests/peers/cyclone/svla_msgs.h
+$(TST)/peers/dds_executive_test: $(OBJ)/gen/tests/peers/cyclone/svla_msgs.o
+endif
+endif

@@ -128,7 +128,7 @@ std::string escape(const std::string& s) {
 // One figure of stacked panels sharing the time axis.
 class Figure {
 public:
-    static constexpr double kLeft = 80, kRight = 20, kTop = 50, kPanel = 120, kGap = 28, kWidth = 1100;
+    static constexpr double kLeft = 80, kRight = 20, kTop = 64, kPanel = 120, kGap = 28, kWidth = 1100;
     Figure(std::string title, int panels, double t0, double t1)
         : title_(std::move(title)), panels_(panels), t0_(t0), t1_(t1 > t0 ? t1 : t0 + 1) {}
 
@@ -223,7 +223,17 @@ public:
                         "viewBox='0 0 %g %g'>\n<rect width='100%%' height='100%%' fill='white'/>\n",
                      kWidth, height(), kWidth, height());
         std::fprintf(f, "<text x='%g' y='22' font-size='16' font-family='sans-serif' font-weight='bold'>%s</text>\n", kLeft, escape(title_).c_str());
-        std::fprintf(f, "<text x='%g' y='38' font-size='11' font-family='sans-serif' fill='#333'>%s</text>\n", kLeft, escape(legend_).c_str());
+        // The legend in lines of at most ~150 characters, broken at "; ".
+        std::string rest = legend_;
+        double y = 36;
+        while (!rest.empty()) {
+            std::size_t cut = rest.size() <= 150 ? rest.size() : rest.rfind("; ", 150);
+            if (cut == std::string::npos || cut == 0) cut = std::min<std::size_t>(rest.size(), 150);
+            std::fprintf(f, "<text x='%g' y='%g' font-size='10' font-family='sans-serif' fill='#333'>%s</text>\n", kLeft, y,
+                         escape(rest.substr(0, cut)).c_str());
+            rest = cut < rest.size() ? rest.substr(std::min(rest.size(), cut + 2)) : "";
+            y += 12;
+        }
         std::fputs(body_.str().c_str(), f);
         std::fprintf(f, "<text x='%g' y='%g' font-size='11' text-anchor='middle' font-family='sans-serif'>time [s]</text>\n</svg>\n",
                      (kLeft + kWidth - kRight) / 2, height() - 10);

@@ -1,0 +1,283 @@
+// svla-run's DDS side against an independent DDS implementation, Cyclone DDS 0.10 (C, types from
+// Cyclone's idlc on the same hal/dds/svla_msgs.idl), in a private network namespace on loopback —
+// the executive's topics, as a ROS 2 graph would see them:
+//   1. Cyclone publishes real BridgeData JPEGs on rt/camera/front/image/compressed; the executive
+//      (real time, simulated robot) steps its policy on them and publishes rt/joint_states,
+//      rt/svla/action_chunk, rt/svla/executed_action and rt/svla/status (latched), which Cyclone
+//      reads and checks; then Cyclone writes true on rt/svla/estop and the executive e-stops.
+//   2. Remote inference: `svla-run --role policy-server` in another process serves the robot-side
+//      executive's policy steps over rq/svla/infer_policyRequest / rr/svla/infer_policyReply; the
+//      pair runs a simulated episode; then the server is killed and the robot finishes its chunk and
+//      holds, reporting the missing server.
+#include <gtest/gtest.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "firmware/executive.h"
+#include "hal/dds/names.h"
+#include "tests/firmware/executive_world.h"
+#include "tests/support/netns.h"
+
+extern "C" {
+#include <dds/dds.h>
+
+#include "tests/peers/cyclone/svla_msgs.h"
+}
+
+extern char** environ;
+
+namespace svla::test {
+namespace {
+
+using namespace std::chrono_literals;
+using firmware::Event;
+using firmware::EventKind;
+
+std::vector<std::vector<std::uint8_t>> frames_of(const std::string& dir) {
+    std::vector<std::vector<std::uint8_t>> frames;
+    for (int t = 0; t < 10; ++t) {
+        char name[32];
+        std::snprintf(name, sizeof name, "/image_0_t%02d.jpg", t);
+        std::ifstream f(dir + name, std::ios::binary);
+        frames.emplace_back(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+    }
+    return frames;
+}
+
+dds_entity_t cyclone_reader(dds_entity_t participant, const dds_topic_descriptor_t* desc, const char* name, bool transient_local) {
+    const dds_entity_t topic = dds_create_topic(participant, desc, name, nullptr, nullptr);
+    if (topic < 0) return topic;
+    dds_qos_t* qos = dds_create_qos();
+    dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
+    dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 64);
+    if (transient_local) dds_qset_durability(qos, DDS_DURABILITY_TRANSIENT_LOCAL);
+    const dds_entity_t r = dds_create_reader(participant, topic, qos, nullptr);
+    dds_delete_qos(qos);
+    return r;
+}
+
+// Takes whatever is waiting on `reader` into `fn(sample)`; returns the count.
+template <class T, class Fn>
+int take_all(dds_entity_t reader, const dds_topic_descriptor_t* desc, Fn&& fn) {
+    void* samples[1] = {dds_alloc(sizeof(T))};
+    dds_sample_info_t info[1];
+    int n = 0;
+    while (dds_take(reader, samples, info, 1, 1) > 0) {
+        if (!info[0].valid_data) continue;
+        fn(*static_cast<const T*>(samples[0]));
+        ++n;
+    }
+    dds_sample_free(samples[0], desc, DDS_FREE_ALL);
+    return n;
+}
+
+TEST(ExecutiveDds, CycloneCamerasInExecutiveTopicsOutAndTheEstop) {
+    SVLA_REQUIRE_PRIVATE_NETWORK();
+    ExecutiveConfig c = sim_config();
+    c.dds = true;
+    c.estop_dds = true;
+    c.joint_state_rate_hz = 50;
+    c.status_period_s = 0.3;
+    firmware::CameraConfig cam;
+    cam.kind = firmware::CameraKind::kDds;
+    cam.topic = hal::dds::kFrontCameraTopic;
+    c.cameras.push_back(cam);
+    std::vector<Event> events;
+    std::mutex events_mutex;
+    ExecutiveOptions o;
+    o.quiet = true;
+    o.on_event = [&](const Event& e) {
+        std::lock_guard<std::mutex> l(events_mutex);
+        events.push_back(e);
+    };
+    auto ex = Executive::create(c, std::move(o));
+    ASSERT_TRUE(ex.ok()) << ex.message();
+
+    // Cyclone: a camera writer and readers for every executive topic.
+    const dds_entity_t cy = dds_create_participant(DDS_DOMAIN_DEFAULT, nullptr, nullptr);
+    ASSERT_GT(cy, 0);
+    const dds_entity_t joints = cyclone_reader(cy, &sensor_msgs_msg_dds__JointState__desc, hal::dds::kJointStatesTopic, false);
+    const dds_entity_t chunks = cyclone_reader(cy, &svla_msgs_msg_dds__ActionChunk__desc, hal::dds::kActionChunkTopic, false);
+    const dds_entity_t executed = cyclone_reader(cy, &svla_msgs_msg_dds__ExecutedAction__desc, hal::dds::kExecutedActionTopic, false);
+    const dds_entity_t status = cyclone_reader(cy, &svla_msgs_msg_dds__ExecutiveStatus__desc, hal::dds::kExecutiveStatusTopic, true);
+    ASSERT_GT(joints, 0);
+    ASSERT_GT(chunks, 0);
+    ASSERT_GT(executed, 0);
+    ASSERT_GT(status, 0);
+    const dds_entity_t image_topic =
+        dds_create_topic(cy, &sensor_msgs_msg_dds__CompressedImage__desc, hal::dds::kFrontCameraTopic, nullptr, nullptr);
+    dds_qos_t* be = dds_create_qos();
+    dds_qset_reliability(be, DDS_RELIABILITY_BEST_EFFORT, 0);
+    const dds_entity_t camera = dds_create_writer(cy, image_topic, be, nullptr);
+    dds_delete_qos(be);
+    ASSERT_GT(camera, 0);
+    const dds_entity_t estop_topic = dds_create_topic(cy, &std_msgs_msg_dds__Bool__desc, hal::dds::kEstopTopic, nullptr, nullptr);
+    dds_qos_t* rel = dds_create_qos();
+    dds_qset_reliability(rel, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
+    const dds_entity_t estop = dds_create_writer(cy, estop_topic, rel, nullptr);
+    dds_delete_qos(rel);
+    ASSERT_GT(estop, 0);
+
+    ASSERT_TRUE((*ex)->boot().ok());
+    std::thread runner([&] { (void)(*ex)->run(); });
+    // Real camera frames at 10 Hz from Cyclone.
+    const auto frames = frames_of(bridge_frames("ep04_put_carrot_on_plate_2"));
+    std::atomic<bool> camera_stop{false};
+    std::thread camera_thread([&] {
+        for (int k = 0; !camera_stop.load(); ++k) {
+            const auto& bytes = frames[k % frames.size()];
+            sensor_msgs_msg_dds__CompressedImage_ m{};
+            m.header_.stamp_.sec_ = k;
+            m.header_.frame_id_ = const_cast<char*>("front");
+            m.format_ = const_cast<char*>("jpeg");
+            m.data_._length = m.data_._maximum = static_cast<uint32_t>(bytes.size());
+            m.data_._buffer = const_cast<uint8_t*>(bytes.data());
+            m.data_._release = false;
+            dds_write(camera, &m);
+            std::this_thread::sleep_for(100ms);
+        }
+    });
+
+    int n_joints = 0, n_chunks = 0, n_executed = 0, n_status = 0, good_joints = 0, good_chunks = 0, good_executed = 0;
+    bool saw_running = false;
+    std::uint64_t max_chunk_id = 0;
+    const auto until = std::chrono::steady_clock::now() + 25s;
+    while (std::chrono::steady_clock::now() < until && !(n_executed >= 4 && saw_running && n_joints >= 20)) {
+        n_joints += take_all<sensor_msgs_msg_dds__JointState_>(joints, &sensor_msgs_msg_dds__JointState__desc, [&](const auto& m) {
+            good_joints += m.name_._length == 7 && m.position_._length == 7 && std::strcmp(m.name_._buffer[0], "panda_joint1") == 0 &&
+                           std::strcmp(m.header_.frame_id_, "panda_link0") == 0;
+        });
+        n_chunks += take_all<svla_msgs_msg_dds__ActionChunk_>(chunks, &svla_msgs_msg_dds__ActionChunk__desc, [&](const auto& m) {
+            good_chunks += m.steps_ == 5 && m.dims_ == 7 && m.actions_._length == 35;
+            max_chunk_id = std::max<std::uint64_t>(max_chunk_id, m.chunk_id_);
+        });
+        n_executed += take_all<svla_msgs_msg_dds__ExecutedAction_>(executed, &svla_msgs_msg_dds__ExecutedAction__desc, [&](const auto& m) {
+            good_executed += m.chunk_id_ >= 1 && m.step_index_ < 2 && std::isfinite(m.q_command_[0]) && m.gripper_width_ >= 0;
+        });
+        n_status += take_all<svla_msgs_msg_dds__ExecutiveStatus_>(status, &svla_msgs_msg_dds__ExecutiveStatus__desc, [&](const auto& m) {
+            saw_running |= std::strcmp(m.state_name_, "RUNNING") == 0 && m.control_cycles_ > 0;
+        });
+        std::this_thread::sleep_for(20ms);
+    }
+    // The e-stop from Cyclone.
+    std_msgs_msg_dds__Bool_ stop{};
+    stop.data_ = true;
+    ASSERT_TRUE(wait_until([&] {
+        dds_publication_matched_status_t st;
+        dds_get_publication_matched_status(estop, &st);
+        return st.current_count > 0;
+    }, 5s));
+    ASSERT_EQ(dds_write(estop, &stop), DDS_RETCODE_OK);
+    const bool estopped = wait_until([&] { return (*ex)->controller().state() == ExecState::kEstop; }, 5s);
+    camera_stop = true;
+    camera_thread.join();
+    (*ex)->request_stop();  // ESTOP is latched; the run ends on request
+    runner.join();
+    dds_delete(cy);
+    std::printf("[ figures  ] Cyclone ↔ svla-run: %d joint states (%d well-formed), %d chunks (%d 5x7), %d executed actions (%d "
+                "well-formed), %d status samples (RUNNING seen: %s), policy steps on DDS frames: %llu; e-stop from Cyclone: %s\n",
+                n_joints, good_joints, n_chunks, good_chunks, n_executed, good_executed, n_status, saw_running ? "yes" : "no",
+                (unsigned long long)(*ex)->worker().stats().steps, estopped ? "ESTOP" : "not seen");
+    EXPECT_GE(n_joints, 20);
+    EXPECT_EQ(good_joints, n_joints);
+    EXPECT_GE(n_chunks, 2);
+    EXPECT_EQ(good_chunks, n_chunks);
+    EXPECT_GE(n_executed, 4);
+    EXPECT_EQ(good_executed, n_executed);
+    EXPECT_TRUE(saw_running);
+    EXPECT_TRUE(estopped);
+    EXPECT_GT((*ex)->cameras()->stats().frames[0], 5u);
+    EXPECT_EQ((*ex)->exit_code(), 4);
+}
+
+TEST(ExecutiveDds, RemoteInferencePairRunsAnEpisodeThenTheServerGoes) {
+    SVLA_REQUIRE_PRIVATE_NETWORK();
+    // The server: svla-run --role policy-server, another process in this network namespace.
+    const std::string run = bin_path("svla-run");
+    const std::string server_config = repo_root() + "/firmware/config/policy-server.yaml";
+    const std::string server_log = build_dir() + "/test-tmp-policy-server.log";
+    std::vector<std::string> args = {run, "--config", server_config};
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, server_log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_adddup2(&fa, 1, 2);
+    pid_t server = 0;
+    ASSERT_EQ(posix_spawn(&server, run.c_str(), &fa, nullptr, argv.data(), environ), 0);
+    posix_spawn_file_actions_destroy(&fa);
+
+    ExecutiveConfig c = sim_config();
+    c.dds = true;
+    c.backend = firmware::PolicyBackendKind::kRemote;
+    c.remote_deadline_ms = 1000;
+    c.remote_connect_ms = 15000;
+    firmware::CameraConfig cam;
+    cam.kind = firmware::CameraKind::kDirectory;
+    cam.path = bridge_frames();
+    cam.fps = 5;
+    c.cameras.push_back(cam);
+    std::vector<Event> events;
+    std::mutex events_mutex;
+    ExecutiveOptions o;
+    o.quiet = true;
+    o.on_event = [&](const Event& e) {
+        std::lock_guard<std::mutex> l(events_mutex);
+        events.push_back(e);
+    };
+    auto ex = Executive::create(c, std::move(o));  // waits for the server (remote_connect_ms)
+    if (!ex.ok()) {
+        kill(server, SIGKILL);
+        waitpid(server, nullptr, 0);
+        FAIL() << ex.message();
+    }
+    ASSERT_TRUE((*ex)->boot().ok());
+    std::thread runner([&] { (void)(*ex)->run(); });
+    const bool episode = wait_until([&] { return (*ex)->controller().stats().chunks_executed >= 5; }, 30s);
+    const std::uint64_t remote_chunks = (*ex)->controller().stats().chunks_executed;
+    // The server goes away.
+    kill(server, SIGKILL);
+    int status = 0;
+    waitpid(server, &status, 0);
+    const bool held = wait_until([&] { return (*ex)->controller().state() == ExecState::kHold; }, 15s);
+    const bool reported = wait_until([&] { return (*ex)->worker().stats().failures > 0; }, 15s);
+    (*ex)->request_stop();
+    runner.join();
+    std::string policy_errors;
+    {
+        std::lock_guard<std::mutex> l(events_mutex);
+        for (const Event& e : events)
+            if (e.kind == EventKind::kPolicyError) policy_errors += std::string(e.text) + "\n";
+    }
+    const firmware::PolicyStats& ps = (*ex)->worker().stats();
+    int roundtrip = -1;
+    for (int i = 0; i < ps.n_stages; ++i)
+        if (std::strcmp(ps.stage_names[i], "roundtrip") == 0) roundtrip = i;
+    std::printf("[ figures  ] remote inference over DDS: %llu chunks executed from the server (%llu steps, round trip p50 %.2f ms, "
+                "max %.2f ms); server killed → HOLD: %s; robot reported: %s",
+                (unsigned long long)remote_chunks, (unsigned long long)ps.steps, roundtrip >= 0 ? ps.stage_ms[roundtrip].percentile(0.5) : -1.0,
+                roundtrip >= 0 ? ps.stage_ms[roundtrip].max() : -1.0, held ? "yes" : "no",
+                policy_errors.empty() ? "(nothing)\n" : policy_errors.substr(0, policy_errors.find('\n') + 1).c_str());
+    EXPECT_TRUE(episode) << "the remote pair did not run an episode; server log: " << server_log;
+    EXPECT_GE(roundtrip, 0);
+    EXPECT_TRUE(held) << firmware::exec_state_name((*ex)->controller().state());
+    EXPECT_TRUE(reported);
+    EXPECT_NE(policy_errors.find("remote policy"), std::string::npos) << policy_errors;
+    EXPECT_EQ((*ex)->controller().filter().stats().quick_stops, 0) << "a missing server is not a HAL fault";
+    EXPECT_EQ((*ex)->exit_code(), 0);
+}
+
+}  // namespace
+}  // namespace svla::test
