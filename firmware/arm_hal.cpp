@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstdio>
 
+#include "firmware/realtime.h"
+
 namespace svla::firmware {
 
 Result<std::unique_ptr<ArmHal>> ArmHal::create(const ExecutiveConfig& c, bool simulated_time, std::int64_t tick_ns) {
@@ -31,6 +33,13 @@ Result<std::unique_ptr<ArmHal>> ArmHal::create(const ExecutiveConfig& c, bool si
         a.enable_timeout_ns = std::max<std::int64_t>(a.enable_timeout_ns, 5'000'000'000);
         a.sdo_timeout_ns = std::max<std::int64_t>(a.sdo_timeout_ns, 500'000'000);
         a.boot_timeout_ns = std::max<std::int64_t>(a.boot_timeout_ns, 5'000'000'000);
+        // A drive thread descheduled for tens of milliseconds lags its target: widen the following
+        // error windows so that host scheduling is not mistaken for a blocked joint.
+        for (auto& j : a.joints) {
+            j.following_error_window_rad = std::max(j.following_error_window_rad, 0.2);
+            j.following_error_timeout_ms = std::max<std::uint16_t>(j.following_error_timeout_ms, 100);
+        }
+        a.gripper.following_error_window_m = std::max(a.gripper.following_error_window_m, 0.03);
     }
     SVLA_TRY(hal::arm::validate_can_arm_config(a));
 
@@ -78,14 +87,19 @@ Result<std::unique_ptr<ArmHal>> ArmHal::create(const ExecutiveConfig& c, bool si
     h->robot_->power_on();
     if (!simulated_time) {
         ArmHal* self = h.get();
-        h->robot_thread_ = std::thread([self] { (void)self->robot_->run(self->stop_); });
+        const int priority = c.realtime ? c.realtime_priority : 0;
+        h->robot_thread_ = std::thread([self, priority] {
+            // The simulated drives stand for hardware: as real-time as the control thread when permitted.
+            if (priority > 0) (void)make_thread_realtime(priority, -1);
+            (void)self->robot_->run(self->stop_);
+        });
     }
     SVLA_TRY(h->arm_.init(h->master_ep_, a, c.robot_model));
     std::snprintf(h->description_, sizeof h->description_,
                   "simulated robot: %d CiA 402 drives (7 joints%s) on a SimBus, %s time, SYNC %.3f ms, %s limits%s", rc.n_drives,
                   a.gripper.present ? " + hand" : "", simulated_time ? "simulated" : "real", a.sync_period_ns * 1e-6,
                   hal::arm::robot_model_name(c.robot_model),
-                  realtime_sim ? "; watchdogs relaxed for a non-real-time host (feedback 200 cycles, heartbeat 500 ms)" : "");
+                  realtime_sim ? "; watchdogs relaxed for a non-real-time host (feedback 200 cycles, heartbeat 500 ms, following error 0.2 rad / 30 mm)" : "");
     return h;
 }
 

@@ -64,7 +64,7 @@ private:
     hal::arm::FrankaCanArm arm_;
     std::atomic<bool> stop_{false};
     std::thread robot_thread_;
-    char description_[200] = {};
+    char description_[300] = {};
 };
 
 }  // namespace svla::firmware
