@@ -216,6 +216,14 @@ bool read_policy(Reader& r, const YAML::Node& v, ExecutiveConfig& c) {
                 return false;
             });
         }
+        if (k == "decoding") {
+            std::string d;
+            if (!r.scalar(x, "policy.decoding", d)) return false;
+            if (d != "auto" && d != "reference" && d != "grammar")
+                return r.fail(x, "policy.decoding: '%s' is not auto, reference or grammar", d.c_str());
+            c.policy_decoding = d;
+            return true;
+        }
         if (k == "server_backend") {
             std::string s;
             if (!r.scalar(x, "policy.server_backend", s)) return false;

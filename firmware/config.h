@@ -96,6 +96,7 @@ struct ExecutiveConfig {
     double remote_deadline_ms = 500;   // remote: a reply later than this is a missed step
     double remote_connect_ms = 10000;  // remote: wait this long for the server at start-up
     std::string server_backend = "replay";  // policy-server: what it serves (local or replay)
+    std::string policy_decoding = "auto";   // local: auto | reference | grammar (auto: grammar only for synthetic images)
 
     // action:
     ActionConvention convention;       // preset (action.convention) plus overrides

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <thread>
 
+#include "firmware/local_backend.h"
 #include "firmware/realtime.h"
 #include "firmware/replay_backend.h"
 
@@ -37,10 +38,10 @@ Result<std::unique_ptr<PolicyBackend>> make_backend(const ExecutiveConfig& c, Po
             (void)dds;
             return Error(ErrorCode::kUnsupported, "policy.backend remote: this svla-run was built without DDS (SVLA_DDS=0)");
 #endif
-        case PolicyBackendKind::kLocal:
-            return Error::make(ErrorCode::kUnsupported,
-                               "policy.backend local: this build has no runtime Policy yet (runtime/policy.h); use policy.backend "
-                               "replay or remote");
+        case PolicyBackendKind::kLocal: {
+            ActionConvention ignored;
+            return create_local_backend(c, &ignored);
+        }
     }
     return Error(ErrorCode::kInternal, "unknown backend");
 }
@@ -74,7 +75,12 @@ Result<std::unique_ptr<Executive>> Executive::create(const ExecutiveConfig& conf
     }
     if (ex->options_.backend) {
         ex->backend_ = std::move(ex->options_.backend);
+    } else if (c.backend == PolicyBackendKind::kLocal) {
+        // The model image may say how its actions are meant (action.convention: from_model).
+        SVLA_ASSIGN_OR_RETURN(ex->backend_, create_local_backend(c, &ex->config_.convention));
     } else {
+        if (c.convention_from_model)
+            return Error::make(ErrorCode::kInvalidArgument, "action.convention from_model needs policy.backend local; set bridge or libero");
         SVLA_ASSIGN_OR_RETURN(ex->backend_, make_backend(c, c.backend, dds));
     }
     ControllerIo io;

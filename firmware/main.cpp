@@ -16,6 +16,7 @@
 
 #include "firmware/config.h"
 #include "firmware/executive.h"
+#include "firmware/local_backend.h"
 #include "firmware/plot.h"
 
 #ifndef SVLA_NO_DDS
@@ -44,6 +45,7 @@ void usage() {
                  "                [--backend local|remote|replay] [--trace FILE.csv] [--plots DIR] [--no-realtime]\n"
                  "                [--quiet] [--verbose]\n"
                  "       svla-run --check-config FILE\n"
+                 "       svla-run --features                 what this build has (local policy, DDS)\n"
                  "       svla-run --plot TRACE.csv --out DIR\n"
                  "SIGINT/SIGTERM: stop (finish the chunk, hold, disable); SIGUSR1: e-stop.\n");
 }
@@ -114,7 +116,16 @@ int main(int argc, char** argv) {
         } else if (!std::strcmp(a, "--no-realtime")) no_realtime = true;
         else if (!std::strcmp(a, "--quiet")) quiet = true;
         else if (!std::strcmp(a, "--verbose")) verbose = true;
-        else if (!std::strcmp(a, "--help") || !std::strcmp(a, "-h")) {
+        else if (!std::strcmp(a, "--features")) {
+            // What this build can do (tools/demo/run-demo.sh asks).
+            std::printf("local-policy: %s\n", local_backend_available() ? "yes" : "no");
+#ifndef SVLA_NO_DDS
+            std::printf("dds: yes\n");
+#else
+            std::printf("dds: no\n");
+#endif
+            return 0;
+        } else if (!std::strcmp(a, "--help") || !std::strcmp(a, "-h")) {
             usage();
             return 0;
         } else ok = false;

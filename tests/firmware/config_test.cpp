@@ -44,6 +44,7 @@ policy:
   model: m.svm
   instruction: "open the drawer"
   min_step_period_ms: 250
+  decoding: grammar
   replay: {episodes: e.json, episode: 4, chunk_steps: 6}
   remote: {service: svla/other, deadline_ms: 300, connect_ms: 0}
   server_backend: replay
@@ -71,6 +72,7 @@ observability: {trace: t.csv, trace_every: 5, plots: p, status_period_s: 2}
     EXPECT_EQ(c->replay_episode, 4);
     EXPECT_EQ(c->replay_chunk_steps, 6);
     EXPECT_EQ(c->remote_service, "svla/other");
+    EXPECT_EQ(c->policy_decoding, "grammar");
     EXPECT_DOUBLE_EQ(c->convention.translation_scale, 0.04);  // the preset, then the override
     EXPECT_EQ(c->convention.frame, firmware::DeltaFrame::kTool);
     EXPECT_EQ(c->convention.gripper, firmware::GripperEncoding::kOpenFraction);

@@ -40,13 +40,21 @@ if [[ -n $model ]]; then
     [[ -f $model ]] || { echo "run-demo.sh: model image '$model' not found" >&2; exit 2; }
     backend_args=(--model "$model")
     note="policy: the model image $model through the runtime Policy."
-elif [[ -x $convert ]] && "$convert" --help 2>&1 | grep -q -- '--synthetic'; then
+elif [[ -x $convert ]] && "$run" --features | grep -q '^local-policy: yes' && "$convert" --help 2>&1 | grep -q -- '--synthetic'; then
+    # The converter's policy presets (its usage lists them); the demo has one camera, as Bridge.
+    presets=$("$convert" --help 2>&1 | tr -d '\n' | sed -n 's/.*policy presets \([^ ]*\) with the real.*/\1/p' | tr ',' ' ')
+    preset=""
+    for p in $presets; do [[ $p == *bridge* ]] && { preset=$p; break; }; done
+    [[ -z $preset ]] && preset=${presets%% *}
     model=$out/synthetic-structvla.svm
-    echo "run-demo.sh: making a small synthetic StructVLA-architecture model: svla-convert --synthetic $model"
-    "$convert" --synthetic "$model" >"$out/convert.log" 2>&1 || { cat "$out/convert.log"; exit 1; }
-    if "$run" --help 2>&1 | grep -q 'local'; then
-        backend_args=(--model "$model")
-        note="policy: a SYNTHETIC model (random weights, real StructVLA architecture, vocabulary and FAST tokenizer) through the real runtime Policy. ITS ACTIONS CARRY NO SKILL: the arm moves, but not toward any task."
+    if [[ -n $preset ]]; then
+        echo "run-demo.sh: making a small synthetic StructVLA-architecture model: svla-convert --synthetic $preset -o $model"
+        if SVLA_ROOT=$root "$convert" --synthetic "$preset" --data "$root/tests/data" -o "$model" >"$out/convert.log" 2>&1; then
+            backend_args=(--model "$model")
+            note="policy: a SYNTHETIC model ('$preset': random weights, the real StructVLA architecture, vocabulary layout and FAST tokenizer) through the real runtime Policy. ITS ACTIONS CARRY NO SKILL: the arm moves, but toward no task."
+        else
+            echo "run-demo.sh: svla-convert --synthetic failed (see $out/convert.log); falling back to the replay backend"
+        fi
     fi
 fi
 if [[ ${#backend_args[@]} -eq 0 ]]; then
