@@ -69,8 +69,11 @@ Status ActionAdapter::apply(const Eigen::Isometry3d& from, const float (&a)[kAct
     out->target.translation() = p;
     const double g = a[kActionDims - 1];
     if (convention_.gripper == GripperEncoding::kOpenFraction) {
+        // Bridge commands are in [0, 1]; the policy's gripper rule may give ±1 (+1 open).
+        if (g < -1.0 || g > 1.0) ++stats_.clamped_gripper;
         out->gripper_width = std::clamp(g, 0.0, 1.0) * gripper_max_width_;
     } else {
+        if (g < -1.0 || g > 1.0) ++stats_.clamped_gripper;
         out->gripper_width = g > 0 ? 0.0 : gripper_max_width_;
     }
     return Status();

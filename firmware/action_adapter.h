@@ -44,6 +44,7 @@ struct AdapterStats {
     std::int64_t clamped_translation = 0;
     std::int64_t clamped_rotation = 0;
     std::int64_t clamped_workspace = 0;
+    std::int64_t clamped_gripper = 0;  // gripper commands outside their encoding's range
 };
 
 struct AdaptedAction {

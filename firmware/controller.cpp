@@ -291,7 +291,8 @@ void Controller::publish(std::int64_t now) {
         s.actions_executed = stats_.actions_executed;
         const SafetyStats& f = filter_.stats();
         const AdapterStats& a = adapter_.stats();
-        s.clamps = f.clamped_targets + f.workspace_brakes + f.gripper_clamps + a.clamped_translation + a.clamped_rotation + a.clamped_workspace;
+        s.clamps = f.clamped_targets + f.workspace_brakes + f.gripper_clamps + a.clamped_translation + a.clamped_rotation + a.clamped_workspace +
+                   a.clamped_gripper;
         s.jitter_max_us_window = jitter_window_max_us_;
         jitter_window_max_us_ = 0;
         s.arm = arm_state_;

@@ -15,6 +15,10 @@
 
 #ifndef SVLA_NO_DDS
 #include "hal/dds/participant.h"
+#else
+namespace svla::hal::dds {
+class Participant {};  // never made without DDS; complete so that unique_ptr can be destroyed
+}  // namespace svla::hal::dds
 #endif
 
 namespace svla::firmware {
@@ -315,7 +319,7 @@ void Executive::print_summary(std::FILE* out) const {
     std::fprintf(out, "safety     clamps: %lld translation, %lld rotation, %lld workspace (target), %lld joint targets, %lld workspace brakes, "
                       "%lld gripper; %lld commands sent, %lld refused by the arm, %lld violations, %lld quick stops\n",
                  (long long)as.clamped_translation, (long long)as.clamped_rotation, (long long)as.clamped_workspace, (long long)ss.clamped_targets,
-                 (long long)ss.workspace_brakes, (long long)ss.gripper_clamps, (long long)ss.commands, (long long)ss.arm_refusals,
+                 (long long)ss.workspace_brakes, (long long)(ss.gripper_clamps + as.clamped_gripper), (long long)ss.commands, (long long)ss.arm_refusals,
                  (long long)ss.violations, (long long)ss.quick_stops);
     const ExecState st = controller_->state();
     if (st == ExecState::kFault || st == ExecState::kEstop) {

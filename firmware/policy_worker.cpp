@@ -88,9 +88,23 @@ bool PolicyWorker::poll(std::int64_t now) {
     if (!s.ok()) {
         ++stats_.failures;
         if (s.code() == ErrorCode::kTimeout) ++stats_.timeouts;
-        report(EventKind::kPolicyError, now, "policy step %llu (%s): %s", (unsigned long long)obs.id, backend_.name(), s.message());
+        // A failure that keeps repeating (a server gone) is reported at most every 2 s, with a count.
+        if (s.code() == last_failure_ && now - last_report_ns_ < 2'000'000'000) {
+            ++unreported_;
+            return false;
+        }
+        if (unreported_) {
+            report(EventKind::kPolicyError, now, "policy step %llu (%s): %s (and %llu more like it)", (unsigned long long)obs.id,
+                   backend_.name(), s.message(), (unsigned long long)unreported_);
+        } else {
+            report(EventKind::kPolicyError, now, "policy step %llu (%s): %s", (unsigned long long)obs.id, backend_.name(), s.message());
+        }
+        last_failure_ = s.code();
+        last_report_ns_ = now;
+        unreported_ = 0;
         return false;
     }
+    last_failure_ = ErrorCode::kOk;
     out.observation_id = obs.id;
     out.observation_ns = obs.stamp_ns;
     // Times on the executive's clock: the step began at `now` and took `elapsed` of compute.

@@ -62,6 +62,9 @@ private:
     bool fresh_frames_ = false;
     bool camera_silent_ = false;
     std::uint64_t next_observation_id_ = 1;
+    ErrorCode last_failure_ = ErrorCode::kOk;
+    std::int64_t last_report_ns_ = 0;
+    std::uint64_t unreported_ = 0;
     RobotSnapshot robot_state_;
     PolicyStats stats_;
 };
