@@ -121,7 +121,9 @@ void run_property(hal::arm::RobotModel model, int cycles, std::uint64_t seed) {
     EXPECT_EQ(ss.violations, 0);
     EXPECT_EQ(ss.arm_refusals, 0) << "the Arm refused commands the filter let through";
     EXPECT_GE(w.checker->commands(), cycles - 10);
-    // The adversary was really there: each kind of refusal and clamp happened.
+    // The adversary was really there: each kind of refusal and clamp happened (in a full-length run;
+    // SVLA_PROPERTY_CYCLES may shorten it for a quick look).
+    if (cycles >= 100'000) {
     EXPECT_GT(cs.refused_nonfinite, 0u);
     EXPECT_GT(cs.refused_stale, 0u);
     EXPECT_GT(cs.refused_future, 0u);
@@ -132,6 +134,7 @@ void run_property(hal::arm::RobotModel model, int cycles, std::uint64_t seed) {
     EXPECT_GT(as.clamped_workspace, 0);
     EXPECT_GT(cs.chunks_executed, 100u);
     EXPECT_GT(cs.holds, 0u);
+    }
     std::printf("[ figures  ] %s: %d cycles (%.1f s simulated, %.1f s wall), %lld commands checked, 0 violations; peak share of the "
                 "documented limits v %.3f a %.3f jerk %.3f; closest approach to a workspace wall %.1f mm; chunks %llu received, %llu "
                 "executed, %llu refused (%llu NaN, %llu stale, %llu future, %llu order, %llu shape, %llu IK); clamps: %lld translation, "
