@@ -25,7 +25,7 @@ ExecutiveConfig alloc_config() {
     cam.path = bridge_frames();
     cam.fps = 10;
     c.cameras.push_back(cam);
-    c.trace_path = build_dir() + "/test-tmp-alloc-trace.csv";
+    c.trace_path = ::testing::TempDir() + "svla-alloc-trace.csv";
     return c;
 }
 

@@ -120,7 +120,7 @@ TEST(ExecutiveFaults, PolicyLateIsReportedAndHolds) {
 
 // A directory of camera frames: real Bridge JPEGs, and broken ones where `broken` says.
 std::string frames_dir(const char* name, const std::vector<bool>& broken) {
-    const std::string dir = build_dir() + "/test-tmp-" + name;
+    const std::string dir = ::testing::TempDir() + "svla-" + name;
     ::mkdir(dir.c_str(), 0755);
     for (std::size_t i = 0; i < broken.size(); ++i) {
         char path[512], src[512];
@@ -271,7 +271,7 @@ TEST(ExecutiveFaults, EstopFromTheApi) {
 TEST(ExecutiveFaults, EstopFromTheFile) {
     Scenario s;
     ExecutiveConfig c = sim_config();
-    c.estop_file = build_dir() + "/test-tmp-estop";
+    c.estop_file = ::testing::TempDir() + "svla-estop";
     ::unlink(c.estop_file.c_str());
     ASSERT_TRUE(make(s, c).ok());
     get_running(s);

@@ -206,7 +206,7 @@ TEST(ExecutiveDds, RemoteInferencePairRunsAnEpisodeThenTheServerGoes) {
     // The server: svla-run --role policy-server, another process in this network namespace.
     const std::string run = bin_path("svla-run");
     const std::string server_config = repo_root() + "/firmware/config/policy-server.yaml";
-    const std::string server_log = build_dir() + "/test-tmp-policy-server.log";
+    const std::string server_log = ::testing::TempDir() + "svla-policy-server.log";
     std::vector<std::string> args = {run, "--config", server_config};
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
