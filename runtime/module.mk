@@ -1,0 +1,5 @@
+# runtime/image and runtime/vq additions (vision).
+# Pillow-exact resize: no fused multiply-add, so the double-precision weights round as Pillow's do.
+CXXFLAGS_runtime_image_resize := -ffp-contract=off
+# libjpeg-turbo's libjpeg API (the fixed-arena JPEG backend); TurboJPEG is already in EXT_LIBS.
+EXT_LIBS += -ljpeg

@@ -1,0 +1,153 @@
+// svla-vision — the camera-to-codes half of a policy step, from files: JPEG / raw RGB frames →
+// decode → Pillow-exact resize → Emu3 normalisation → (with a model) VQ codes. For checks against
+// Pillow and PyTorch (tests/peers/) and for timing.
+//
+//   svla-vision decode [--scale M] [--backend arena|turbojpeg] OUT.rgb FILE.jpg...
+//   svla-vision frames --size WxH [--dct-prescale] [--rotate-180] [--out-rgb OUT.rgb] [--out-chw OUT.f32] INPUT...
+//
+// INPUT is FILE.jpg, or FILE.rgb:WxH for a raw packed RGB frame. Outputs hold the frames one after
+// the other, raw (bytes, or little-endian float32); `decode` prints "W H" per frame on stdout.
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "runtime/image/frame_preprocessor.h"
+
+namespace svla::tools::vision {
+
+using runtime::image::FrameConfig;
+using runtime::image::FramePreprocessor;
+using runtime::image::JpegBackend;
+using runtime::image::JpegDecoder;
+using runtime::image::JpegScale;
+
+namespace {
+
+struct Args {
+    int argc;
+    char** argv;
+    int i;
+    bool more() const { return i < argc; }
+    const char* peek() const { return argv[i]; }
+    const char* next() { return i < argc ? argv[i++] : ""; }
+};
+
+int fail(const Status& s) {
+    std::fprintf(stderr, "svla-vision: %s\n", s.message());
+    return 1;
+}
+
+Result<std::vector<uint8_t>> read_file(const char* path) {
+    std::FILE* f = std::fopen(path, "rb");
+    if (!f) return Error::make(ErrorCode::kNotFound, "cannot open %s", path);
+    std::vector<uint8_t> bytes;
+    uint8_t buf[1 << 16];
+    size_t n;
+    while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) bytes.insert(bytes.end(), buf, buf + n);
+    std::fclose(f);
+    return bytes;
+}
+
+bool parse_size(const char* s, int* w, int* h) { return std::sscanf(s, "%dx%d", w, h) == 2 && *w > 0 && *h > 0; }
+
+// FILE.jpg, or FILE.rgb:WxH (raw packed RGB).
+Status preprocess_input(FramePreprocessor& pre, const char* input, float* chw, size_t floats) {
+    std::string path = input;
+    int w = 0, h = 0;
+    const size_t colon = path.rfind(':');
+    const bool raw = colon != std::string::npos && parse_size(path.c_str() + colon + 1, &w, &h);
+    if (raw) path.resize(colon);
+    SVLA_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, read_file(path.c_str()));
+    if (!raw) return pre.from_jpeg(bytes.data(), bytes.size(), chw, floats);
+    if (bytes.size() != runtime::image::packed_rgb_bytes(w, h))
+        return Error::make(ErrorCode::kInvalidArgument, "%s holds %zu bytes, not %dx%d RGB", path.c_str(), bytes.size(), w, h);
+    return pre.from_rgb(runtime::image::packed_rgb(bytes.data(), w, h), chw, floats);
+}
+
+int usage() {
+    std::fprintf(stderr,
+                 "usage: svla-vision decode [--scale M] [--backend arena|turbojpeg] OUT.rgb FILE.jpg...\n"
+                 "       svla-vision frames --size WxH [--dct-prescale] [--rotate-180] [--out-rgb OUT.rgb]\n"
+                 "                          [--out-chw OUT.f32] INPUT...\n"
+                 "INPUT: FILE.jpg or FILE.rgb:WxH (raw packed RGB)\n");
+    return 2;
+}
+
+int cmd_decode(Args& a) {
+    runtime::image::JpegDecoderConfig jc;
+    JpegScale scale;
+    while (a.more() && a.peek()[0] == '-') {
+        const std::string opt = a.next();
+        if (opt == "--scale") scale.num = std::atoi(a.next());
+        else if (opt == "--backend") jc.backend = std::strcmp(a.next(), "turbojpeg") == 0 ? JpegBackend::kTurboJpeg : JpegBackend::kFixedArena;
+        else return usage();
+    }
+    if (!a.more()) return usage();
+    const char* out_path = a.next();
+    auto dec = JpegDecoder::create(jc);
+    if (!dec.ok()) return fail(dec.status());
+    std::FILE* out = std::fopen(out_path, "wb");
+    if (!out) return fail(Error::make(ErrorCode::kIo, "cannot write %s", out_path));
+    std::vector<uint8_t> pixels(runtime::image::packed_rgb_bytes(jc.max_width, jc.max_height));
+    int status = 0;
+    while (a.more()) {
+        const char* path = a.next();
+        auto bytes = read_file(path);
+        if (!bytes.ok()) { status = fail(bytes.status()); break; }
+        auto f = dec->decode(bytes->data(), bytes->size(), pixels.data(), pixels.size(), scale);
+        if (!f.ok()) { status = fail(f.status().error().with_context("%s", path)); break; }
+        std::fwrite(pixels.data(), 1, runtime::image::packed_rgb_bytes(f->width, f->height), out);
+        std::printf("%d %d\n", f->width, f->height);
+    }
+    std::fclose(out);
+    return status;
+}
+
+int cmd_frames(Args& a) {
+    FrameConfig fc;
+    const char* out_rgb = nullptr;
+    const char* out_chw = nullptr;
+    while (a.more() && a.peek()[0] == '-') {
+        const std::string opt = a.next();
+        if (opt == "--size") { if (!parse_size(a.next(), &fc.width, &fc.height)) return usage(); }
+        else if (opt == "--dct-prescale") fc.dct_prescale = true;
+        else if (opt == "--rotate-180") fc.rotate_180 = true;
+        else if (opt == "--out-rgb") out_rgb = a.next();
+        else if (opt == "--out-chw") out_chw = a.next();
+        else return usage();
+    }
+    auto pre = FramePreprocessor::create(fc);
+    if (!pre.ok()) return fail(pre.status());
+    std::FILE* frgb = out_rgb ? std::fopen(out_rgb, "wb") : nullptr;
+    std::FILE* fchw = out_chw ? std::fopen(out_chw, "wb") : nullptr;
+    std::vector<float> chw(pre->output_floats());
+    int status = 0;
+    while (a.more()) {
+        const char* input = a.next();
+        Status s = preprocess_input(*pre, input, chw.data(), chw.size());
+        if (!s.ok()) { status = fail(s.error().with_context("%s", input)); break; }
+        const auto r = pre->resized();
+        if (frgb) std::fwrite(r.data, 1, runtime::image::packed_rgb_bytes(r.width, r.height), frgb);
+        if (fchw) std::fwrite(chw.data(), sizeof(float), chw.size(), fchw);
+    }
+    if (frgb) std::fclose(frgb);
+    if (fchw) std::fclose(fchw);
+    return status;
+}
+
+}  // namespace
+
+int run(int argc, char** argv) {
+    Args a{argc, argv, 1};
+    if (!a.more()) return usage();
+    const std::string cmd = a.next();
+    if (cmd == "decode") return cmd_decode(a);
+    if (cmd == "frames") return cmd_frames(a);
+    return usage();
+}
+
+}  // namespace svla::tools::vision
+
+int main(int argc, char** argv) { return svla::tools::vision::run(argc, argv); }
