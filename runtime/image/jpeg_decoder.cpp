@@ -208,8 +208,16 @@ struct JpegDecoder::Impl {
     Result<DecodedFrame> decode_turbojpeg(const uint8_t* jpeg, size_t size, uint8_t* out, size_t capacity, JpegScale scale) {
         DecodedFrame frame;
         int width = 0, height = 0, subsampling = 0, colorspace = 0;
-        if (tjDecompressHeader3(tj, jpeg, static_cast<unsigned long>(size), &width, &height, &subsampling, &colorspace) != 0)
-            return Error::make(ErrorCode::kCorrupt, "JPEG frame (%zu bytes) refused: %s", size, tjGetErrorStr2(tj));
+        if (tjDecompressHeader3(tj, jpeg, static_cast<unsigned long>(size), &width, &height, &subsampling, &colorspace) != 0) {
+            const Error e = Error::make(ErrorCode::kCorrupt, "JPEG frame (%zu bytes) refused: %s", size, tjGetErrorStr2(tj));
+            // libjpeg-turbo 2.1's tjDecompressHeader3 returns from an error without aborting the
+            // decompressor, so the handle stays mid-header and misreads the next frame ("Bogus
+            // Huffman table definition"). A fresh handle is the only reset the API offers.
+            tjDestroy(tj);
+            tj = tjInitDecompress();
+            if (!tj) return Error(ErrorCode::kOutOfMemory, "TurboJPEG: cannot re-create the decompressor");
+            return e;
+        }
         frame.source = {width, height, colorspace == TJCS_GRAY ? 1 : 3, false};
         SVLA_TRY(check_header(frame.source));
         if (colorspace == TJCS_CMYK || colorspace == TJCS_YCCK)
