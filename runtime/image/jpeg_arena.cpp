@@ -35,6 +35,26 @@ constexpr size_t kSampleRowPad = 128;
 
 size_t round_up(size_t n, size_t to) { return (n + to - 1) / to * to; }
 
+#if defined(__SANITIZE_ADDRESS__)
+#define SVLA_JPEG_GUARDS 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define SVLA_JPEG_GUARDS 1
+#endif
+#endif
+#ifndef SVLA_JPEG_GUARDS
+#define SVLA_JPEG_GUARDS 0
+#endif
+constexpr size_t kGuardBytes = SVLA_JPEG_GUARDS ? kAlign : 0;
+constexpr uint8_t kGuardByte = 0xa5;
+
+void check_guards(JpegArena* a) {
+    for (int i = 0; i < a->n_guards; i++)
+        for (size_t b = 0; b < kGuardBytes; b++)
+            if (a->guards[i][b] != kGuardByte) __builtin_trap();  // libjpeg wrote past a piece it was given
+    a->n_guards = 0;
+}
+
 JpegArena* arena_of(j_common_ptr cinfo) { return static_cast<JpegArena*>(cinfo->client_data); }
 
 void* arena_alloc(j_common_ptr cinfo, int pool_id, size_t bytes) {
@@ -44,7 +64,7 @@ void* arena_alloc(j_common_ptr cinfo, int pool_id, size_t bytes) {
         a->exhausted = true;
         ERREXIT1(cinfo, JERR_OUT_OF_MEMORY, 0);
     }
-    const size_t n = round_up(bytes ? bytes : 1, kAlign);
+    const size_t n = round_up(bytes ? bytes : 1, kAlign) + kGuardBytes;
     const size_t free_bytes = a->image_bottom - a->permanent_top;
     if (n > free_bytes) {
         a->exhausted = true;
@@ -61,6 +81,11 @@ void* arena_alloc(j_common_ptr cinfo, int pool_id, size_t bytes) {
         ERREXIT1(cinfo, JERR_BAD_POOL_ID, pool_id);
     }
     if (a->in_use() > a->peak) a->peak = a->in_use();
+    if (kGuardBytes && p && a->n_guards < JpegArena::kMaxGuards) {
+        uint8_t* guard = static_cast<uint8_t*>(p) + n - kGuardBytes;
+        std::memset(guard, kGuardByte, kGuardBytes);
+        a->guards[a->n_guards++] = guard;
+    }
     return p;
 }
 
@@ -146,6 +171,7 @@ JBLOCKARRAY access_virt_barray(j_common_ptr cinfo, jvirt_barray_ptr v, JDIMENSIO
 void free_pool(j_common_ptr cinfo, int pool_id) {
     JpegArena* a = arena_of(cinfo);
     if (pool_id == JPOOL_IMAGE) {
+        if (kGuardBytes) check_guards(a);
         a->image_bottom = a->capacity;
         a->sarrays = nullptr;
         a->barrays = nullptr;

@@ -29,6 +29,11 @@ struct JpegArena {
     bool exhausted = false;    // an allocation did not fit (reported by the decoder)
     struct jvirt_sarray_control* sarrays = nullptr;  // virtual arrays of the current image
     struct jvirt_barray_control* barrays = nullptr;
+    // Sanitizer builds put a guard zone after every piece and check them all when the image pool is
+    // freed: libjpeg-turbo is not instrumented, so this is how an overrun into the arena shows.
+    static constexpr int kMaxGuards = 1024;
+    uint8_t* guards[kMaxGuards] = {};
+    int n_guards = 0;
 
     size_t in_use() const { return permanent_top + (capacity - image_bottom); }
 };
