@@ -8,6 +8,7 @@
 
 #include "kernels/kernels.h"
 #include "kernels/ref/fp32_ref.h"
+#include "kernels/vision/vision_table.h"
 
 #if defined(__x86_64__)
 #include <cpuid.h>
@@ -43,6 +44,7 @@ Table make_ref_table() {
     t.softmax_f32 = ref::softmax_f32;
     t.silu_mul_f32 = ref::silu_mul_f32;
     t.attention_f32 = ref::attention_f32;
+    add_vision_ref(&t);
     return t;
 }
 
@@ -115,7 +117,9 @@ const Tables& tables() {
             const Isa isa = static_cast<Isa>(i);
             t.table[i] = make_ref_table();
             t.table[i].isa = isa;
-            t.present[i] = isa == Isa::kRef || (kBuilders[i] && cpu_supports(isa) && kBuilders[i](&t.table[i]));
+            const bool base = kBuilders[i] && cpu_supports(isa) && kBuilders[i](&t.table[i]);
+            const bool vision = cpu_supports(isa) && add_vision_variants(isa, &t.table[i]);
+            t.present[i] = isa == Isa::kRef || base || vision;
         }
         return t;
     }();

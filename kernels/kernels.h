@@ -33,6 +33,25 @@ enum class RopeLayout : uint8_t {
     kInterleaved = 1,  // llama2.c / Meta: dimension 2i pairs with 2i + 1
 };
 
+// One convolution as an implicit GEMM (kernels/kernels.h, conv_taps_f32):
+//   out[co·out_cstride + p] = (bias[co] + Σ_ci Σ_t w[co·w_stride + ci·n_taps + t] · in[ci·in_cstride + p + taps[t]])
+//                             + residual[co·out_cstride + p]
+// Sums run over ci, then t, in order. bias and residual may be null; residual may alias out (each
+// position is read before it is written). Positions p + taps[t] must lie inside `in`'s allocation.
+struct ConvTaps {
+    float* out;
+    ptrdiff_t out_cstride;
+    const float* in;
+    ptrdiff_t in_cstride;
+    const float* w;
+    ptrdiff_t w_stride;  // floats from one output channel's weights to the next (≥ c_in·n_taps)
+    const float* bias;
+    const float* residual;
+    int c_in;
+    int n_taps;
+    const ptrdiff_t* taps;  // n_taps offsets, in floats
+};
+
 struct Table {
     Isa isa;
 
@@ -58,6 +77,28 @@ struct Table {
     // scores: scratch for n_pos floats.
     void (*attention_f32)(float* out, const float* q, const float* k, const float* v, int n_pos, int head_dim,
                           int kv_stride, float scale, float* scores);
+
+    // ---- Vision (Emu3 VQ encoder). Feature maps are planes of (h+2)·(w+2) floats, one per channel,
+    // with a one-pixel border around the h×w image, so a 3×3 convolution with padding 1 reads fixed
+    // offsets around each position; see conv_taps_f32 and docs/vision.md.
+
+    // A convolution as an implicit GEMM over tap offsets, for output channels co0 ≤ co < co1 and
+    // positions p0 ≤ p < p1 (ConvTaps has the formula). One kernel serves 3×3 (9 taps), 1×1 (1 tap),
+    // stride-2 (taps over the four phases of the input), causal 3-D (taps over frames) convolutions
+    // and the attention matmuls.
+    void (*conv_taps_f32)(const ConvTaps& c, int co0, int co1, int p0, int p1);
+
+    // GroupNorm (+ swish) of groups g0 ≤ g < g1 (channels/groups consecutive channels each) over
+    // bordered planes: statistics over the h×w image of the group, y = γ·(x − mean)·rstd + β, then
+    // y·sigmoid(y) when swish; the border of `out` is written with zeros. in and out may be the same.
+    void (*group_norm_f32)(float* out, const float* in, size_t plane_stride, int channels, int groups, int height,
+                           int width, const float* gamma, const float* beta, float eps, bool swish, int g0, int g1);
+
+    // Nearest codebook entry of each of n vectors x_i (dim d, row-major), in PyTorch's arithmetic:
+    // argmin_k (|x|² + |e_k|²) − 2·x·e_k in fp32 (sums left to right, no fused multiply-add), first
+    // index on ties. codebook_t is the codebook transposed to [d][n_codes]; code_norms[k] = |e_k|².
+    void (*nearest_code_f32)(int32_t* index, const float* x, int n, int d, const float* codebook_t,
+                             const float* code_norms, int n_codes);
 };
 
 // The table of the given ISA; nullptr when this build or this CPU lacks it.
