@@ -95,8 +95,10 @@ struct Table {
                            int width, const float* gamma, const float* beta, float eps, bool swish, int g0, int g1);
 
     // Nearest codebook entry of each of n vectors x_i (dim d, row-major), in PyTorch's arithmetic:
-    // argmin_k (|x|² + |e_k|²) − 2·x·e_k in fp32 (sums left to right, no fused multiply-add), first
-    // index on ties. codebook_t is the codebook transposed to [d][n_codes]; code_norms[k] = |e_k|².
+    // argmin_k (|x|² + |e_k|²) − 2·(x·e_k) in fp32, first index on ties; |x|² sums x_j·x_j left to
+    // right (multiply, then add), x·e_k is a chain of fused multiply-adds from 0 in order j = 0..d−1 —
+    // bit for bit what torch.sum(x**2) + torch.sum(e**2) − 2·einsum(x, eᵀ) gives with OpenBLAS'
+    // sgemm. codebook_t is the codebook transposed to [d][n_codes]; code_norms[k] = |e_k|² (in order).
     void (*nearest_code_f32)(int32_t* index, const float* x, int n, int d, const float* codebook_t,
                              const float* code_norms, int n_codes);
 };

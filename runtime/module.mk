@@ -3,3 +3,5 @@
 CXXFLAGS_runtime_image_resize := -ffp-contract=off
 # libjpeg-turbo's libjpeg API (the fixed-arena JPEG backend); TurboJPEG is already in EXT_LIBS.
 EXT_LIBS += -ljpeg
+# The VQ encoder's codebook norms |e|² are PyTorch's multiply-then-add sums: no contraction.
+CXXFLAGS_runtime_vq_vq_encoder := -ffp-contract=off

@@ -1,7 +1,7 @@
 // AVX2 + FMA variants of the vision kernels (fp32). The same implicit GEMM as the AVX-512 file with a
 // 6 × 16 tile (12 ymm accumulators, 2 loads + 6 broadcasts per 12 FMAs); group norm keeps the
 // reference's double statistics and vectorises the normalisation; the codebook search runs 8 codes
-// at a time in the reference's exact operations (no FP contraction in this file).
+// at a time in the reference's exact operations (explicit FMAs, no other FP contraction here).
 #include <immintrin.h>
 
 #include <cmath>
@@ -178,7 +178,7 @@ void nearest_code_f32(int32_t* index, const float* x, int n, int d, const float*
         for (; k + 8 <= n_codes; k += 8) {
             __m256 dot = _mm256_setzero_ps();
             for (int j = 0; j < d; j++)
-                dot = _mm256_add_ps(dot, _mm256_mul_ps(_mm256_set1_ps(xi[j]), _mm256_loadu_ps(codebook_t + j * n_codes + k)));
+                dot = _mm256_fmadd_ps(_mm256_set1_ps(xi[j]), _mm256_loadu_ps(codebook_t + j * n_codes + k), dot);
             const __m256 dist = _mm256_sub_ps(_mm256_add_ps(vx_sq, _mm256_loadu_ps(code_norms + k)), _mm256_mul_ps(two, dot));
             const __m256 better = _mm256_cmp_ps(dist, best, _CMP_LT_OQ);
             best = _mm256_blendv_ps(best, dist, better);
@@ -198,7 +198,7 @@ void nearest_code_f32(int32_t* index, const float* x, int n, int d, const float*
             }
         for (; k < n_codes; k++) {  // ragged end, same operations
             float dot = 0.0f;
-            for (int j = 0; j < d; j++) dot += xi[j] * codebook_t[j * n_codes + k];
+            for (int j = 0; j < d; j++) dot = std::fma(xi[j], codebook_t[j * n_codes + k], dot);
             const float dist = (x_sq + code_norms[k]) - 2.0f * dot;
             if (dist < b) {
                 b = dist;

@@ -210,8 +210,8 @@ void group_norm_f32(float* out, const float* in, size_t plane_stride, int channe
     }
 }
 
-// Sixteen codes at a time, in exactly the reference's operations (this file has no FP contraction),
-// so the distances and therefore the indices are the reference's.
+// Sixteen codes at a time, in exactly the reference's operations (explicit FMAs for the dot, no
+// other contraction in this file), so the distances and therefore the indices are the reference's.
 void nearest_code_f32(int32_t* index, const float* x, int n, int d, const float* codebook_t, const float* code_norms,
                       int n_codes) {
     const __m512i step = _mm512_set1_epi32(16);
@@ -228,7 +228,7 @@ void nearest_code_f32(int32_t* index, const float* x, int n, int d, const float*
             const __mmask16 m = lanes(n_codes - k);
             __m512 dot = _mm512_setzero_ps();
             for (int j = 0; j < d; j++)
-                dot = _mm512_add_ps(dot, _mm512_mul_ps(_mm512_set1_ps(xi[j]), _mm512_maskz_loadu_ps(m, codebook_t + j * n_codes + k)));
+                dot = _mm512_fmadd_ps(_mm512_set1_ps(xi[j]), _mm512_maskz_loadu_ps(m, codebook_t + j * n_codes + k), dot);
             const __m512 dist = _mm512_sub_ps(_mm512_add_ps(vx_sq, _mm512_maskz_loadu_ps(m, code_norms + k)), _mm512_mul_ps(two, dot));
             const __mmask16 better = _mm512_mask_cmp_ps_mask(m, dist, best, _CMP_LT_OQ);
             best = _mm512_mask_blend_ps(better, best, dist);

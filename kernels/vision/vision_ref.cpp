@@ -86,7 +86,7 @@ void nearest_code_f32(int32_t* index, const float* x, int n, int d, const float*
         int32_t best_k = 0;
         for (int k = 0; k < n_codes; k++) {
             float dot = 0.0f;
-            for (int j = 0; j < d; j++) dot += xi[j] * codebook_t[j * n_codes + k];
+            for (int j = 0; j < d; j++) dot = std::fma(xi[j], codebook_t[j * n_codes + k], dot);
             const float dist = (x_sq + code_norms[k]) - 2.0f * dot;
             if (k == 0 || dist < best) {
                 best = dist;

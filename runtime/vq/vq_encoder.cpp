@@ -148,12 +148,11 @@ struct VqEncoder::Impl {
         }
         arena_floats = offset;
         // Value-initialised: borders, causal zero frames and margins start (and stay) zero.
-        arena.reset(new (std::nothrow) float[arena_floats]());
+        arena.reset(new (std::nothrow) float[arena_floats + kAlignFloats]());
         if (!arena)
             return Error::make(ErrorCode::kOutOfMemory, "VQ encoder: cannot reserve %zu MB of activations for %dx%d",
                                arena_floats * sizeof(float) >> 20, options.width, options.height);
         float* base = reinterpret_cast<float*>(round_up(reinterpret_cast<uintptr_t>(arena.get()), 64));
-        if (base != arena.get()) return Error(ErrorCode::kInternal, "VQ encoder: arena is not 64-byte aligned");
         for (size_t i = 0; i < pieces.size(); i++) *pieces[i].first = base + offsets[i];
 
         plan_taps();

@@ -4,6 +4,12 @@
 //
 //   svla-vision decode [--scale M] [--backend arena|turbojpeg] OUT.rgb FILE.jpg...
 //   svla-vision frames --size WxH [--dct-prescale] [--rotate-180] [--out-rgb OUT.rgb] [--out-chw OUT.f32] INPUT...
+//   svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--clip] [--repeat N]
+//                      [--out-codes OUT.i32] [--out-latent OUT.f32] INPUT...
+//
+// encode: each INPUT through the frame path and the VQ encoder (or, with --clip, every 4 inputs as one
+// clip); codes as int32, latents (after quant_conv, [embed][h][w]) as float32; one timing line per
+// encode on stderr.
 //
 // INPUT is FILE.jpg, or FILE.rgb:WxH for a raw packed RGB frame. Outputs hold the frames one after
 // the other, raw (bytes, or little-endian float32); `decode` prints "W H" per frame on stdout.
@@ -13,7 +19,10 @@
 #include <string>
 #include <vector>
 
+#include "kernels/kernels.h"
 #include "runtime/image/frame_preprocessor.h"
+#include "runtime/model_image.h"
+#include "runtime/vq/vq_encoder.h"
 
 namespace svla::tools::vision {
 
@@ -71,6 +80,8 @@ int usage() {
                  "usage: svla-vision decode [--scale M] [--backend arena|turbojpeg] OUT.rgb FILE.jpg...\n"
                  "       svla-vision frames --size WxH [--dct-prescale] [--rotate-180] [--out-rgb OUT.rgb]\n"
                  "                          [--out-chw OUT.f32] INPUT...\n"
+                 "       svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--clip] [--repeat N]\n"
+                 "                          [--out-codes OUT.i32] [--out-latent OUT.f32] INPUT...\n"
                  "INPUT: FILE.jpg or FILE.rgb:WxH (raw packed RGB)\n");
     return 2;
 }
@@ -137,6 +148,77 @@ int cmd_frames(Args& a) {
     return status;
 }
 
+int cmd_encode(Args& a) {
+    FrameConfig fc;
+    const char *model = nullptr, *out_codes = nullptr, *out_latent = nullptr, *isa = nullptr;
+    int threads = 1, repeat = 1;
+    bool clip = false;
+    while (a.more() && a.peek()[0] == '-') {
+        const std::string opt = a.next();
+        if (opt == "--size") { if (!parse_size(a.next(), &fc.width, &fc.height)) return usage(); }
+        else if (opt == "--model") model = a.next();
+        else if (opt == "--isa") isa = a.next();
+        else if (opt == "--threads") threads = std::atoi(a.next());
+        else if (opt == "--repeat") repeat = std::atoi(a.next());
+        else if (opt == "--clip") clip = true;
+        else if (opt == "--out-codes") out_codes = a.next();
+        else if (opt == "--out-latent") out_latent = a.next();
+        else return usage();
+    }
+    if (!model || !a.more() || repeat < 1) return usage();
+    if (isa) {
+        if (Status s = kernels::select_isa(isa); !s.ok()) return fail(s);
+    }
+    auto image = runtime::ModelImage::open(model);
+    if (!image.ok()) return fail(image.status());
+    auto config = runtime::vq::VqConfig::from_model_image(*image);
+    if (!config.ok()) return fail(config.status());
+    const runtime::vq::ModelImageTensors tensors(*image, "vq.");
+    auto weights = runtime::vq::bind_vq_encoder_weights(*config, tensors);
+    if (!weights.ok()) return fail(weights.status());
+    runtime::vq::VqEncoderOptions eo;
+    eo.width = fc.width;
+    eo.height = fc.height;
+    eo.threads = threads;
+    auto encoder = runtime::vq::VqEncoder::create(*config, *weights, eo);
+    if (!encoder.ok()) return fail(encoder.status());
+    auto pre = FramePreprocessor::create(fc);
+    if (!pre.ok()) return fail(pre.status());
+    std::fprintf(stderr, "svla-vision: VQ encoder %dx%d -> %dx%d codes, isa %s, %d thread(s), arena %zu MB, %.1f GFLOP/image\n",
+                 fc.width, fc.height, encoder->code_width(), encoder->code_height(), kernels::isa_name(kernels::active().isa),
+                 threads, encoder->arena_bytes() >> 20, encoder->flops_per_image() / 1e9);
+    std::FILE* fcodes = out_codes ? std::fopen(out_codes, "wb") : nullptr;
+    std::FILE* flat = out_latent ? std::fopen(out_latent, "wb") : nullptr;
+    const int per_encode = clip ? encoder->config().temporal_downsample_factor : 1;
+    std::vector<float> chw(pre->output_floats() * per_encode);
+    std::vector<int32_t> codes(encoder->code_count());
+    int status = 0;
+    while (a.more() && status == 0) {
+        const float* frames[8] = {};
+        for (int f = 0; f < per_encode; f++) {
+            if (!a.more()) { status = fail(Error(ErrorCode::kInvalidArgument, "--clip needs inputs in groups of 4")); break; }
+            const char* input = a.next();
+            Status s = preprocess_input(*pre, input, chw.data() + f * pre->output_floats(), pre->output_floats());
+            if (!s.ok()) { status = fail(s.error().with_context("%s", input)); break; }
+            frames[f] = chw.data() + f * pre->output_floats();
+        }
+        if (status) break;
+        for (int r = 0; r < repeat && status == 0; r++) {
+            Status s = clip ? encoder->encode_clip(frames, per_encode, pre->output_floats(), codes.data(), codes.size())
+                            : encoder->encode(frames[0], pre->output_floats(), codes.data(), codes.size());
+            if (!s.ok()) { status = fail(s); break; }
+            const auto& t = encoder->timing();
+            std::fprintf(stderr, "encode: %.1f ms (2-D stack %.1f, temporal %.2f, codebook %.2f), %.1f GFLOPS\n", t.total_ms,
+                         t.spatial_ms, t.temporal_ms, t.quantize_ms, encoder->flops_per_image() / (t.spatial_ms * 1e6));
+        }
+        if (fcodes) std::fwrite(codes.data(), sizeof(int32_t), codes.size(), fcodes);
+        if (flat) std::fwrite(encoder->latent(), sizeof(float), encoder->latent_floats(), flat);
+    }
+    if (fcodes) std::fclose(fcodes);
+    if (flat) std::fclose(flat);
+    return status;
+}
+
 }  // namespace
 
 int run(int argc, char** argv) {
@@ -145,6 +227,7 @@ int run(int argc, char** argv) {
     const std::string cmd = a.next();
     if (cmd == "decode") return cmd_decode(a);
     if (cmd == "frames") return cmd_frames(a);
+    if (cmd == "encode") return cmd_encode(a);
     return usage();
 }
 
