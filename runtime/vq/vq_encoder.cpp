@@ -226,13 +226,46 @@ struct VqEncoder::Impl {
 
     // ---- kernel calls -----------------------------------------------------------------------------
 
+    // f(begin, end) over [0, n) through the ParallelFor.
+    template <class F>
+    void parallel(int n, int grain, F& f) {
+        auto task = [](void* arg, int begin, int end, int) { (*static_cast<F*>(arg))(begin, end); };
+        options.parallel(n, grain, task, &f);
+    }
+
+    // Convolutions split by tiles of positions (as the kernels tile them), or by blocks of output
+    // channels when there are too few positions to keep every worker busy.
+    static constexpr int kPositionTile = 64;
+    static constexpr int kChannelBlock = 6;
+    void conv_parallel(const ConvTaps& c, int c_out, ptrdiff_t p0, ptrdiff_t p1) {
+        const int tiles = static_cast<int>((p1 - p0 + kPositionTile - 1) / kPositionTile);
+        const int blocks = (c_out + kChannelBlock - 1) / kChannelBlock;
+        const int workers = options.parallel.workers;
+        if (workers <= 1) {
+            k->conv_taps_f32(c, 0, c_out, static_cast<int>(p0), static_cast<int>(p1));
+        } else if (tiles >= 4 * workers || tiles >= blocks) {
+            auto by_tiles = [&](int b, int e) {
+                const ptrdiff_t q0 = p0 + static_cast<ptrdiff_t>(b) * kPositionTile;
+                const ptrdiff_t q1 = std::min(p1, p0 + static_cast<ptrdiff_t>(e) * kPositionTile);
+                k->conv_taps_f32(c, 0, c_out, static_cast<int>(q0), static_cast<int>(q1));
+            };
+            parallel(tiles, 1, by_tiles);
+        } else {
+            auto by_channels = [&](int b, int e) {
+                k->conv_taps_f32(c, b * kChannelBlock, std::min(c_out, e * kChannelBlock), static_cast<int>(p0),
+                                 static_cast<int>(p1));
+            };
+            parallel(blocks, 1, by_channels);
+        }
+    }
+
     // A convolution of `cw` from `in` (channel planes in_cstride apart) to `out`, over positions
     // [p0, p1) with the given taps; residual added when given.
     void conv(const ConvWeights& cw, const float* in, ptrdiff_t in_cstride, float* out, ptrdiff_t out_cstride,
               const ptrdiff_t* taps, int n_taps, ptrdiff_t p0, ptrdiff_t p1, const float* residual = nullptr) {
         const ConvTaps c{out, out_cstride, in, in_cstride, cw.weight, static_cast<ptrdiff_t>(cw.c_in) * n_taps, cw.bias,
                          residual, cw.c_in, n_taps, taps};
-        k->conv_taps_f32(c, 0, cw.c_out, static_cast<int>(p0), static_cast<int>(p1));
+        conv_parallel(c, cw.c_out, p0, p1);
     }
     void conv3x3(const ConvWeights& cw, int l, const float* in, float* out, const float* residual = nullptr) {
         const Geometry& g = geo[l];
@@ -244,8 +277,11 @@ struct VqEncoder::Impl {
         conv(cw, in, g.plane, out, g.plane, &tap_zero, 1, g.first(), g.last(), residual);
     }
     void group_norm(const GroupNormWeights& n, const Geometry& g, const float* in, float* out, bool with_swish) {
-        k->group_norm_f32(out, in, static_cast<size_t>(g.plane), n.channels, VqConfig::kGroups, g.h, g.w, n.gamma, n.beta,
-                          VqConfig::kGroupNormEps, with_swish, 0, VqConfig::kGroups);
+        auto groups = [&](int g0, int g1) {
+            k->group_norm_f32(out, in, static_cast<size_t>(g.plane), n.channels, VqConfig::kGroups, g.h, g.w, n.gamma,
+                              n.beta, VqConfig::kGroupNormEps, with_swish, g0, g1);
+        };
+        parallel(VqConfig::kGroups, 1, groups);
     }
 
     // ---- the 2-D stack ------------------------------------------------------------------------------
@@ -298,27 +334,36 @@ struct VqEncoder::Impl {
         conv1x1(a.v, g, normed, v);
         // scores[i][j] = q_i · k_j: a 1×1 "convolution" whose weights are the queries, one per row.
         float* q_rows = normed;  // [n][c]
-        for (int ch = 0; ch < c; ch++)
-            for (ptrdiff_t i = 0; i < n; i++) q_rows[i * c + ch] = q[ch * g.plane + base + i];
+        auto transpose_q = [&](int i0, int i1) {
+            for (int ch = 0; ch < c; ch++)
+                for (ptrdiff_t i = i0; i < i1; i++) q_rows[i * c + ch] = q[ch * g.plane + base + i];
+        };
+        parallel(static_cast<int>(n), 1, transpose_q);
         const ConvTaps qk{scores, stride, kk + base, g.plane, q_rows, c, nullptr, nullptr, c, 1, &tap_zero};
-        k->conv_taps_f32(qk, 0, static_cast<int>(n), 0, static_cast<int>(n));
+        conv_parallel(qk, static_cast<int>(n), 0, n);
         // softmax(score / √c) over the keys, for the image positions.
         const float sqrt_c = static_cast<float>(std::sqrt(static_cast<double>(c)));
-        for (int y = 0; y < g.h; y++)
-            for (int xx = 0; xx < g.w; xx++) {
-                float* row = scores + (y * g.row + xx + 1) * stride;
-                for (ptrdiff_t j = 0; j < n; j++) row[j] /= sqrt_c;
-                for (int yy = 0; yy < g.h; yy++) row[yy * g.row] = row[yy * g.row + g.w + 1] = -INFINITY;
-                k->softmax_f32(row, static_cast<int>(n));
-            }
+        auto softmax_rows = [&](int y0, int y1) {
+            for (int y = y0; y < y1; y++)
+                for (int xx = 0; xx < g.w; xx++) {
+                    float* row = scores + (y * g.row + xx + 1) * stride;
+                    for (ptrdiff_t j = 0; j < n; j++) row[j] /= sqrt_c;
+                    for (int yy = 0; yy < g.h; yy++) row[yy * g.row] = row[yy * g.row + g.w + 1] = -INFINITY;
+                    k->softmax_f32(row, static_cast<int>(n));
+                }
+        };
+        parallel(g.h, 1, softmax_rows);
         // attended[ch][i] = Σ_j v[ch][j] · p[i][j]: weights are the values, input the transposed scores.
         float* p_t = normed;  // [j][i]
-        for (ptrdiff_t i = 0; i < n; i++)
-            for (ptrdiff_t j = 0; j < n; j++) p_t[j * stride + i] = scores[i * stride + j];
+        auto transpose_p = [&](int j0, int j1) {
+            for (ptrdiff_t i = 0; i < n; i++)
+                for (ptrdiff_t j = j0; j < j1; j++) p_t[j * stride + i] = scores[i * stride + j];
+        };
+        parallel(static_cast<int>(n), 16, transpose_p);
         float* attended = spare[1];
         const ConvTaps pv{attended + base, g.plane, p_t, stride, v + base, g.plane, nullptr, nullptr, static_cast<int>(n), 1,
                           &tap_zero};
-        k->conv_taps_f32(pv, 0, c, 0, static_cast<int>(n));
+        conv_parallel(pv, c, 0, n);
         conv1x1(a.proj_out, g, attended, normed, x);
         take_spare_as_x(0);
     }
@@ -330,20 +375,27 @@ struct VqEncoder::Impl {
         const Geometry& g = geo[l];
         const Geometry& n = geo[l + 1];
         const int c = cw.c_in;
-        for (int ch = 0; ch < c; ch++)
-            for (int phase = 0; phase < 4; phase++) {
-                const int a = phase >> 1, b = phase & 1;
-                const float* src = x + static_cast<ptrdiff_t>(ch) * g.plane;
-                float* dst = scratch + (static_cast<ptrdiff_t>(ch) * 4 + phase) * n.plane;
-                for (int i = -1; i <= n.h; i++)
-                    for (int j = -1; j <= n.w; j++) {
-                        const int sy = 2 * i + a, sx = 2 * j + b;
-                        const bool inside = i >= 0 && j >= 0 && sy < g.h && sx < g.w;
-                        dst[(i + 1) * n.row + j + 1] = inside ? src[g.at(sy, sx)] : 0.0f;
-                    }
-            }
+        auto split = [&](int c0, int c1) {
+            for (int ch = c0; ch < c1; ch++) split_phases(ch, g, n);
+        };
+        parallel(c, 1, split);
         conv(cw, scratch, 4 * n.plane, spare[0], n.plane, taps_down[l].data(), 9, n.first(), n.last());
         take_spare_as_x(0);
+    }
+
+    // Channel ch of x at level geometry g into its four phase planes in the next geometry n.
+    void split_phases(int ch, const Geometry& g, const Geometry& n) {
+        const float* src = x + static_cast<ptrdiff_t>(ch) * g.plane;
+        for (int phase = 0; phase < 4; phase++) {
+            const int a = phase >> 1, b = phase & 1;
+            float* dst = scratch + (static_cast<ptrdiff_t>(ch) * 4 + phase) * n.plane;
+            for (int i = -1; i <= n.h; i++)
+                for (int j = -1; j <= n.w; j++) {
+                    const int sy = 2 * i + a, sx = 2 * j + b;
+                    const bool inside = i >= 0 && j >= 0 && sy < g.h && sx < g.w;
+                    dst[(i + 1) * n.row + j + 1] = inside ? src[g.at(sy, sx)] : 0.0f;
+                }
+        }
     }
 
     // conv_in … conv_out for one frame; the result (z_channels planes at `top`, zero border) goes to
@@ -462,8 +514,11 @@ struct VqEncoder::Impl {
                 return Error::make(ErrorCode::kCorrupt,
                                    "VQ encoder: latent value %zu is not finite (%g): the weights or the input are broken", i,
                                    static_cast<double>(latent_rows[i]));
-        k->nearest_code_f32(codes, latent_rows, top.h * top.w, config.embed_dim, codebook_t, code_norms,
-                            config.codebook_size);
+        auto search = [&](int i0, int i1) {
+            k->nearest_code_f32(codes + i0, latent_rows + static_cast<size_t>(i0) * config.embed_dim, i1 - i0,
+                                config.embed_dim, codebook_t, code_norms, config.codebook_size);
+        };
+        parallel(top.h * top.w, 1, search);
         return {};
     }
 
@@ -495,7 +550,8 @@ Result<VqEncoder> VqEncoder::create(const VqConfig& config, const VqEncoderWeigh
     SVLA_TRY(config.validate());
     if (!weights.conv_in.present() || !weights.codebook)
         return Error(ErrorCode::kInvalidArgument, "VQ encoder: weights are not bound (bind_vq_encoder_weights)");
-    if (options.threads < 1) return Error::make(ErrorCode::kInvalidArgument, "VQ encoder: %d threads", options.threads);
+    if (options.parallel.workers < 1)
+        return Error::make(ErrorCode::kInvalidArgument, "VQ encoder: %d parallel workers", options.parallel.workers);
     auto impl = std::make_unique<Impl>();
     impl->config = config;
     impl->weights = weights;

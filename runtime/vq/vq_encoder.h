@@ -24,6 +24,7 @@
 #include <memory>
 
 #include "kernels/base/status.h"
+#include "runtime/parallel.h"
 #include "runtime/vq/vq_config.h"
 #include "runtime/vq/vq_weights.h"
 
@@ -32,7 +33,10 @@ namespace svla::runtime::vq {
 struct VqEncoderOptions {
     int width = 200;   // the image size this encoder is planned for; a multiple of the spatial
     int height = 200;  // factor (8 for Emu3)
-    int threads = 1;   // worker threads for the convolutions (created by create(), none later)
+    // How the work is split over threads (runtime/parallel.h): convolutions by position tiles (or by
+    // output channels when a map is small), group norms by groups, the codebook search by positions.
+    // The codes and latents do not depend on the split. Default: the caller's thread alone.
+    ParallelFor parallel;
 };
 
 // Wall time of the last encode, by stage.

@@ -23,6 +23,7 @@
 #include "runtime/image/frame_preprocessor.h"
 #include "runtime/model_image.h"
 #include "runtime/vq/vq_encoder.h"
+#include "tools/vision/worker_pool.h"
 
 namespace svla::tools::vision {
 
@@ -176,10 +177,11 @@ int cmd_encode(Args& a) {
     const runtime::vq::ModelImageTensors tensors(*image, "vq.");
     auto weights = runtime::vq::bind_vq_encoder_weights(*config, tensors);
     if (!weights.ok()) return fail(weights.status());
+    WorkerPool pool(threads);
     runtime::vq::VqEncoderOptions eo;
     eo.width = fc.width;
     eo.height = fc.height;
-    eo.threads = threads;
+    eo.parallel = pool.parallel();
     auto encoder = runtime::vq::VqEncoder::create(*config, *weights, eo);
     if (!encoder.ok()) return fail(encoder.status());
     auto pre = FramePreprocessor::create(fc);
