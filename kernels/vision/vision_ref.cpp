@@ -97,4 +97,51 @@ void nearest_code_f32(int32_t* index, const float* x, int n, int d, const float*
     }
 }
 
+void conv_taps_u8s8(const ConvTapsU8S8& c, int co0, int co1, int p0, int p1) {
+    for (int co = co0; co < co1; co++) {
+        const int8_t* wc = c.w + co * c.w_stride;
+        float* out = c.out + co * c.out_cstride;
+        const float* res = c.residual ? c.residual + co * c.out_cstride : nullptr;
+        for (int p = p0; p < p1; p++) {
+            int32_t acc = 0;
+            for (int g = 0; g < c.c_groups; g++) {
+                const uint8_t* x = c.in + g * c.in_gstride + 4 * static_cast<ptrdiff_t>(p);
+                const int8_t* w = wc + g * c.n_taps * 4;
+                for (int t = 0; t < c.n_taps; t++)
+                    for (int j = 0; j < 4; j++) acc += w[4 * t + j] * static_cast<int32_t>(x[4 * c.taps[t] + j]);
+            }
+            const float v = dequantize_conv(acc, c.zero_point, c.w_sum[co], c.scale[co], c.bias, co);
+            out[p] = res ? v + res[p] : v;
+        }
+    }
+}
+
+void min_max_f32(const float* x, size_t plane_stride, int c0, int c1, int height, int width, float* min, float* max) {
+    const size_t row = static_cast<size_t>(width) + 2;
+    float lo = INFINITY, hi = -INFINITY;
+    for (int c = c0; c < c1; c++)
+        for (int y = 1; y <= height; y++) {
+            const float* r = x + c * plane_stride + y * row + 1;
+            for (int i = 0; i < width; i++) {
+                lo = r[i] < lo ? r[i] : lo;
+                hi = r[i] > hi ? r[i] : hi;
+            }
+        }
+    *min = lo;
+    *max = hi;
+}
+
+void quantize_u8x4(uint8_t* q, ptrdiff_t q_gstride, const float* x, ptrdiff_t x_cstride, float inv_scale, int zero_point,
+                   int g0, int g1, int p0, int p1) {
+    for (int g = g0; g < g1; g++)
+        for (int j = 0; j < 4; j++) {
+            const float* xc = x + (4 * g + j) * x_cstride;
+            uint8_t* qg = q + g * q_gstride + j;
+            for (int p = p0; p < p1; p++) {
+                const float v = std::nearbyint(xc[p] * inv_scale) + static_cast<float>(zero_point);
+                qg[4 * p] = static_cast<uint8_t>(v >= 0.0f ? (v <= 255.0f ? v : 255.0f) : 0.0f);  // NaN → 0
+            }
+        }
+}
+
 }  // namespace svla::kernels::ref

@@ -37,6 +37,11 @@ struct VqEncoderOptions {
     // output channels when a map is small), group norms by groups, the codebook search by positions.
     // The codes and latents do not depend on the split. Default: the caller's thread alone.
     ParallelFor parallel;
+    // The res-block, attention-projection and downsample convolutions in int8 (weights per output
+    // channel, activations per tensor, VNNI dot products) instead of fp32. Not bit-compatible with
+    // PyTorch: docs/vision.md reports how often the codes still agree. The weights are quantised by
+    // create() into memory of the encoder's own (about 1 byte per weight).
+    bool int8_convs = false;
 };
 
 // Wall time of the last encode, by stage.

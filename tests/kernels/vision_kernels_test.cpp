@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <vector>
 
@@ -216,6 +217,83 @@ TEST(VisionKernels, NearestCodeIsFirstSquaredL2MinimumAndVariantsAreIdentical) {
             t->nearest_code_f32(got.data(), x.data(), n, d, cbt.data(), norms.data(), n_codes);
             EXPECT_EQ(got, expect) << isa_name(t->isa);
         }
+    }
+}
+
+TEST(VisionKernels, Int8ConvVariantsAreBitIdenticalAndFollowTheFormula) {
+    std::mt19937 rng(21);
+    struct Case { int c_out, groups, n_taps, positions; bool bias, residual; };
+    const Case cases[] = {{13, 2, 9, 203, true, false}, {6, 8, 9, 64, false, true}, {64, 16, 1, 129, true, true},
+                          {7, 1, 9, 1000, true, false}, {40, 3, 9, 77, true, true}};
+    for (const Case& k : cases) {
+        SCOPED_TRACE(testing::Message() << k.c_out << " x " << 4 * k.groups << " taps " << k.n_taps);
+        const ptrdiff_t margin = 40, gstride = 4 * (k.positions + 2 * margin + 1);
+        std::vector<uint8_t> in(static_cast<size_t>(k.groups) * gstride);
+        for (auto& v : in) v = static_cast<uint8_t>(rng());
+        std::vector<ptrdiff_t> taps(k.n_taps);
+        for (auto& t : taps) t = std::uniform_int_distribution<int>(-margin, margin)(rng);
+        const ptrdiff_t w_stride = k.groups * k.n_taps * 4 + 8;
+        std::vector<int8_t> w(static_cast<size_t>(k.c_out) * w_stride);
+        for (auto& v : w) v = static_cast<int8_t>(std::uniform_int_distribution<int>(-127, 127)(rng));
+        std::vector<int32_t> sums(k.c_out);
+        for (int co = 0; co < k.c_out; co++)
+            for (int i = 0; i < k.groups * k.n_taps * 4; i++) sums[co] += w[co * w_stride + i];
+        const auto scale = random_floats(k.c_out, rng, 1e-4f, 1e-3f);
+        const auto bias = random_floats(k.c_out, rng);
+        const ptrdiff_t out_cstride = k.positions + 5;
+        const auto residual = random_floats(static_cast<size_t>(k.c_out) * out_cstride, rng);
+        ConvTapsU8S8 c{nullptr, out_cstride, in.data() + 4 * margin, gstride, w.data(), w_stride, scale.data(), sums.data(), 37,
+                       k.bias ? bias.data() : nullptr, k.residual ? residual.data() : nullptr, k.groups, k.n_taps, taps.data()};
+        std::vector<float> expect(static_cast<size_t>(k.c_out) * out_cstride, -9.0f);
+        c.out = expect.data();
+        ref::conv_taps_u8s8(c, 0, k.c_out, 0, k.positions);
+        // The reference against the formula, in double.
+        for (int co = 0; co < k.c_out; co += 5)
+            for (int p = 0; p < k.positions; p += 7) {
+                double acc = 0;
+                for (int g = 0; g < k.groups; g++)
+                    for (int t = 0; t < k.n_taps; t++)
+                        for (int j = 0; j < 4; j++)
+                            acc += w[co * w_stride + (g * k.n_taps + t) * 4 + j] *
+                                   (static_cast<double>(in[g * gstride + 4 * (margin + p + taps[t]) + j]) - 37);
+                double v = acc * scale[co] + (k.bias ? bias[co] : 0) + (k.residual ? residual[co * out_cstride + p] : 0);
+                EXPECT_NEAR(expect[co * out_cstride + p], v, 1e-5 * (1 + std::fabs(v)));
+            }
+        for (const Table* t : variant_tables()) {
+            std::vector<float> got(expect.size(), -9.0f);
+            c.out = got.data();
+            t->conv_taps_u8s8(c, 0, 3, 0, k.positions);           // ragged split of the channels
+            t->conv_taps_u8s8(c, 3, k.c_out, 0, k.positions / 3);  // and of the positions
+            t->conv_taps_u8s8(c, 3, k.c_out, k.positions / 3, k.positions);
+            EXPECT_EQ(std::memcmp(got.data(), expect.data(), got.size() * sizeof(float)), 0) << isa_name(t->isa);
+        }
+    }
+}
+
+TEST(VisionKernels, QuantizeAndMinMaxVariantsMatchReference) {
+    std::mt19937 rng(4);
+    const int channels = 12, h = 7, w = 21;
+    const size_t plane = static_cast<size_t>(h + 2) * (w + 2) + 3;
+    auto x = random_floats(channels * plane, rng, -3.0f, 5.0f);
+    x[plane + 30] = NAN;  // in channel 1: quantises to 0, never to garbage
+    x[2 * plane] = 1e6f;   // border position of channel 2: not in the image, not in min/max
+    float lo, hi;
+    ref::min_max_f32(x.data(), plane, 3, channels, h, w, &lo, &hi);
+    EXPECT_LE(hi, 5.0f);
+    EXPECT_GE(lo, -3.0f);
+    const ptrdiff_t gstride = 4 * static_cast<ptrdiff_t>(plane) + 4;
+    std::vector<uint8_t> expect(static_cast<size_t>(channels / 4) * gstride, 7);
+    ref::quantize_u8x4(expect.data(), gstride, x.data(), plane, 255.0f / 8.0f, 96, 0, channels / 4, 2, static_cast<int>(plane) - 1);
+    EXPECT_EQ(expect[gstride * 0 + 4 * 30 + 1], 0);  // the NaN
+    for (const Table* t : variant_tables()) {
+        SCOPED_TRACE(isa_name(t->isa));
+        float l2, h2;
+        t->min_max_f32(x.data(), plane, 3, channels, h, w, &l2, &h2);
+        EXPECT_EQ(l2, lo);
+        EXPECT_EQ(h2, hi);
+        std::vector<uint8_t> got(expect.size(), 7);
+        t->quantize_u8x4(got.data(), gstride, x.data(), plane, 255.0f / 8.0f, 96, 0, channels / 4, 2, static_cast<int>(plane) - 1);
+        EXPECT_EQ(got, expect);
     }
 }
 

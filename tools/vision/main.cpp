@@ -4,7 +4,7 @@
 //
 //   svla-vision decode [--scale M] [--backend arena|turbojpeg] OUT.rgb FILE.jpg...
 //   svla-vision frames --size WxH [--dct-prescale] [--rotate-180] [--out-rgb OUT.rgb] [--out-chw OUT.f32] INPUT...
-//   svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--clip] [--repeat N]
+//   svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--int8] [--clip] [--repeat N]
 //                      [--out-codes OUT.i32] [--out-latent OUT.f32] INPUT...
 //
 // encode: each INPUT through the frame path and the VQ encoder (or, with --clip, every 4 inputs as one
@@ -81,7 +81,7 @@ int usage() {
                  "usage: svla-vision decode [--scale M] [--backend arena|turbojpeg] OUT.rgb FILE.jpg...\n"
                  "       svla-vision frames --size WxH [--dct-prescale] [--rotate-180] [--out-rgb OUT.rgb]\n"
                  "                          [--out-chw OUT.f32] INPUT...\n"
-                 "       svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--clip] [--repeat N]\n"
+                 "       svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--int8] [--clip] [--repeat N]\n"
                  "                          [--out-codes OUT.i32] [--out-latent OUT.f32] INPUT...\n"
                  "INPUT: FILE.jpg or FILE.rgb:WxH (raw packed RGB)\n");
     return 2;
@@ -153,10 +153,11 @@ int cmd_encode(Args& a) {
     FrameConfig fc;
     const char *model = nullptr, *out_codes = nullptr, *out_latent = nullptr, *isa = nullptr;
     int threads = 1, repeat = 1;
-    bool clip = false;
+    bool clip = false, int8 = false;
     while (a.more() && a.peek()[0] == '-') {
         const std::string opt = a.next();
         if (opt == "--size") { if (!parse_size(a.next(), &fc.width, &fc.height)) return usage(); }
+        else if (opt == "--int8") int8 = true;
         else if (opt == "--model") model = a.next();
         else if (opt == "--isa") isa = a.next();
         else if (opt == "--threads") threads = std::atoi(a.next());
@@ -182,13 +183,14 @@ int cmd_encode(Args& a) {
     eo.width = fc.width;
     eo.height = fc.height;
     eo.parallel = pool.parallel();
+    eo.int8_convs = int8;
     auto encoder = runtime::vq::VqEncoder::create(*config, *weights, eo);
     if (!encoder.ok()) return fail(encoder.status());
     auto pre = FramePreprocessor::create(fc);
     if (!pre.ok()) return fail(pre.status());
-    std::fprintf(stderr, "svla-vision: VQ encoder %dx%d -> %dx%d codes, isa %s, %d thread(s), arena %zu MB, %.1f GFLOP/image\n",
+    std::fprintf(stderr, "svla-vision: VQ encoder %dx%d -> %dx%d codes, isa %s, %s convolutions, %d thread(s), arena %zu MB, %.1f GFLOP/image\n",
                  fc.width, fc.height, encoder->code_width(), encoder->code_height(), kernels::isa_name(kernels::active().isa),
-                 threads, encoder->arena_bytes() >> 20, encoder->flops_per_image() / 1e9);
+                 int8 ? "int8" : "fp32", threads, encoder->arena_bytes() >> 20, encoder->flops_per_image() / 1e9);
     std::FILE* fcodes = out_codes ? std::fopen(out_codes, "wb") : nullptr;
     std::FILE* flat = out_latent ? std::fopen(out_latent, "wb") : nullptr;
     const int per_encode = clip ? encoder->config().temporal_downsample_factor : 1;
