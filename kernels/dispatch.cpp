@@ -8,6 +8,8 @@
 
 #include "kernels/kernels.h"
 #include "kernels/ref/fp32_ref.h"
+#include "kernels/ref/int8_ref.h"
+#include "kernels/variants.h"
 
 #if defined(__x86_64__)
 #include <cpuid.h>
@@ -37,6 +39,12 @@ namespace {
 Table make_ref_table() {
     Table t{};
     t.isa = Isa::kRef;
+    t.quantize_rows_s8 = ref::quantize_rows_s8;
+    t.gemv_s8 = ref::gemv_s8;
+    t.gemm_s8 = ref::gemm_s8;
+    t.gemv_s8_s32 = ref::gemv_s8_s32;
+    t.gemm_s8_s32 = ref::gemm_s8_s32;
+    t.attention_gqa_f32 = ref::attention_gqa_f32;
     t.rmsnorm_f32 = ref::rmsnorm_f32;
     t.matmul_f32 = ref::matmul_f32;
     t.rope_f32 = ref::rope_f32;
@@ -90,12 +98,19 @@ bool cpu_supports(Isa isa) {
 #endif
 }
 
-// Variant tables are contributed by the ISA files (kernels/*_avx2.cpp, …): each defines a
-// build_table_<isa>(Table*) that overwrites the entries it accelerates. They are declared for the
-// architecture whose files this build compiles.
+// Variant tables are assembled from the ISA files' install_* functions (kernels/variants.h); a
+// builder runs only when the CPU has the ISA.
 using Builder = bool (*)(Table*);
 #if defined(__x86_64__)
-constexpr Builder kBuilders[] = {nullptr, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr};
+bool build_avx2(Table* t) { install_fp32_avx2(t); install_int8_avx2(t); return true; }
+bool build_avxvnni(Table* t) { install_fp32_avx2(t); install_int8_avxvnni(t); return true; }
+bool build_avx512vnni(Table* t) { install_fp32_avx512(t); install_int8_avx512vnni(t); return true; }
+constexpr Builder kBuilders[] = {nullptr, build_avx2, build_avxvnni, build_avx512vnni, nullptr, nullptr, nullptr};
+#elif defined(__aarch64__)
+bool build_neon(Table* t) { install_fp32_neon(t); install_int8_neon(t); return true; }
+bool build_dotprod(Table* t) { install_fp32_neon(t); install_int8_dotprod(t); return true; }
+bool build_i8mm(Table* t) { install_fp32_neon(t); install_int8_i8mm(t); return true; }
+constexpr Builder kBuilders[] = {nullptr, nullptr, nullptr, nullptr, build_neon, build_dotprod, build_i8mm};
 #else
 constexpr Builder kBuilders[] = {nullptr, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr};
 #endif

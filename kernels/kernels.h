@@ -12,6 +12,7 @@
 #include <cstdint>
 
 #include "kernels/base/status.h"
+#include "kernels/int8.h"
 
 namespace svla::kernels {
 
@@ -36,6 +37,25 @@ enum class RopeLayout : uint8_t {
 struct Table {
     Isa isa;
 
+    // --- int8 (kernels/int8.h has the scheme and the packing; docs/kernels.md the details) ---------
+    // Quantises rows i < m of x (row stride ldx, k values each) into out (arrays sized for m rows of
+    // int8_rows_k_pad(k)): per-row scale amax/127, q = round-to-nearest-even(x · 127/amax), sums per
+    // 32 k. Sets out->m, k, k_pad.
+    void (*quantize_rows_s8)(Int8Rows* out, const float* x, int ldx, int m, int k);
+
+    // Decode: y[j] for n0 ≤ j < n1 from row 0 of a (weights streamed once, prefetched).
+    // n0 is a multiple of kInt8PanelCols; n1 is one too or w.n. a.k == w.k.
+    void (*gemv_s8)(float* y, const Int8Rows& a, const Int8Weights& w, int n0, int n1);
+
+    // Prefill: y[i·ldy + j] for every row i < a.m and n0 ≤ j < n1 (register-blocked, K-blocked).
+    void (*gemm_s8)(float* y, int ldy, const Int8Rows& a, const Int8Weights& w, int n0, int n1);
+
+    // The same computations stopped at the exact int32 accumulators, for the equivalence tests:
+    // acc[(i·w.n + j)·w.groups() + g]. Slow epilogue; not for production.
+    void (*gemv_s8_s32)(int32_t* acc, const Int8Rows& a, const Int8Weights& w, int n0, int n1);
+    void (*gemm_s8_s32)(int32_t* acc, const Int8Rows& a, const Int8Weights& w, int n0, int n1);
+    // --- fp32 ---------------------------------------------------------------------------------------
+
     // out[i] = w[i] * x[i] / sqrt(mean(x²) + eps); the sum of squares runs in order, in fp32.
     void (*rmsnorm_f32)(float* out, const float* x, const float* w, int n, float eps);
 
@@ -52,6 +72,12 @@ struct Table {
 
     // out[i] = silu(gate[i]) · up[i]; silu(g) = g / (1 + exp(−g)).
     void (*silu_mul_f32)(float* out, const float* gate, const float* up, int n);
+
+    // Grouped-query attention for one KV head and the n_q query heads that share it (q: n_q rows of
+    // head_dim, contiguous; out likewise): each head gets the attention_f32 result, but every cached
+    // k_p and v_p is read once for all n_q heads. scores: scratch for n_q · n_pos floats.
+    void (*attention_gqa_f32)(float* out, const float* q, int n_q, const float* k, const float* v, int n_pos,
+                              int head_dim, int kv_stride, float scale, float* scores);
 
     // One query head against n_pos cached positions of its KV head:
     //   out = Σ_p softmax_p(q·k_p · scale) · v_p.   k_p = k + p·kv_stride, v_p likewise.

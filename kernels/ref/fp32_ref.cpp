@@ -78,4 +78,11 @@ void attention_f32(float* out, const float* q, const float* k, const float* v, i
     }
 }
 
+void attention_gqa_f32(float* out, const float* q, int n_q, const float* k, const float* v, int n_pos, int head_dim,
+                       int kv_stride, float scale, float* scores) {
+    for (int h = 0; h < n_q; h++)
+        attention_f32(out + static_cast<size_t>(h) * head_dim, q + static_cast<size_t>(h) * head_dim, k, v, n_pos,
+                      head_dim, kv_stride, scale, scores + static_cast<size_t>(h) * n_pos);
+}
+
 }  // namespace svla::kernels::ref

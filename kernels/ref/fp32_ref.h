@@ -10,6 +10,8 @@ void matmul_f32(float* y, int ldy, const float* x, const float* w, int m, int k,
 void rope_f32(float* x, int n_heads, int head_dim, const float* cos, const float* sin, RopeLayout layout);
 void softmax_f32(float* x, int n);
 void silu_mul_f32(float* out, const float* gate, const float* up, int n);
+void attention_gqa_f32(float* out, const float* q, int n_q, const float* k, const float* v, int n_pos, int head_dim,
+                       int kv_stride, float scale, float* scores);
 void attention_f32(float* out, const float* q, const float* k, const float* v, int n_pos, int head_dim,
                    int kv_stride, float scale, float* scores);
 

@@ -1,0 +1,61 @@
+// int8 kernels for AVX2 (no VNNI): the sign trick. maddubs multiplies u8 by s8 and adds pairs into
+// saturating int16; with |a| as the u8 operand and sign(w, a) as the s8 operand each pair is
+// a·w + a'·w' with |·| ≤ 2 · 127² = 32,258 < 32,767, so nothing saturates and the int32 sums are the
+// exact ones (the reason svla's int8 range is symmetric). No offset term. Tile: 4 rows × 1 panel.
+#include "kernels/kernels.h"
+#include "kernels/simd/int8_ymm.h"
+#include "kernels/variants.h"
+
+namespace svla::kernels {
+namespace {
+
+struct Avx2Int8 : YmmInt8Base {
+    static constexpr int kMR = 4, kNP = 1, kKcSteps = 256;
+    static constexpr bool kBiased = false;
+    using Step = YmmPair;
+    struct A4 {
+        __m256i a, abs;
+    };
+    static Step load_step(const int8_t* p) {
+        return {_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)), _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + 32))};
+    }
+    static A4 load_a4(const int8_t* p) {
+        const __m256i a = broadcast4(p);
+        return {a, _mm256_abs_epi8(a)};
+    }
+    static __m256i dot8(__m256i acc, __m256i w, const A4& a) {
+        const __m256i pairs = _mm256_maddubs_epi16(a.abs, _mm256_sign_epi8(w, a.a));
+        return _mm256_add_epi32(acc, _mm256_madd_epi16(pairs, _mm256_set1_epi16(1)));
+    }
+    static Acc dot(Acc acc, const Step& w, const A4& a) { return {dot8(acc.lo, w.lo, a), dot8(acc.hi, w.hi, a)}; }
+
+    template <int MR, int NP>
+    static void tile_steps(Acc (&acc)[MR][NP], const int8_t* a, int lda, const int8_t* b, size_t panel_bytes, int steps) {
+        generic_tile_steps<Avx2Int8, MR, NP>(acc, a, lda, b, panel_bytes, steps);
+    }
+};
+
+void gemv(float* y, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
+    gemv_impl<Avx2Int8, Int8Out::kF32>(Int8Dst{y, 0, nullptr, w.n}, a, w, n0, n1);
+}
+void gemm(float* y, int ldy, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
+    gemm_impl<Avx2Int8, Int8Out::kF32>(Int8Dst{y, ldy, nullptr, w.n}, a, w, n0, n1);
+}
+void gemv_s32(int32_t* acc, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
+    gemv_impl<Avx2Int8, Int8Out::kS32>(Int8Dst{nullptr, 0, acc, w.n}, a, w, n0, n1);
+}
+void gemm_s32(int32_t* acc, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
+    gemm_impl<Avx2Int8, Int8Out::kS32>(Int8Dst{nullptr, 0, acc, w.n}, a, w, n0, n1);
+}
+
+}  // namespace
+
+void install_int8_avx2(Table* t) {
+    t->quantize_rows_s8 = quantize_rows_ymm;
+    t->gemv_s8 = gemv;
+    t->gemm_s8 = gemm;
+    t->gemv_s8_s32 = gemv_s32;
+    t->gemm_s8_s32 = gemm_s32;
+}
+
+}  // namespace svla::kernels

@@ -1,0 +1,258 @@
+// svla kernels — the int8 GEMV and GEMM loops, written once over a small "traits" type per ISA.
+//
+// An ISA file (kernels/int8_avx512vnni.cpp, …) defines a traits struct T that knows its registers:
+//
+//   Acc                       16 int32 lanes: the accumulators of one packed panel (16 channels)
+//   Step                      one packed step of weights (64 bytes: 16 channels × 4 k), ready for dot
+//   A4                        4 activation bytes, ready for dot (a broadcast, plus |a| for AVX2)
+//   F                         16 fp32 lanes
+//   kMR, kNP, kKcSteps        GEMM register tile: kMR rows × kNP panels; K block in steps of 4 k
+//   kBiased                   true when dot computes Σ (w + 128) · a (vpdpbusd): the loops then
+//                             subtract 128 · Σ a, from the per-row sums of Int8Rows
+//   zero, add, load_step, load_a4, dot, prefetch
+//   load_s32 / store_s32      int32 lanes, the first `count` of 16
+//   finish_channel            y[c] = (float(acc[c]) · ws[c]) · as for c < count (per-channel epilogue)
+//   fma_group / load_f / store_f / scale_f     the group-wise epilogue
+//   tile<MR, NP>              (optional) the inner step loop, for ISAs whose dot is not per panel
+//
+// Everything here has internal linkage: each ISA file compiles its own copy with its own flags, so
+// no AVX-512 code can leak into a function the linker shares with the baseline build.
+//
+// Results do not depend on how [n0, n1) is split among threads: each output is computed by the
+// same arithmetic wherever its panel falls (int32 sums are exact; the fp32 epilogue is per lane).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <array>
+#include <utility>
+
+#include "kernels/int8.h"
+
+namespace svla::kernels {
+namespace {
+
+enum class Int8Out { kF32, kS32 };
+
+// Where a kernel writes: fp32 outputs y[i·ldy + j], or (tests) int32 accumulators
+// acc[(i·n + j)·groups + g].
+struct Int8Dst {
+    float* y = nullptr;
+    int ldy = 0;
+    int32_t* acc = nullptr;
+    int n = 0;
+};
+
+// 128 · Σ a over sum blocks [b0, b0 + nb) of row i: what vpdpbusd's +128 on the weights added.
+template <class T>
+inline int32_t offset_term(const Int8Rows& a, int i, int b0, int nb) {
+    if constexpr (!T::kBiased) return 0;
+    const int32_t* s = a.sum + static_cast<size_t>(i) * a.sum_blocks() + b0;
+    int32_t t = 0;
+    for (int b = 0; b < nb; b++) t += s[b];
+    return 128 * t;
+}
+
+template <class T>
+inline typename T::Acc sub_offset(typename T::Acc acc, int32_t offset) {
+    if constexpr (!T::kBiased) return acc;
+    return T::sub(acc, offset);
+}
+
+// Stores 16 int32 lanes (the first count) at p[c · stride].
+template <class T>
+inline void store_s32_strided(int32_t* p, size_t stride, typename T::Acc acc, int count) {
+    int32_t tmp[kInt8PanelCols];
+    T::store_s32(tmp, acc, kInt8PanelCols);
+    for (int c = 0; c < count; c++) p[c * stride] = tmp[c];
+}
+
+// ---------------------------------------------------------------------------------------------------
+// GEMV: one activation row, weights streamed once, panel after panel (one sequential stream per
+// thread, which the hardware prefetcher follows; T::prefetch runs a fixed distance ahead). Four
+// accumulators per panel hide the dot latency.
+
+template <class T, Int8Out kOut>
+void gemv_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
+    using Acc = typename T::Acc;
+    const int steps = w.k_pad / kInt8StepK;
+    const int groups = w.groups();
+    const int group_steps = steps / groups;          // a multiple of 8
+    const int group_blocks = group_steps * kInt8StepK / kInt8SumBlock;
+    const size_t panel_bytes = static_cast<size_t>(w.k_pad) * kInt8PanelCols;
+    const int8_t* aq = a.q;
+    int32_t offset_total = 0;
+    if (w.group == 0) offset_total = offset_term<T>(a, 0, 0, group_blocks);
+
+    for (int j0 = n0; j0 < n1; j0 += kInt8PanelCols) {
+        const int count = n1 - j0 < kInt8PanelCols ? n1 - j0 : kInt8PanelCols;
+        const int8_t* wp = w.q + static_cast<size_t>(j0 / kInt8PanelCols) * panel_bytes;
+        typename T::F fsum = T::zero_f();
+        for (int g = 0; g < groups; g++) {
+            Acc acc0 = T::zero(), acc1 = T::zero(), acc2 = T::zero(), acc3 = T::zero();
+            const int s_end = (g + 1) * group_steps;
+            for (int s = g * group_steps; s < s_end; s += 4) {
+                const int8_t* p = wp + static_cast<size_t>(s) * kInt8StepBytes;
+                T::prefetch(p + T::kPrefetchBytes);
+                T::prefetch(p + T::kPrefetchBytes + 128);
+                acc0 = T::dot(acc0, T::load_step(p), T::load_a4(aq + s * 4));
+                acc1 = T::dot(acc1, T::load_step(p + 64), T::load_a4(aq + s * 4 + 4));
+                acc2 = T::dot(acc2, T::load_step(p + 128), T::load_a4(aq + s * 4 + 8));
+                acc3 = T::dot(acc3, T::load_step(p + 192), T::load_a4(aq + s * 4 + 12));
+            }
+            Acc acc = T::add(T::add(acc0, acc1), T::add(acc2, acc3));
+            if (w.group == 0) {
+                acc = sub_offset<T>(acc, offset_total);
+                if constexpr (kOut == Int8Out::kF32)
+                    T::finish_channel(dst.y + j0, acc, w.scale + j0, a.scale[0], count);
+                else
+                    T::store_s32(dst.acc + j0, acc, count);
+            } else {
+                acc = sub_offset<T>(acc, offset_term<T>(a, 0, g * group_blocks, group_blocks));
+                if constexpr (kOut == Int8Out::kF32)
+                    fsum = T::fma_group(acc, w.scale + (static_cast<size_t>(j0 / kInt8PanelCols) * groups + g) * kInt8PanelCols, fsum);
+                else
+                    store_s32_strided<T>(dst.acc + static_cast<size_t>(j0) * groups + g, groups, acc, count);
+            }
+        }
+        if constexpr (kOut == Int8Out::kF32)
+            if (w.group != 0) T::store_f(dst.y + j0, T::scale_f(fsum, a.scale[0]), count);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// GEMM: strips of kNP panels; K in blocks of kKcSteps (the strip's block of weights then stays in L1
+// while every row tile of A passes over it); rows in tiles of kMR. With per-channel scales the
+// int32 accumulators run over all of K: between K blocks they rest, as int32, in the output itself
+// (y as int32; or the int32 destination). Group-wise: one K block per group, converted to fp32 and
+// accumulated in y.
+
+struct TileArgs {
+    const int8_t* a;          // row i0, at k = 4 · s0
+    int lda;
+    const int8_t* b;          // panel p0, at step s0
+    size_t panel_bytes;
+    int steps;                // steps of this K block
+    int i0, j0, count_last;   // first row, first column, channels of the last panel
+    bool first, last;         // first / last K block of the accumulation
+    int group;                // group index (group-wise)
+    int32_t offset[8];        // per row of the tile: the vpdpbusd offset of this accumulation
+};
+
+// The generic inner loop: per step, kNP weight loads, then for each row one A4 and kNP dots.
+template <class T, int MR, int NP>
+inline void generic_tile_steps(typename T::Acc (&acc)[MR][NP], const int8_t* a, int lda, const int8_t* b,
+                               size_t panel_bytes, int steps) {
+    for (int s = 0; s < steps; s++) {
+        typename T::Step wv[NP];
+#pragma GCC unroll 8
+        for (int p = 0; p < NP; p++) wv[p] = T::load_step(b + p * panel_bytes + static_cast<size_t>(s) * kInt8StepBytes);
+#pragma GCC unroll 8
+        for (int r = 0; r < MR; r++) {
+            const typename T::A4 av = T::load_a4(a + static_cast<size_t>(r) * lda + s * kInt8StepK);
+#pragma GCC unroll 8
+            for (int p = 0; p < NP; p++) acc[r][p] = T::dot(acc[r][p], wv[p], av);
+        }
+    }
+}
+
+template <class T, Int8Out kOut, int MR, int NP>
+void gemm_tile(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, const TileArgs& t) {
+    using Acc = typename T::Acc;
+    const int groups = w.groups();
+    Acc acc[MR][NP];
+    // int32 partial sums between K blocks (per-channel only): in y, or in the int32 destination.
+    auto partial = [&](int r, int p) -> int32_t* {
+        const size_t i = static_cast<size_t>(t.i0 + r), j = static_cast<size_t>(t.j0 + p * kInt8PanelCols);
+        if constexpr (kOut == Int8Out::kF32) return reinterpret_cast<int32_t*>(dst.y + i * dst.ldy + j);
+        else return dst.acc + i * dst.n + j;
+    };
+    auto count_of = [&](int p) { return p == NP - 1 ? t.count_last : kInt8PanelCols; };
+#pragma GCC unroll 8
+    for (int r = 0; r < MR; r++)
+#pragma GCC unroll 8
+        for (int p = 0; p < NP; p++)
+            acc[r][p] = t.first || w.group != 0 ? T::zero() : T::load_s32(partial(r, p), count_of(p));
+
+    T::template tile_steps<MR, NP>(acc, t.a, t.lda, t.b, t.panel_bytes, t.steps);
+
+#pragma GCC unroll 8
+    for (int r = 0; r < MR; r++) {
+        const size_t i = static_cast<size_t>(t.i0 + r);
+#pragma GCC unroll 8
+        for (int p = 0; p < NP; p++) {
+            const int j = t.j0 + p * kInt8PanelCols, count = count_of(p);
+            if (w.group == 0) {
+                if (!t.last) {
+                    T::store_s32(partial(r, p), acc[r][p], count);
+                    continue;
+                }
+                const Acc v = sub_offset<T>(acc[r][p], t.offset[r]);
+                if constexpr (kOut == Int8Out::kF32) T::finish_channel(dst.y + i * dst.ldy + j, v, w.scale + j, a.scale[i], count);
+                else T::store_s32(partial(r, p), v, count);
+            } else {
+                const Acc v = sub_offset<T>(acc[r][p], t.offset[r]);
+                if constexpr (kOut == Int8Out::kF32) {
+                    float* y = dst.y + i * dst.ldy + j;
+                    const float* ws = w.scale + (static_cast<size_t>(j / kInt8PanelCols) * groups + t.group) * kInt8PanelCols;
+                    typename T::F f = T::fma_group(v, ws, t.first ? T::zero_f() : T::load_f(y, count));
+                    if (t.last) f = T::scale_f(f, a.scale[i]);
+                    T::store_f(y, f, count);
+                } else {
+                    store_s32_strided<T>(dst.acc + (i * dst.n + j) * groups + t.group, groups, v, count);
+                }
+            }
+        }
+    }
+}
+
+template <class T, Int8Out kOut>
+using TileFn = void (*)(const Int8Dst&, const Int8Rows&, const Int8Weights&, const TileArgs&);
+
+// Every tile shape (1..kMR rows × 1..kNP panels), indexed [(rows − 1) · kNP + panels − 1].
+template <class T, Int8Out kOut, size_t... I>
+constexpr std::array<TileFn<T, kOut>, sizeof...(I)> make_tiles(std::index_sequence<I...>) {
+    return {&gemm_tile<T, kOut, static_cast<int>(I) / T::kNP + 1, static_cast<int>(I) % T::kNP + 1>...};
+}
+
+template <class T, Int8Out kOut>
+void gemm_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
+    static_assert(T::kMR <= 8, "TileArgs::offset holds 8 rows");
+    static constexpr auto kTiles = make_tiles<T, kOut>(std::make_index_sequence<T::kMR * T::kNP>{});
+    const int steps = w.k_pad / kInt8StepK;
+    const int groups = w.groups();
+    const int group_steps = steps / groups;
+    const int group_blocks = group_steps * kInt8StepK / kInt8SumBlock;
+    // Per-channel: a whole-K pass when A is a single row tile (nothing to reuse the block for).
+    const int kc = w.group != 0 ? group_steps : (a.m <= T::kMR ? steps : T::kKcSteps);
+    TileArgs t{};
+    t.lda = a.k_pad;
+    t.panel_bytes = static_cast<size_t>(w.k_pad) * kInt8PanelCols;
+    for (int j0 = n0; j0 < n1; j0 += T::kNP * kInt8PanelCols) {
+        const int panels = (n1 - j0 + kInt8PanelCols - 1) / kInt8PanelCols;
+        const int np = panels < T::kNP ? panels : T::kNP;
+        t.j0 = j0;
+        t.count_last = n1 - (j0 + (np - 1) * kInt8PanelCols);
+        if (t.count_last > kInt8PanelCols) t.count_last = kInt8PanelCols;
+        for (int s0 = 0; s0 < steps; s0 += kc) {
+            t.steps = steps - s0 < kc ? steps - s0 : kc;
+            t.group = w.group != 0 ? s0 / group_steps : 0;
+            t.first = w.group != 0 ? t.group == 0 : s0 == 0;
+            t.last = w.group != 0 ? t.group == groups - 1 : s0 + t.steps == steps;
+            t.b = w.q + static_cast<size_t>(j0 / kInt8PanelCols) * t.panel_bytes + static_cast<size_t>(s0) * kInt8StepBytes;
+            for (int i0 = 0; i0 < a.m; i0 += T::kMR) {
+                const int mr = a.m - i0 < T::kMR ? a.m - i0 : T::kMR;
+                t.i0 = i0;
+                t.a = a.q + static_cast<size_t>(i0) * a.k_pad + s0 * kInt8StepK;
+                // The offset is needed where the accumulation ends: per-channel, after the last block.
+                if (t.last || w.group != 0)
+                    for (int r = 0; r < mr; r++)
+                        t.offset[r] = offset_term<T>(a, i0 + r, t.group * group_blocks, group_blocks);
+                kTiles[(mr - 1) * T::kNP + np - 1](dst, a, w, t);
+            }
+        }
+    }
+}
+
+}  // namespace
+}  // namespace svla::kernels

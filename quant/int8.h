@@ -1,0 +1,70 @@
+// svla quant — int8 schemes: quantising fp32 weights, packing already-quantised values (GGUF Q8_0),
+// dequantising for checks, and binding activation rows to arena memory.
+//
+// The numbers and the packing are defined in kernels/int8.h; this is the offline side (svla-convert)
+// and the glue the decoder uses at start-up. Nothing here allocates: callers pass the memory.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "kernels/base/status.h"
+#include "kernels/int8.h"
+
+namespace svla::quant {
+
+// What svla-convert --quant accepts.
+enum class Scheme : uint8_t {
+    kF32 = 0,       // no quantisation
+    kInt8 = 1,      // int8, one scale per output channel (the int32 accumulator spans all of K)
+    kInt8G32 = 2,   // int8, one scale per 32 inputs of each channel (what GGUF Q8_0 holds)
+    kInt8G64 = 3,
+    kInt8G128 = 4,
+};
+constexpr int kSchemeCount = 5;
+
+const char* scheme_name(Scheme s);                 // "f32", "int8", "int8-g32", …
+Result<Scheme> parse_scheme(const char* name);     // the inverse; lists the choices on error
+int scheme_group(Scheme s);                        // 0 for per-channel; 32/64/128; -1 for f32
+Result<Scheme> scheme_for_group(int group);        // 0 → kInt8, 32 → kInt8G32, …
+
+// Where a packed matrix's two arrays go, and how big they are.
+struct Int8Shape {
+    int n = 0, k = 0, group = 0, k_pad = 0;
+    size_t q_bytes = 0;       // packed int8 values
+    size_t scale_count = 0;   // fp32 scales
+};
+Result<Int8Shape> int8_shape(int n, int k, int group);
+
+// Quantises W[n][k] (fp32, row-major, one output channel per row): per channel or per group,
+// scale = amax / 127, q = round-to-nearest-even(w · 127 / amax). q and scale must hold
+// shape.q_bytes and shape.scale_count; *out views them.
+Status quantize_weights(const float* w, const Int8Shape& shape, int8_t* q, float* scale, kernels::Int8Weights* out);
+
+// Packs values that are already int8 (row-major [n][k]) with their scales (row-major
+// [n][groups], groups = ceil(k / group), or [n] for per-channel). Values keep their bits; -128 is
+// refused (the kernels' range is [-127, 127]).
+Status pack_int8(const int8_t* values, const float* scales, const Int8Shape& shape, int8_t* q, float* scale,
+                 kernels::Int8Weights* out);
+
+// GGUF Q8_0 (ggml's block_q8_0: an fp16 scale d, then 32 int8; a row of k values is k/32 blocks),
+// re-packed without re-quantising: the result is group-32 int8 with scale = (float)d, the same values.
+struct BlockQ8_0 {
+    uint16_t d;      // IEEE fp16 bits
+    int8_t qs[32];
+};
+static_assert(sizeof(BlockQ8_0) == 34, "GGUF Q8_0 block is 34 bytes");
+Status import_q8_0(const BlockQ8_0* blocks, size_t n_blocks, const Int8Shape& shape, int8_t* q, float* scale,
+                   kernels::Int8Weights* out);
+
+float fp16_to_fp32(uint16_t h);  // exact
+
+// w[j][k] ≈ scale · q as fp32, row-major [n][k] (for accuracy checks and tests).
+void dequantize_weights(const kernels::Int8Weights& w, float* out);
+
+// Activation rows in caller memory: the bytes an Int8Rows of up to max_m rows of k needs, and a
+// view of that memory (64-byte aligned inside). quantize_rows_s8 fills it.
+size_t int8_rows_bytes(int max_m, int k);
+Result<kernels::Int8Rows> bind_int8_rows(void* memory, size_t bytes, int max_m, int k);
+
+}  // namespace svla::quant
