@@ -1,0 +1,475 @@
+// svla-bench — svla's kernels at the real Emu3 shapes, against this machine's limits measured in the
+// same run, beside oneDNN and OpenBLAS.
+//
+//   svla-bench [--quick] [--json FILE] [--threads N] [--isa best|all|NAME,...] [--no-peers]
+//              [--no-huge] [--benchmark_filter=REGEX ...]
+//
+// First the limits (read bandwidth, int8 and fp32 peaks, for 1..N threads), then every kernel as a
+// Google Benchmark (manual time: one kernel call per iteration; the figure kept is the fastest
+// iteration, as for the limits — load from other processes only ever slows a run down), then the
+// limits once more (the best of both is used), a table with each result as a share of its limit,
+// and the JSON file. Decode GEMVs rotate through weight copies totalling ≥ 1 GiB so that the weights
+// come from DRAM, as they do in a decode step.
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <functional>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "kernels/kernels.h"
+#include "quant/int8.h"
+#include "runtime/thread_pool.h"
+#include "tools/bench/limits.h"
+#include "tools/bench/peers.h"
+
+namespace svla::bench {
+namespace {
+
+struct Options {
+    bool quick = false;
+    bool peers = true;
+    bool huge = true;
+    int max_threads = 2;
+    std::string json_path;
+    std::string isa = "best";
+};
+
+// One measured kernel configuration.
+struct Result {
+    std::string kernel, isa, limit;  // limit: which Limits figure it is judged against
+    int m = 0, k = 0, n = 0, threads = 1;
+    double bytes = 0, ops = 0;       // per call
+    bool cold_weights = false;       // rotated through copies: weights come from DRAM
+    std::vector<double> times;       // seconds per call
+    std::string note;
+};
+
+std::vector<Result> g_results;
+runtime::ThreadPool* g_pools[runtime::ThreadPool::kMaxThreads + 1] = {};
+Limits g_limits;
+
+// The one live fixture: building the next one frees the previous (the big shapes need GBs).
+struct Fixture {
+    virtual ~Fixture() = default;
+    virtual void run(int threads) = 0;
+};
+std::string g_fixture_key;
+std::unique_ptr<Fixture> g_fixture;
+
+Fixture* fixture(const std::string& key, const std::function<std::unique_ptr<Fixture>()>& make) {
+    if (g_fixture_key != key) {
+        g_fixture.reset();
+        g_fixture_key = key;
+        g_fixture = make();
+    }
+    return g_fixture.get();
+}
+
+constexpr size_t kColdBytes = size_t{1} << 30;
+
+int cold_copies(size_t bytes) { return static_cast<int>(std::max<size_t>(1, (kColdBytes + bytes - 1) / bytes)); }
+
+void fill_random(uint8_t* p, size_t n, uint64_t seed) {
+    uint64_t x = seed * 0x9E3779B97F4A7C15ull + 1;
+    size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        uint64_t v = x;
+        // int8 weights stay in [-127, 127]: turn every 0x80 byte into 0x81.
+        v |= (v & 0x8080808080808080ull & ~((v & 0x7F7F7F7F7F7F7F7Full) + 0x7F7F7F7F7F7F7F7Full)) >> 7;
+        std::memcpy(p + i, &v, 8);
+    }
+    for (; i < n; i++) p[i] = 1;
+}
+
+std::vector<float> random_floats(size_t n, uint64_t seed) {
+    std::mt19937 rng(static_cast<uint32_t>(seed));
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    std::vector<float> v(n);
+    for (float& f : v) f = u(rng);
+    return v;
+}
+
+// svla int8: packed weights (copies), one quantised activation block, the output.
+struct SvlaInt8 : Fixture {
+    const kernels::Table* table;
+    int m, k, n;
+    std::vector<Buffer> q;
+    Buffer scales, rows_mem, y;
+    kernels::Int8Rows rows;
+    std::vector<kernels::Int8Weights> w;
+    int next = 0;
+
+    SvlaInt8(const kernels::Table* t, int m_, int k_, int n_, bool huge) : table(t), m(m_), k(k_), n(n_) {
+        const quant::Int8Shape s = *quant::int8_shape(n, k, 0);
+        const int copies = m == 1 ? cold_copies(s.q_bytes) : 1;
+        scales = Buffer(sizeof(float) * s.scale_count, huge);
+        float* sc = reinterpret_cast<float*>(scales.data());
+        for (size_t i = 0; i < s.scale_count; i++) sc[i] = 0.001f + 1e-7f * static_cast<float>(i % 1000);
+        for (int c = 0; c < copies; c++) {
+            q.emplace_back(s.q_bytes, huge);
+            if (c == 0) fill_random(q[0].data(), s.q_bytes, 1);
+            else std::memcpy(q[static_cast<size_t>(c)].data(), q[0].data(), s.q_bytes);
+            kernels::Int8Weights wt;
+            wt.q = reinterpret_cast<const int8_t*>(q.back().data());
+            wt.scale = sc;
+            wt.n = n;
+            wt.k = k;
+            wt.k_pad = s.k_pad;
+            wt.group = 0;
+            w.push_back(wt);
+        }
+        rows_mem = Buffer(quant::int8_rows_bytes(m, k), huge);
+        rows = *quant::bind_int8_rows(rows_mem.data(), rows_mem.size(), m, k);
+        const std::vector<float> x = random_floats(static_cast<size_t>(m) * k, 2);
+        table->quantize_rows_s8(&rows, x.data(), k, m, k);
+        y = Buffer(sizeof(float) * static_cast<size_t>(m) * n, huge);
+    }
+    void run(int threads) override {
+        runtime::ThreadPool* pool = g_pools[threads];
+        const kernels::Int8Weights& wt = w[static_cast<size_t>(next)];
+        next = (next + 1) % static_cast<int>(w.size());
+        float* out = reinterpret_cast<float*>(y.data());
+        if (m == 1)
+            pool->parallel_for(n, kernels::kInt8PanelCols, [&](int64_t j0, int64_t j1) {
+                table->gemv_s8(out, rows, wt, static_cast<int>(j0), static_cast<int>(j1));
+            });
+        else
+            pool->parallel_for(n, kernels::kInt8PanelCols, [&](int64_t j0, int64_t j1) {
+                table->gemm_s8(out, n, rows, wt, static_cast<int>(j0), static_cast<int>(j1));
+            });
+    }
+    double bytes() const {
+        return static_cast<double>(w[0].q_bytes()) + 4.0 * w[0].scale_count() + static_cast<double>(m) * rows.k_pad + 4.0 * m * n;
+    }
+};
+
+// svla fp32 GEMV (matmul_f32 with m = 1), for the fp32 decode path, beside OpenBLAS sgemv.
+struct SvlaF32Gemv : Fixture {
+    const kernels::Table* table;
+    int k, n;
+    std::vector<Buffer> w;
+    std::vector<float> x, y;
+    int next = 0;
+    SvlaF32Gemv(const kernels::Table* t, int k_, int n_, bool huge) : table(t), k(k_), n(n_) {
+        const size_t bytes = sizeof(float) * static_cast<size_t>(n) * k;
+        const int copies = cold_copies(bytes);
+        const std::vector<float> src = random_floats(static_cast<size_t>(n) * k, 3);
+        for (int c = 0; c < copies; c++) {
+            w.emplace_back(bytes, huge);
+            std::memcpy(w.back().data(), src.data(), bytes);
+        }
+        x = random_floats(static_cast<size_t>(k), 4);
+        y.resize(static_cast<size_t>(n));
+    }
+    void run(int threads) override {
+        runtime::ThreadPool* pool = g_pools[threads];
+        const float* wt = reinterpret_cast<const float*>(w[static_cast<size_t>(next)].data());
+        next = (next + 1) % static_cast<int>(w.size());
+        pool->parallel_for(n, 16, [&](int64_t j0, int64_t j1) {
+            table->matmul_f32(y.data(), n, x.data(), wt, 1, k, static_cast<int>(j0), static_cast<int>(j1));
+        });
+    }
+};
+
+struct OnednnFixture : Fixture {
+    std::unique_ptr<OnednnS8Matmul> mm;
+    int copies = 1, next = 0;
+    OnednnFixture(int m, int k, int n) {
+        const size_t wb = static_cast<size_t>(n) * k;
+        std::vector<uint8_t> w(wb), a(static_cast<size_t>(m) * k);
+        fill_random(w.data(), wb, 5);
+        fill_random(a.data(), a.size(), 6);
+        copies = m == 1 ? cold_copies(wb) : 1;
+        mm = std::make_unique<OnednnS8Matmul>(m, k, n, reinterpret_cast<int8_t*>(w.data()), reinterpret_cast<int8_t*>(a.data()), copies);
+    }
+    void run(int) override {
+        mm->run(next);
+        next = (next + 1) % copies;
+    }
+};
+
+struct OpenblasFixture : Fixture {
+    std::unique_ptr<OpenblasSgemm> mm;
+    int copies = 1, next = 0;
+    OpenblasFixture(int m, int k, int n) {
+        const std::vector<float> w = random_floats(static_cast<size_t>(n) * k, 7), a = random_floats(static_cast<size_t>(m) * k, 8);
+        copies = m == 1 ? cold_copies(w.size() * sizeof(float)) : 1;
+        mm = std::make_unique<OpenblasSgemm>(m, k, n, w.data(), a.data(), copies);
+    }
+    void run(int) override {
+        mm->run(next);
+        next = (next + 1) % copies;
+    }
+};
+
+double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+// Registers one Google Benchmark that times fixture->run() and records into g_results[index].
+void add_benchmark(const Options& opt, Result r, std::function<std::unique_ptr<Fixture>()> make,
+                   std::function<void()> before = nullptr) {
+    const size_t index = g_results.size();
+    g_results.push_back(r);
+    // One fixture per kernel and shape, shared by the thread counts that follow each other.
+    const std::string key = r.kernel + "/" + r.isa + "/m" + std::to_string(r.m) + "/k" + std::to_string(r.k) + "/n" + std::to_string(r.n);
+    const std::string name = key + "/t" + std::to_string(r.threads);
+    const int threads = r.threads;
+    auto* b = benchmark::RegisterBenchmark(name.c_str(), [index, make, before, key, threads](benchmark::State& st) {
+        if (before) before();
+        Fixture* f = fixture(key, make);
+        Result& res = g_results[index];
+        for (auto _ : st) {
+            const double t0 = now();
+            f->run(threads);
+            const double dt = now() - t0;
+            st.SetIterationTime(dt);
+            res.times.push_back(dt);
+        }
+        const double best = *std::min_element(res.times.begin(), res.times.end());
+        if (res.bytes > 0) st.counters["GB/s"] = res.bytes / best / 1e9;
+        if (res.ops > 0) st.counters["GOPS"] = res.ops / best / 1e9;
+    });
+    b->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(opt.quick ? 0.2 : 0.5);
+}
+
+struct Shape {
+    int k, n;
+};
+
+void register_kernels(const Options& opt) {
+    const std::vector<Shape> shapes = opt.quick ? std::vector<Shape>{{4096, 14336}}
+                                                : std::vector<Shape>{{4096, 4096}, {4096, 1024}, {4096, 14336}, {14336, 4096}, {4096, 184622}};
+    const std::vector<int> ms = opt.quick ? std::vector<int>{1, 636} : std::vector<int>{1, 636, 1272, 2544};
+    std::vector<const kernels::Table*> tables;
+    if (opt.isa == "best") {
+        tables.push_back(&kernels::active());
+    } else {
+        for (int i = 1; i < static_cast<int>(kernels::Isa::kCount); i++) {
+            const kernels::Table* t = kernels::table_for(static_cast<kernels::Isa>(i));
+            if (!t) continue;
+            const std::string name = kernels::isa_name(t->isa);
+            if (opt.isa == "all" || ("," + opt.isa + ",").find("," + name + ",") != std::string::npos) tables.push_back(t);
+        }
+    }
+    auto each_thread_count = [&](const std::function<void(int)>& f) {
+        for (int t = 1; t <= opt.max_threads; t++) f(t);
+    };
+    for (const Shape& s : shapes)
+        for (int m : ms) {
+            const quant::Int8Shape q = *quant::int8_shape(s.n, s.k, 0);
+            for (const kernels::Table* table : tables)
+                each_thread_count([&](int t) {
+                    Result r;
+                    r.kernel = m == 1 ? "gemv_s8" : "gemm_s8";
+                    r.isa = kernels::isa_name(table->isa);
+                    r.limit = m == 1 ? "read_gbs" : "int8_gops";
+                    r.m = m, r.k = s.k, r.n = s.n, r.threads = t;
+                    r.ops = 2.0 * m * s.k * s.n;
+                    r.cold_weights = m == 1;
+                    r.bytes = static_cast<double>(q.q_bytes) + 4.0 * q.scale_count +
+                              static_cast<double>(m) * kernels::int8_rows_k_pad(s.k) + 4.0 * m * s.n;
+                    const bool huge = opt.huge;
+                    add_benchmark(opt, r, [=] { return std::make_unique<SvlaInt8>(table, m, s.k, s.n, huge); });
+                });
+            if (opt.peers) {
+                each_thread_count([&](int t) {
+                    Result r;
+                    r.kernel = "onednn_s8";
+                    r.isa = "onednn";
+                    r.limit = m == 1 ? "read_gbs" : "int8_gops";
+                    r.m = m, r.k = s.k, r.n = s.n, r.threads = t;
+                    r.ops = 2.0 * m * s.k * s.n;
+                    r.cold_weights = m == 1;
+                    r.bytes = static_cast<double>(s.n) * s.k + 4.0 * s.n + static_cast<double>(m) * s.k + 4.0 * m * s.n;
+                    add_benchmark(opt, r, [=] { return std::make_unique<OnednnFixture>(m, s.k, s.n); },
+                                  [t] { OnednnS8Matmul::set_threads(t); });
+                });
+                // OpenBLAS fp32 GEMM at the larger prefill shapes takes minutes per call: the first
+                // prefill M only for the output head, and no prefill at all in --quick.
+                const bool sgemm = m == 1 || (!opt.quick && (m == ms[1] || s.n < 100000));
+                if (sgemm)
+                    each_thread_count([&](int t) {
+                        Result r;
+                        r.kernel = m == 1 ? "openblas_sgemv" : "openblas_sgemm";
+                        r.isa = "openblas";
+                        r.limit = m == 1 ? "read_gbs" : "fp32_gflops";
+                        r.m = m, r.k = s.k, r.n = s.n, r.threads = t;
+                        r.ops = 2.0 * m * s.k * s.n;
+                        r.cold_weights = m == 1;
+                        r.bytes = 4.0 * s.n * s.k + 4.0 * m * s.k + 4.0 * m * s.n;
+                        add_benchmark(opt, r, [=] { return std::make_unique<OpenblasFixture>(m, s.k, s.n); },
+                                      [t] { OpenblasSgemm::set_threads(t); });
+                    });
+            }
+            if (m == 1 && !opt.quick)
+                each_thread_count([&](int t) {
+                    Result r;
+                    r.kernel = "gemv_f32";
+                    r.isa = kernels::isa_name(kernels::active().isa);
+                    r.limit = "read_gbs";
+                    r.m = 1, r.k = s.k, r.n = s.n, r.threads = t;
+                    r.ops = 2.0 * s.k * s.n;
+                    r.cold_weights = true;
+                    r.bytes = 4.0 * s.n * s.k + 4.0 * s.k + 4.0 * s.n;
+                    const bool huge = opt.huge;
+                    add_benchmark(opt, r, [=] { return std::make_unique<SvlaF32Gemv>(&kernels::active(), s.k, s.n, huge); });
+                });
+        }
+}
+
+double limit_of(const Result& r) {
+    const std::map<int, double>* m = r.limit == "read_gbs" ? &g_limits.read_gbs
+                                     : r.limit == "int8_gops" ? &g_limits.int8_gops
+                                                              : &g_limits.fp32_gflops;
+    auto it = m->find(r.threads);
+    return it == m->end() ? 0.0 : it->second;
+}
+
+std::string load_average() {
+    std::ifstream f("/proc/loadavg");
+    std::string s;
+    std::getline(f, s);
+    return s;
+}
+
+nlohmann::json limits_json(const Limits& L) {
+    nlohmann::json j;
+    auto by_thread = [](const std::map<int, double>& m) {
+        nlohmann::json o = nlohmann::json::object();
+        for (const auto& [t, v] : m) o[std::to_string(t)] = v;
+        return o;
+    };
+    j["read_gbs"] = by_thread(L.read_gbs);
+    j["int8_gops"] = by_thread(L.int8_gops);
+    j["fp32_gflops"] = by_thread(L.fp32_gflops);
+    j["int8_gops_by_isa"] = L.int8_gops_by_isa;
+    j["int8_instruction"] = L.int8_instruction;
+    j["read_buffer_bytes"] = L.read_buffer_bytes;
+    j["huge_pages"] = L.huge_pages;
+    return j;
+}
+
+void print_limits(const char* title, const Limits& L) {
+    std::printf("%s\n", title);
+    for (const auto& [t, v] : L.read_gbs) std::printf("  read bandwidth, %d thread%s: %8.1f GB/s  (%zu MiB buffer%s)\n", t, t > 1 ? "s" : " ", v,
+                                                      L.read_buffer_bytes >> 20, L.huge_pages ? ", huge pages" : "");
+    for (const auto& [t, v] : L.int8_gops) std::printf("  int8 peak, %d thread%s:      %8.1f GOPS  (%s)\n", t, t > 1 ? "s" : " ", v, L.int8_instruction.c_str());
+    for (const auto& [isa, v] : L.int8_gops_by_isa) std::printf("  int8 peak of %-12s    %8.1f GOPS  (1 thread)\n", isa.c_str(), v);
+    for (const auto& [t, v] : L.fp32_gflops) std::printf("  fp32 peak, %d thread%s:      %8.1f GFLOPS\n", t, t > 1 ? "s" : " ", v);
+}
+
+int usage() {
+    std::fprintf(stderr,
+                 "usage: svla-bench [--quick] [--json FILE] [--threads N] [--isa best|all|NAME[,NAME]] [--no-peers]\n"
+                 "                  [--no-huge] [Google Benchmark flags]\n");
+    return 2;
+}
+
+}  // namespace
+}  // namespace svla::bench
+
+int main(int argc, char** argv) {
+    using namespace svla::bench;
+    Options opt;
+    std::vector<char*> rest{argv[0]};
+    for (int i = 1; i < argc; i++) {
+        const std::string a = argv[i];
+        auto value = [&](const char* what) -> std::string {
+            if (i + 1 >= argc) {
+                std::fprintf(stderr, "svla-bench: %s needs a value\n", what);
+                std::exit(usage());
+            }
+            return argv[++i];
+        };
+        if (a == "--quick") opt.quick = true;
+        else if (a == "--json") opt.json_path = value("--json");
+        else if (a == "--threads") opt.max_threads = std::atoi(value("--threads").c_str());
+        else if (a == "--isa") opt.isa = value("--isa");
+        else if (a == "--no-peers") opt.peers = false;
+        else if (a == "--no-huge") opt.huge = false;
+        else if (a == "--help" || a == "-h") return usage();
+        else if (a.rfind("--benchmark_", 0) == 0) rest.push_back(argv[i]);
+        else {
+            std::fprintf(stderr, "svla-bench: unknown argument '%s'\n", a.c_str());
+            return usage();
+        }
+    }
+    if (opt.max_threads < 1 || opt.max_threads > svla::runtime::ThreadPool::kMaxThreads) return usage();
+    int gb_argc = static_cast<int>(rest.size());
+    benchmark::Initialize(&gb_argc, rest.data());
+
+    std::vector<std::unique_ptr<svla::runtime::ThreadPool>> pools;
+    for (int t = 1; t <= opt.max_threads; t++) {
+        auto p = svla::runtime::ThreadPool::create(t);
+        if (!p.ok()) {
+            std::fprintf(stderr, "svla-bench: %s\n", p.message());
+            return 1;
+        }
+        pools.push_back(std::move(*p));
+        g_pools[t] = pools.back().get();
+    }
+    const std::string load_start = load_average();
+    std::printf("svla-bench: kernels %s, load average at start: %s\n", svla::kernels::isa_name(svla::kernels::active().isa), load_start.c_str());
+    const Limits start = measure_limits(opt.max_threads, opt.quick, opt.huge);
+    print_limits("machine limits (measured now):", start);
+    std::fflush(stdout);
+
+    register_kernels(opt);
+    benchmark::RunSpecifiedBenchmarks();
+    g_fixture.reset();
+
+    const Limits end = measure_limits(opt.max_threads, true, opt.huge);
+    g_limits = start;
+    merge_best(&g_limits, end);
+    const std::string load_end = load_average();
+    print_limits("machine limits (best of start and end; these judge the results):", g_limits);
+    std::printf("load average at end: %s\n\n", load_end.c_str());
+
+    std::printf("%-16s %-11s %5s %6s %7s %3s %11s %9s %9s %7s\n", "kernel", "isa", "m", "k", "n", "thr", "ms (best)", "GB/s", "GOPS", "share");
+    nlohmann::json results = nlohmann::json::array();
+    for (const Result& r : g_results) {
+        if (r.times.empty()) continue;  // filtered out
+        std::vector<double> t = r.times;
+        std::sort(t.begin(), t.end());
+        const double best = t.front(), median = t[t.size() / 2];
+        const double gbs = r.bytes / best / 1e9, gops = r.ops / best / 1e9;
+        const double limit = limit_of(r);
+        const double achieved = r.limit == "read_gbs" ? gbs : gops;
+        const double share = limit > 0 ? achieved / limit : 0.0;
+        std::printf("%-16s %-11s %5d %6d %7d %3d %11.3f %9.1f %9.1f %6.1f%%\n", r.kernel.c_str(), r.isa.c_str(), r.m, r.k, r.n, r.threads,
+                    best * 1e3, gbs, gops, share * 100);
+        nlohmann::json j = {{"kernel", r.kernel}, {"isa", r.isa},   {"m", r.m},          {"k", r.k},
+                            {"n", r.n},           {"threads", r.threads}, {"seconds", best}, {"median_seconds", median},
+                            {"iterations", r.times.size()}, {"gbs", gbs}, {"gops", gops}, {"share_of_limit", share},
+                            {"limit", r.limit},   {"bytes", r.bytes}, {"ops", r.ops},     {"weights_cold", r.cold_weights}};
+        results.push_back(j);
+    }
+    if (!opt.json_path.empty()) {
+        nlohmann::json out = {{"limits", limits_json(g_limits)},
+                              {"limits_start", limits_json(start)},
+                              {"limits_end", limits_json(end)},
+                              {"machine", {{"threads", opt.max_threads}, {"load_average_start", load_start}, {"load_average_end", load_end},
+                                           {"kernel_isa", svla::kernels::isa_name(svla::kernels::active().isa)}}},
+                              {"quick", opt.quick},
+                              {"results", results}};
+        std::ofstream f(opt.json_path);
+        f << out.dump(2) << "\n";
+        if (!f) {
+            std::fprintf(stderr, "svla-bench: cannot write %s\n", opt.json_path.c_str());
+            return 1;
+        }
+        std::printf("wrote %s\n", opt.json_path.c_str());
+    }
+    return 0;
+}

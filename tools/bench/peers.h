@@ -1,0 +1,40 @@
+// svla-bench — the peer libraries, run on the same shapes in the same process:
+//   oneDNN 2.6 matmul, s8 activations × s8 weights → f32 with per-output-channel scales (weights
+//   reordered once into the layout oneDNN picks), threads through OpenMP;
+//   OpenBLAS cblas_sgemm (M > 1) / cblas_sgemv (M = 1), fp32, threads through openblas_set_num_threads.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+
+namespace svla::bench {
+
+// Y[M][N] = A[M][K] · Wᵀ with W given as [N][K] (one output channel per row, as svla stores it).
+class OnednnS8Matmul {
+public:
+    // copies: independent reordered weight copies to rotate through (weights not in cache).
+    OnednnS8Matmul(int m, int k, int n, const int8_t* w_nk, const int8_t* a_mk, int copies);
+    ~OnednnS8Matmul();
+    void run(int copy);  // one product with weight copy `copy`
+    static void set_threads(int threads);
+    size_t weight_bytes() const;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+class OpenblasSgemm {
+public:
+    OpenblasSgemm(int m, int k, int n, const float* w_nk, const float* a_mk, int copies);
+    ~OpenblasSgemm();
+    void run(int copy);
+    static void set_threads(int threads);
+    size_t weight_bytes() const;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace svla::bench
