@@ -192,6 +192,18 @@ void attention_v(float* out, const float* q, const float* k, const float* v, int
     attention_gqa_v<V>(out, q, 1, k, v, n_pos, head_dim, kv_stride, scale, scores);
 }
 
+// One output of matmul: the same single chain of vector partial sums (k in steps of kW, the tail
+// zero-filled) and the same final hsum as every column of matmul_tile_v, so an output's bits do not
+// depend on whether its column fell into a tile or a remainder, i.e. on the range [n0, n1).
+template <class V>
+inline float dot_chain_v(const float* a, const float* b, int n) {
+    using R = typename V::R;
+    constexpr int W = V::kW;
+    R s = V::zero();
+    for (int i = 0; i < n; i += W) s = n - i >= W ? V::fmadd(V::load(a + i), V::load(b + i), s) : V::fmadd(V::loadn(a + i, n - i), V::loadn(b + i, n - i), s);
+    return V::hsum(s);
+}
+
 // y[i][j] = x_i · w_j: tiles of MX rows of x × 4 rows of w, vector partial sums along k.
 template <class V, int MX>
 inline void matmul_tile_v(float* y, int ldy, const float* x, const float* w, int k, int j) {
@@ -223,14 +235,14 @@ void matmul_v(float* y, int ldy, const float* x, const float* w, int m, int k, i
         int j = n0;
         for (; j + 4 <= n1; j += 4) matmul_tile_v<V, 3>(yi, ldy, xi, w, k, j);
         for (; j < n1; j++)
-            for (int r = 0; r < 3; r++) yi[static_cast<size_t>(r) * ldy + j] = dot_v<V>(xi + static_cast<size_t>(r) * k, w + static_cast<size_t>(j) * k, k);
+            for (int r = 0; r < 3; r++) yi[static_cast<size_t>(r) * ldy + j] = dot_chain_v<V>(xi + static_cast<size_t>(r) * k, w + static_cast<size_t>(j) * k, k);
     }
     for (; i < m; i++) {
         const float* xi = x + static_cast<size_t>(i) * k;
         float* yi = y + static_cast<size_t>(i) * ldy;
         int j = n0;
         for (; j + 4 <= n1; j += 4) matmul_tile_v<V, 1>(yi, ldy, xi, w, k, j);
-        for (; j < n1; j++) yi[j] = dot_v<V>(xi, w + static_cast<size_t>(j) * k, k);
+        for (; j < n1; j++) yi[j] = dot_chain_v<V>(xi, w + static_cast<size_t>(j) * k, k);
     }
 }
 

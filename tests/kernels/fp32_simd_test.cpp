@@ -145,6 +145,19 @@ TEST_P(Fp32Variants, MatmulOnAColumnRange) {
             }
 }
 
+// The thread pool and the decoder's output mask compute column ranges separately: every output
+// must have the same bits whichever range it is computed in.
+TEST_P(Fp32Variants, MatmulOutputsDoNotDependOnTheColumnRange) {
+    const int k = 173, n = 41;
+    for (int m : {1, 2, 5}) {
+        auto x = randn(static_cast<size_t>(m) * k, rng), w = randn(static_cast<size_t>(n) * k, rng);
+        std::vector<float> whole(static_cast<size_t>(m) * n), parts(whole.size());
+        t().matmul_f32(whole.data(), n, x.data(), w.data(), m, k, 0, n);
+        for (int n0 = 0; n0 < n; n0 += 3) t().matmul_f32(parts.data(), n, x.data(), w.data(), m, k, n0, std::min(n, n0 + 3));
+        EXPECT_EQ(whole, parts) << "m" << m;
+    }
+}
+
 std::string isa_param_name(const ::testing::TestParamInfo<Isa>& info) { return isa_name(info.param); }
 INSTANTIATE_TEST_SUITE_P(AllSimd, Fp32Variants, ::testing::ValuesIn(simd_isas()), isa_param_name);
 GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(Fp32Variants);
