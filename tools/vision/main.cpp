@@ -23,7 +23,7 @@
 #include "runtime/image/frame_preprocessor.h"
 #include "runtime/model_image.h"
 #include "runtime/vq/vq_encoder.h"
-#include "tools/vision/worker_pool.h"
+#include "tools/vision/pool_parallel.h"
 
 namespace svla::tools::vision {
 
@@ -178,11 +178,12 @@ int cmd_encode(Args& a) {
     const runtime::vq::ModelImageTensors tensors(*image, "vq.");
     auto weights = runtime::vq::bind_vq_encoder_weights(*config, tensors);
     if (!weights.ok()) return fail(weights.status());
-    WorkerPool pool(threads);
+    auto pool = runtime::ThreadPool::create(threads < 1 ? 1 : threads);
+    if (!pool.ok()) return fail(pool.status());
     runtime::vq::VqEncoderOptions eo;
     eo.width = fc.width;
     eo.height = fc.height;
-    eo.parallel = pool.parallel();
+    eo.parallel = parallel_over(pool->get());
     eo.int8_convs = int8;
     auto encoder = runtime::vq::VqEncoder::create(*config, *weights, eo);
     if (!encoder.ok()) return fail(encoder.status());
