@@ -91,27 +91,54 @@ int real_groups(const Int8Shape& s) { return s.group == 0 ? 1 : (s.k + s.group -
 
 }  // namespace
 
-Status quantize_weights(const float* w, const Int8Shape& shape, int8_t* q, float* scale, Int8Weights* out) {
-    std::memset(q, 0, shape.q_bytes);
-    std::memset(scale, 0, shape.scale_count * sizeof(float));
+size_t panel_q_bytes(const Int8Shape& shape) { return static_cast<size_t>(shape.k_pad) * kernels::kInt8PanelCols; }
+size_t panel_scale_count(const Int8Shape& shape) {
+    return static_cast<size_t>(kernels::kInt8PanelCols) * kernels::int8_groups(shape.k_pad, shape.group);
+}
+
+// Within one panel: byte of (channel c, input k) and float of (channel c, group g).
+namespace {
+size_t in_panel(int c, int k) {
+    return static_cast<size_t>(k / kernels::kInt8StepK) * kernels::kInt8StepBytes + c * kernels::kInt8StepK + k % kernels::kInt8StepK;
+}
+size_t scale_in_panel(const Int8Shape& s, int c, int g) {
+    return s.group == 0 ? static_cast<size_t>(c) : static_cast<size_t>(g) * kernels::kInt8PanelCols + c;
+}
+}  // namespace
+
+Status quantize_panel(const float* rows, int n_rows, const Int8Shape& shape, int row0, int8_t* q_panel, float* scale_panel) {
+    std::memset(q_panel, 0, panel_q_bytes(shape));
+    std::memset(scale_panel, 0, panel_scale_count(shape) * sizeof(float));
     const int gk = shape.group == 0 ? shape.k : shape.group;
-    for (int j = 0; j < shape.n; j++) {
-        const float* row = w + static_cast<size_t>(j) * shape.k;
+    for (int c = 0; c < n_rows; c++) {
+        const float* row = rows + static_cast<size_t>(c) * shape.k;
         for (int g = 0; g < real_groups(shape); g++) {
             const int k0 = g * gk, k1 = k0 + gk < shape.k ? k0 + gk : shape.k;
             float amax = 0.0f;
             for (int k = k0; k < k1; k++) {
                 if (!std::isfinite(row[k]))
-                    return Error::make(ErrorCode::kCorrupt, "weight [%d][%d] is %f: cannot quantise", j, k, static_cast<double>(row[k]));
+                    return Error::make(ErrorCode::kCorrupt, "weight [%d][%d] is %f: cannot quantise", row0 + c, k,
+                                       static_cast<double>(row[k]));
                 amax = std::fmax(amax, std::fabs(row[k]));
             }
             const float inv = amax > 0.0f ? 127.0f / amax : 0.0f;
-            scale[scale_index(shape, j, g)] = amax / 127.0f;
+            scale_panel[scale_in_panel(shape, c, g)] = amax / 127.0f;
             for (int k = k0; k < k1; k++) {
                 const float v = std::fmin(std::fmax(row[k] * inv, -127.0f), 127.0f);
-                q[pack_index(shape, j, k)] = static_cast<int8_t>(std::nearbyint(v));
+                q_panel[in_panel(c, k)] = static_cast<int8_t>(std::nearbyint(v));
             }
         }
+    }
+    return {};
+}
+
+Status quantize_weights(const float* w, const Int8Shape& shape, int8_t* q, float* scale, Int8Weights* out) {
+    const int panels = kernels::int8_n_pad(shape.n) / kernels::kInt8PanelCols;
+    for (int p = 0; p < panels; p++) {
+        const int row0 = p * kernels::kInt8PanelCols;
+        const int n_rows = shape.n - row0 < kernels::kInt8PanelCols ? shape.n - row0 : kernels::kInt8PanelCols;
+        SVLA_TRY(quantize_panel(w + static_cast<size_t>(row0) * shape.k, n_rows, shape, row0, q + p * panel_q_bytes(shape),
+                                scale + p * panel_scale_count(shape)));
     }
     *out = view(shape, q, scale);
     return {};
@@ -165,29 +192,43 @@ float fp16_to_fp32(uint16_t h) {
     return f;
 }
 
-Status import_q8_0(const BlockQ8_0* blocks, size_t n_blocks, const Int8Shape& shape, int8_t* q, float* scale, Int8Weights* out) {
+Status pack_q8_0_panel(const BlockQ8_0* blocks, int n_rows, const Int8Shape& shape, int row0, int8_t* q_panel,
+                       float* scale_panel) {
     if (shape.group != 32) return Error::make(ErrorCode::kInvalidArgument, "Q8_0 import needs group 32, not %d", shape.group);
     if (shape.k % 32 != 0) return Error::make(ErrorCode::kCorrupt, "Q8_0 tensor rows of %d values (not a multiple of 32)", shape.k);
-    const size_t per_row = static_cast<size_t>(shape.k) / 32;
-    if (n_blocks != per_row * shape.n)
-        return Error::make(ErrorCode::kCorrupt, "Q8_0 tensor %d×%d needs %zu blocks, has %zu", shape.n, shape.k,
-                           per_row * shape.n, n_blocks);
-    std::memset(q, 0, shape.q_bytes);
-    std::memset(scale, 0, shape.scale_count * sizeof(float));
-    for (int j = 0; j < shape.n; j++)
-        for (size_t b = 0; b < per_row; b++) {
-            const BlockQ8_0& blk = blocks[static_cast<size_t>(j) * per_row + b];
+    std::memset(q_panel, 0, panel_q_bytes(shape));
+    std::memset(scale_panel, 0, panel_scale_count(shape) * sizeof(float));
+    const int per_row = shape.k / 32;
+    for (int c = 0; c < n_rows; c++)
+        for (int b = 0; b < per_row; b++) {
+            const BlockQ8_0& blk = blocks[static_cast<size_t>(c) * per_row + b];
             const float d = fp16_to_fp32(blk.d);
-            if (!std::isfinite(d)) return Error::make(ErrorCode::kCorrupt, "Q8_0 block %zu of row %d has scale %f", b, j, static_cast<double>(d));
-            scale[scale_index(shape, j, static_cast<int>(b))] = d;
+            if (!std::isfinite(d))
+                return Error::make(ErrorCode::kCorrupt, "Q8_0 block %d of row %d has scale %f", b, row0 + c, static_cast<double>(d));
+            scale_panel[scale_in_panel(shape, c, b)] = d;
             for (int i = 0; i < 32; i++) {
                 if (blk.qs[i] == -128)
                     return Error::make(ErrorCode::kUnsupported,
-                                       "Q8_0 row %d block %zu holds -128: svla's int8 range is symmetric [-127, 127] "
-                                       "(ggml's own quantiser never writes -128)", j, b);
-                q[pack_index(shape, j, static_cast<int>(b) * 32 + i)] = blk.qs[i];
+                                       "Q8_0 row %d block %d holds -128: svla's int8 range is symmetric [-127, 127] "
+                                       "(ggml's own quantiser never writes -128)", row0 + c, b);
+                q_panel[in_panel(c, b * 32 + i)] = blk.qs[i];
             }
         }
+    return {};
+}
+
+Status import_q8_0(const BlockQ8_0* blocks, size_t n_blocks, const Int8Shape& shape, int8_t* q, float* scale, Int8Weights* out) {
+    const size_t per_row = static_cast<size_t>(shape.k) / 32;
+    if (shape.group == 32 && shape.k % 32 == 0 && n_blocks != per_row * shape.n)
+        return Error::make(ErrorCode::kCorrupt, "Q8_0 tensor %d×%d needs %zu blocks, has %zu", shape.n, shape.k,
+                           per_row * shape.n, n_blocks);
+    const int panels = kernels::int8_n_pad(shape.n) / kernels::kInt8PanelCols;
+    for (int p = 0; p < panels; p++) {
+        const int row0 = p * kernels::kInt8PanelCols;
+        const int n_rows = shape.n - row0 < kernels::kInt8PanelCols ? shape.n - row0 : kernels::kInt8PanelCols;
+        SVLA_TRY(pack_q8_0_panel(blocks + static_cast<size_t>(row0) * per_row, n_rows, shape, row0,
+                                 q + p * panel_q_bytes(shape), scale + p * panel_scale_count(shape)));
+    }
     *out = view(shape, q, scale);
     return {};
 }

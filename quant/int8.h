@@ -59,6 +59,18 @@ Status import_q8_0(const BlockQ8_0* blocks, size_t n_blocks, const Int8Shape& sh
 
 float fp16_to_fp32(uint16_t h);  // exact
 
+// The same, one panel (16 output channels) at a time, for converters that stream a matrix into a
+// file: rows holds up to 16 channels (n_rows) of shape.k fp32 values; q_panel receives
+// shape.k_pad · 16 bytes and scale_panel 16 · groups floats (the panel's slice of the packed arrays,
+// panel p at q + p · k_pad · 16 and scale + p · 16 · groups). quantize_weights is this over all panels.
+Status quantize_panel(const float* rows, int n_rows, const Int8Shape& shape, int row0, int8_t* q_panel, float* scale_panel);
+// Q8_0 rows (n_rows · k/32 blocks) into one panel, values and scales kept exactly.
+Status pack_q8_0_panel(const BlockQ8_0* blocks, int n_rows, const Int8Shape& shape, int row0, int8_t* q_panel,
+                       float* scale_panel);
+// Bytes of one packed panel and floats of its scales.
+size_t panel_q_bytes(const Int8Shape& shape);
+size_t panel_scale_count(const Int8Shape& shape);
+
 // w[j][k] ≈ scale · q as fp32, row-major [n][k] (for accuracy checks and tests).
 void dequantize_weights(const kernels::Int8Weights& w, float* out);
 

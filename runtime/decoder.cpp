@@ -14,6 +14,8 @@
 #include <cstring>
 #include <limits>
 
+#include "quant/int8.h"
+
 namespace svla::runtime {
 
 // ---------------------------------------------------------------------------------------------------
@@ -65,8 +67,15 @@ uint64_t scratch_floats_per_worker(int max_context, int64_t dequant_floats) {
 
 }  // namespace
 
+// int8: one quantised copy of each product input (attn_in, attn_out, ffn_in, gate), max_batch rows.
+static uint64_t int8_input_bytes(const LlamaConfig& c, int max_batch) {
+    uint64_t b = 0;
+    for (int k : {c.dim, c.q_dim(), c.dim, c.hidden_dim}) b += align64(quant::int8_rows_bytes(max_batch, k));
+    return b;
+}
+
 static Result<MemoryPlan> make_plan(const LlamaConfig& c, const DecoderOptions& o, uint64_t weights_bytes,
-                                    int64_t dequant_floats) {
+                                    int64_t dequant_floats, bool int8) {
     MemoryPlan p;
     p.max_context = o.max_context > 0 ? o.max_context : c.max_seq_len;
     if (p.max_context > kMaxSeqLen)
@@ -82,7 +91,8 @@ static Result<MemoryPlan> make_plan(const LlamaConfig& c, const DecoderOptions& 
     p.activation_bytes = plan_buffers(layout.requests, &p.activations);
     for (const BufferRequest& r : layout.requests) p.activation_unshared_bytes += r.bytes;
     p.scratch_bytes = scratch_floats_per_worker(p.max_context, dequant_floats) * sizeof(float) * p.workers;
-    p.arena_bytes = align64(p.kv_cache_bytes) + align64(p.activation_bytes) + align64(p.scratch_bytes);
+    p.int8_activation_bytes = int8 ? int8_input_bytes(c, p.max_batch) : 0;
+    p.arena_bytes = align64(p.kv_cache_bytes) + align64(p.activation_bytes) + align64(p.scratch_bytes) + p.int8_activation_bytes;
     return p;
 }
 
@@ -107,6 +117,7 @@ std::string MemoryPlan::describe(const std::vector<Arena::Region>* used) const {
                   format_bytes(activation_unshared_bytes).c_str());
     add("activations", activation_bytes, note, 1);
     add("scratch", scratch_bytes, "attention scores and dequantised weight rows, per worker", 2);
+    if (int8_activation_bytes) add("int8_activations", int8_activation_bytes, "product inputs quantised per row, for int8 weights", 3);
     add("arena total", arena_bytes, "reserved once at start-up", -1);
     out += "  activation buffers (offset, size, live steps):\n";
     for (const PlannedBuffer& b : activations) {
@@ -166,6 +177,12 @@ Status Decoder::bind_weights(const ModelImage& img) {
     return {};
 }
 
+static bool has_int8_weights(const ModelImage& img) {
+    for (const TensorView& t : img.tensors())
+        if (t.spec.packing == Packing::kInt8Panel16x4) return true;
+    return false;
+}
+
 static int64_t dequant_floats_needed(const ModelImage& img) {
     int64_t most = 0;
     for (const TensorView& t : img.tensors())
@@ -175,7 +192,7 @@ static int64_t dequant_floats_needed(const ModelImage& img) {
 
 Result<MemoryPlan> Decoder::plan(const ModelImage& image, const DecoderOptions& options) {
     SVLA_ASSIGN_OR_RETURN(LlamaConfig c, LlamaConfig::from_image(image));
-    return make_plan(c, options, image.tensor_bytes(), dequant_floats_needed(image));
+    return make_plan(c, options, image.tensor_bytes(), dequant_floats_needed(image), has_int8_weights(image));
 }
 
 Status Decoder::reserve_memory() {
@@ -187,6 +204,21 @@ Status Decoder::reserve_memory() {
     SVLA_ASSIGN_OR_RETURN(Arena::Carved kv, arena_.carve("kv_cache", plan_.kv_cache_bytes));
     SVLA_ASSIGN_OR_RETURN(Arena::Carved act, arena_.carve("activations", plan_.activation_bytes));
     SVLA_ASSIGN_OR_RETURN(Arena::Carved scratch, arena_.carve("scratch", plan_.scratch_bytes));
+    if (int8_) {
+        SVLA_ASSIGN_OR_RETURN(Arena::Carved q8, arena_.carve("int8_activations", plan_.int8_activation_bytes));
+        int8_region_ = q8.region;
+        uint8_t* at = q8.ptr;
+        auto bind = [&](int k, kernels::Int8Rows* rows) -> Status {
+            const uint64_t bytes = align64(quant::int8_rows_bytes(plan_.max_batch, k));
+            SVLA_ASSIGN_OR_RETURN(*rows, quant::bind_int8_rows(at, bytes, plan_.max_batch, k));
+            at += bytes;
+            return {};
+        };
+        SVLA_TRY(bind(config_.dim, &q8_.attn_in));
+        SVLA_TRY(bind(config_.q_dim(), &q8_.attn_out));
+        SVLA_TRY(bind(config_.dim, &q8_.ffn_in));
+        SVLA_TRY(bind(config_.hidden_dim, &q8_.gate));
+    }
     kv_region_ = kv.region;
     act_region_ = act.region;
     scratch_region_ = scratch.region;
@@ -211,7 +243,8 @@ Result<Decoder> Decoder::create(const ModelImage& image, const DecoderOptions& o
     d.options_ = options;
     SVLA_TRY(d.bind_weights(image));
     d.dequant_floats_needed_ = dequant_floats_needed(image);
-    SVLA_ASSIGN_OR_RETURN(d.plan_, make_plan(d.config_, options, image.tensor_bytes(), d.dequant_floats_needed_));
+    d.int8_ = has_int8_weights(image);
+    SVLA_ASSIGN_OR_RETURN(d.plan_, make_plan(d.config_, options, image.tensor_bytes(), d.dequant_floats_needed_, d.int8_));
     SVLA_TRY(d.reserve_memory());
     d.linear_.parallel = options.parallel;
     return d;
@@ -290,25 +323,29 @@ Status Decoder::forward(const int32_t* tokens, int m, bool want_logits) {
         for (int t = 0; t < m; t++)
             k.rmsnorm_f32(a.attn_in + static_cast<size_t>(t) * dim, a.x + static_cast<size_t>(t) * dim, L.attn_norm->f32(), dim,
                           c.norm_eps);
-        linear(a.q, qd, a.attn_in, m, *L.wq, 0, qd, linear_);
-        linear(k_rows, kvd, a.attn_in, m, *L.wk, 0, kvd, linear_);
-        linear(v_rows, kvd, a.attn_in, m, *L.wv, 0, kvd, linear_);
+        LinearInput attn_in{a.attn_in, m, q8(&q8_.attn_in)};  // quantised once for q, k and v
+        linear(a.q, qd, attn_in, *L.wq, 0, qd, linear_);
+        linear(k_rows, kvd, attn_in, *L.wk, 0, kvd, linear_);
+        linear(v_rows, kvd, attn_in, *L.wv, 0, kvd, linear_);
         for (int t = 0; t < m; t++) {
             const float* cs = a.rope + static_cast<size_t>(t) * hd;
             k.rope_f32(a.q + static_cast<size_t>(t) * qd, c.n_heads, hd, cs, cs + half, c.rope_layout);
             k.rope_f32(k_rows + static_cast<size_t>(t) * kvd, c.n_kv_heads, hd, cs, cs + half, c.rope_layout);
         }
         attention(l, m);
-        linear(a.attn_proj, dim, a.attn_out, m, *L.wo, 0, dim, linear_);
+        LinearInput attn_out{a.attn_out, m, q8(&q8_.attn_out)};
+        linear(a.attn_proj, dim, attn_out, *L.wo, 0, dim, linear_);
         for (size_t i = 0; i < static_cast<size_t>(m) * dim; i++) a.x[i] += a.attn_proj[i];
 
         for (int t = 0; t < m; t++)
             k.rmsnorm_f32(a.ffn_in + static_cast<size_t>(t) * dim, a.x + static_cast<size_t>(t) * dim, L.ffn_norm->f32(), dim,
                           c.norm_eps);
-        linear(a.gate, hidden, a.ffn_in, m, *L.gate, 0, hidden, linear_);
-        linear(a.up, hidden, a.ffn_in, m, *L.up, 0, hidden, linear_);
+        LinearInput ffn_in{a.ffn_in, m, q8(&q8_.ffn_in)};  // quantised once for gate and up
+        linear(a.gate, hidden, ffn_in, *L.gate, 0, hidden, linear_);
+        linear(a.up, hidden, ffn_in, *L.up, 0, hidden, linear_);
         k.silu_mul_f32(a.gate, a.gate, a.up, m * hidden);
-        linear(a.ffn_out, dim, a.gate, m, *L.down, 0, dim, linear_);
+        LinearInput gated{a.gate, m, q8(&q8_.gate)};
+        linear(a.ffn_out, dim, gated, *L.down, 0, dim, linear_);
         for (size_t i = 0; i < static_cast<size_t>(m) * dim; i++) a.x[i] += a.ffn_out[i];
     }
     pos_ += m;
@@ -358,12 +395,13 @@ void Decoder::attention(int layer, int m) {
 
 void Decoder::output_head() {
     const int vocab = config_.vocab_size;
+    LinearInput in{act_.final_in, 1, q8(&q8_.attn_in)};  // attn_in's rows are free after the layers
     if (!output_mask_) {
-        linear(act_.logits, vocab, act_.final_in, 1, *output_, 0, vocab, linear_);
+        linear(act_.logits, vocab, in, *output_, 0, vocab, linear_);
         return;
     }
     for (const TokenRange& r : output_mask_->ranges())
-        linear(act_.logits, vocab, act_.final_in, 1, *output_, r.begin, r.end, linear_);
+        linear(act_.logits, vocab, in, *output_, r.begin, r.end, linear_);
     output_mask_->apply(act_.logits);
 }
 
@@ -379,6 +417,7 @@ std::string Decoder::memory_report() const {
     const uint64_t rows = static_cast<uint64_t>(linear_.scratch_floats_per_worker) * sizeof(float) -
                           align64(static_cast<uint64_t>(plan_.max_context) * sizeof(float));
     used[static_cast<size_t>(scratch_region_)].used = pos_ > 0 ? (scores + rows) * static_cast<uint64_t>(linear_.parallel.workers) : 0;
+    if (int8_region_ >= 0) used[static_cast<size_t>(int8_region_)].used = largest_batch_ > 0 ? int8_input_bytes(config_, largest_batch_) : 0;
     return plan_.describe(&used);
 }
 

@@ -43,6 +43,7 @@ struct MemoryPlan {
     uint64_t activation_bytes = 0;           // the planned region
     uint64_t activation_unshared_bytes = 0;  // the sum of all activation buffers (without the plan)
     uint64_t scratch_bytes = 0;              // per-worker attention scores and dequantised weight rows
+    uint64_t int8_activation_bytes = 0;      // activation rows quantised for int8 weights (0 without any)
     uint64_t arena_bytes = 0;                // what the arena must hold (regions, each 64-aligned)
 
     // A table of the plan; with `used`, a column of what has been used so far.
@@ -95,6 +96,7 @@ private:
     Status forward(const int32_t* tokens, int m, bool want_logits);
     void attention(int layer, int m);
     void output_head();
+    kernels::Int8Rows* q8(kernels::Int8Rows* rows) { return int8_ ? rows : nullptr; }
 
     LlamaConfig config_;
     DecoderOptions options_;
@@ -108,6 +110,14 @@ private:
     LinearContext linear_;
     const TokenMask* output_mask_ = nullptr;
     int64_t dequant_floats_needed_ = 0;
+    // int8 weights: the normalised inputs of the products, quantised once per row and shared by
+    // every matrix that reads them (q/k/v, gate/up), in the arena's int8_activations region.
+    struct Int8Inputs {
+        kernels::Int8Rows attn_in, attn_out, ffn_in, gate;
+    };
+    bool int8_ = false;
+    Int8Inputs q8_{};
+    int int8_region_ = -1;
     int pos_ = 0;
     int largest_batch_ = 0;
 };

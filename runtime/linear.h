@@ -42,4 +42,18 @@ int64_t linear_scratch_floats(const TensorSpec& w);
 // rows of k = W.cols(), 0 ≤ n0 ≤ n1 ≤ W.rows(), fp32 data 4-byte aligned, scratch as above.
 void linear(float* y, int ldy, const float* x, int m, const TensorView& w, int n0, int n1, const LinearContext& ctx);
 
+// --- int8 (packing int8_panel16x4: the int8 GEMV/GEMM kernels) ----------------------------------
+// The input of a product, fp32 rows plus, for int8 weights, the same rows quantised per row
+// (kernels/int8.h). The quantisation runs once, on the first int8 weight that reads the rows, and
+// every later matrix reading them reuses it: q, k and v read one normalised row, gate and up another.
+struct LinearInput {
+    const float* x = nullptr;
+    int m = 0;
+    kernels::Int8Rows* int8 = nullptr;  // room for m rows of k (quant::bind_int8_rows); null: int8 weights
+                                         // take the reference path (dequantised rows, fp32 matmul)
+    bool quantized = false;             // int8 holds x already
+};
+// As above; int8 weights run the int8 kernels: m == 1 the GEMV (decode), m > 1 the GEMM (prefill).
+void linear(float* y, int ldy, LinearInput& in, const TensorView& w, int n0, int n1, const LinearContext& ctx);
+
 }  // namespace svla::runtime

@@ -3,6 +3,8 @@
 
 #include <cstring>
 
+#include "kernels/ref/int8_ref.h"
+
 namespace svla::runtime {
 
 const char* dtype_name(DType t) {
@@ -31,6 +33,7 @@ const char* scheme_name(QuantScheme s) {
 const char* packing_name(Packing p) {
     switch (p) {
         case Packing::kRowMajor: return "row_major";
+        case Packing::kInt8Panel16x4: return "int8_panel16x4";
         case Packing::kCount: break;
     }
     return "?";
@@ -68,6 +71,40 @@ size_t element_bytes(DType t) {
 }
 }  // namespace
 
+namespace {
+// --- kInt8Panel16x4 (the int8 kernels' packing) ---------------------------------------------------
+int packed_group(const TensorSpec& s) { return s.scheme == QuantScheme::kGroupSymmetric ? static_cast<int>(s.group_size) : 0; }
+
+Status validate_int8_packed(const TensorSpec& s, const char* what) {
+    if (s.dtype != DType::kI8 || s.shape.n_dims != 2)
+        return Error::make(ErrorCode::kCorrupt, "%s: packing int8_panel16x4 needs a 2-D i8 tensor, not %d-D %s", what,
+                           s.shape.n_dims, dtype_name(s.dtype));
+    if (s.scheme == QuantScheme::kPerRowSymmetric) {
+        if (s.group_size != 0) return Error::make(ErrorCode::kCorrupt, "%s: group size %u given for per-row scales", what, s.group_size);
+    } else if (s.scheme == QuantScheme::kGroupSymmetric) {
+        if (!kernels::int8_group_ok(static_cast<int>(s.group_size)) || s.group_size == 0)
+            return Error::make(ErrorCode::kUnsupported, "%s: int8 group size %u (32, 64 or 128)", what, s.group_size);
+    } else {
+        return Error::make(ErrorCode::kCorrupt, "%s: packing int8_panel16x4 needs scales (scheme %s)", what, scheme_name(s.scheme));
+    }
+    if (s.shape.dims[1] > 131072)
+        return Error::make(ErrorCode::kUnsupported, "%s: %lld inputs per channel (int8 sums need at most 131072)", what,
+                           static_cast<long long>(s.shape.dims[1]));
+    return {};
+}
+}  // namespace
+
+kernels::Int8Weights int8_weights(const TensorView& t) {
+    kernels::Int8Weights w;
+    w.q = reinterpret_cast<const int8_t*>(t.data);
+    w.scale = reinterpret_cast<const float*>(t.aux);
+    w.n = static_cast<int32_t>(t.spec.shape.dims[0]);
+    w.k = static_cast<int32_t>(t.spec.shape.dims[1]);
+    w.group = packed_group(t.spec);
+    w.k_pad = kernels::int8_k_pad(w.k, w.group);
+    return w;
+}
+
 Status validate_spec(const TensorSpec& s, const char* what) {
     if (uint8_t(s.dtype) >= uint8_t(DType::kCount))
         return Error::make(ErrorCode::kUnsupported, "%s: unknown dtype code %u", what, unsigned(s.dtype));
@@ -91,6 +128,7 @@ Status validate_spec(const TensorSpec& s, const char* what) {
         if (s.shape.dims[i] != 0)
             return Error::make(ErrorCode::kCorrupt, "%s: unused dimension %d is %lld, not 0", what, i,
                                static_cast<long long>(s.shape.dims[i]));
+    if (s.packing == Packing::kInt8Panel16x4) return validate_int8_packed(s, what);
     const bool int8 = s.dtype == DType::kI8;
     if (s.scheme != QuantScheme::kNone && !int8)
         return Error::make(ErrorCode::kCorrupt, "%s: scheme %s needs dtype i8, not %s", what, scheme_name(s.scheme),
@@ -110,12 +148,20 @@ Status validate_spec(const TensorSpec& s, const char* what) {
 }
 
 uint64_t tensor_data_size(const TensorSpec& s) {
+    if (s.packing == Packing::kInt8Panel16x4)
+        return static_cast<uint64_t>(kernels::int8_n_pad(static_cast<int>(s.shape.dims[0]))) *
+               kernels::int8_k_pad(static_cast<int>(s.shape.dims[1]), packed_group(s));
     const uint64_t n = static_cast<uint64_t>(s.shape.elements());
     if (s.dtype == DType::kQ8_0) return n / kQ8_0BlockSize * kQ8_0BlockBytes;
     return n * element_bytes(s.dtype);
 }
 
 uint64_t tensor_aux_size(const TensorSpec& s) {
+    if (s.packing == Packing::kInt8Panel16x4) {
+        const int g = packed_group(s);
+        return static_cast<uint64_t>(kernels::int8_n_pad(static_cast<int>(s.shape.dims[0]))) *
+               kernels::int8_groups(kernels::int8_k_pad(static_cast<int>(s.shape.dims[1]), g), g) * sizeof(float);
+    }
     const uint64_t rows = static_cast<uint64_t>(s.shape.rows());
     switch (s.scheme) {
         case QuantScheme::kPerRowSymmetric: return rows * sizeof(float);
@@ -188,6 +234,7 @@ uint16_t f32_to_bf16(float f) {
 }
 
 bool can_dequantize(const TensorSpec& s) {
+    if (s.packing == Packing::kInt8Panel16x4) return true;
     if (s.packing != Packing::kRowMajor) return false;
     switch (s.dtype) {
         case DType::kF32: case DType::kF16: case DType::kBF16: case DType::kQ8_0: case DType::kI8: return true;
@@ -197,6 +244,16 @@ bool can_dequantize(const TensorSpec& s) {
 
 void dequantize_rows(const TensorView& t, int64_t row0, int64_t n_rows, float* out) {
     const int64_t cols = t.cols();
+    if (t.spec.packing == Packing::kInt8Panel16x4) {  // an embedding row of a packed int8 table, say
+        const kernels::Int8Weights w = int8_weights(t);
+        const int gk = w.group == 0 ? w.k_pad : w.group;
+        for (int64_t r = 0; r < n_rows; r++) {
+            const int j = static_cast<int>(row0 + r);
+            for (int k = 0; k < w.k; k++)
+                out[r * cols + k] = kernels::ref::int8_scale_at(w, j, k / gk) * static_cast<float>(kernels::ref::int8_weight_at(w, j, k));
+        }
+        return;
+    }
     const int64_t n = n_rows * cols;
     const int64_t first = row0 * cols;
     switch (t.spec.dtype) {

@@ -11,6 +11,7 @@
 #include <string_view>
 
 #include "kernels/base/status.h"
+#include "kernels/int8.h"
 
 namespace svla::runtime {
 
@@ -38,6 +39,11 @@ enum class QuantScheme : uint8_t {
 // in tensor_data_size().
 enum class Packing : uint8_t {
     kRowMajor = 0,
+    // int8 for the int8 kernels (kernels/int8.h, "panel16x4"): dtype i8, scheme per_row_symmetric
+    // (per output channel) or group_symmetric with group 32/64/128 along the input; data =
+    // int8_n_pad(rows) · int8_k_pad(cols, group) bytes, aux = the scales in panel order. The last
+    // group may be partial (zero-padded), so group_size need not divide cols.
+    kInt8Panel16x4 = 1,
     kCount
 };
 
@@ -101,6 +107,9 @@ struct TensorView {
     int64_t cols() const { return spec.shape.last(); }
     const float* f32() const { return reinterpret_cast<const float*>(data); }
 };
+
+// The int8 kernels' view of a kInt8Panel16x4 tensor (the caller checked the spec).
+kernels::Int8Weights int8_weights(const TensorView& t);
 
 float f16_to_f32(uint16_t h);
 uint16_t f32_to_f16(float f);  // round to nearest even

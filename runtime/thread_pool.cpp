@@ -118,4 +118,26 @@ void ThreadPool::run(Task task, void* ctx) {
     busy_.store(false, std::memory_order_release);
 }
 
+ParallelFor ThreadPool::as_parallel_for() {
+    ParallelFor p;
+    p.pool = this;
+    p.workers = n_threads_;
+    p.run = [](void* pool, int n, int grain, ParallelFor::Task task, void* arg) {
+        struct Ctx {
+            int n, grain;
+            ParallelFor::Task task;
+            void* arg;
+        } ctx{n, grain, task, arg};
+        static_cast<ThreadPool*>(pool)->run(
+            [](void* c, int t, int threads) {
+                const Ctx& x = *static_cast<const Ctx*>(c);
+                int64_t b, e;
+                split_range(x.n, x.grain, t, threads, &b, &e);
+                if (b < e) x.task(x.arg, static_cast<int>(b), static_cast<int>(e), t);
+            },
+            &ctx);
+    };
+    return p;
+}
+
 }  // namespace svla::runtime

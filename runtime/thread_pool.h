@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "kernels/base/status.h"
+#include "runtime/parallel.h"
 
 namespace svla::runtime {
 
@@ -69,6 +70,10 @@ public:
             },
             &ctx);
     }
+
+    // This pool as the decoder's ParallelFor (runtime/parallel.h): thread t takes split_range(n,
+    // grain, t, size()) and is worker t.
+    ParallelFor as_parallel_for();
 
 private:
     explicit ThreadPool(int n_threads) : n_threads_(n_threads) {}

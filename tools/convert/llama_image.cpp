@@ -1,5 +1,7 @@
 #include "tools/convert/llama_image.h"
 
+#include "tools/convert/int8_convert.h"
+
 #include <cstring>
 #include <memory>
 
@@ -17,6 +19,8 @@ LlamaImageBuilder::LlamaImageBuilder(const LlamaConfig& config, const ConvertOpt
     : config_(config), options_(options) {
     config_.write_to(writer_);
     writer_.set_string(keys::kConverter, "svla-convert 1");
+    if (options_.int8_group >= 0)
+        writer_.set_string("quant.scheme", quant::scheme_name(*quant::scheme_for_group(options_.int8_group)));
 }
 
 namespace {
@@ -55,6 +59,13 @@ Status LlamaImageBuilder::add(LlamaTensor kind, int layer, const SourceTensor& s
                            src.source_name.c_str(), dtype_name(t));
     if (is_norm(kind) && t == DType::kQ8_0)
         return Error::make(ErrorCode::kUnsupported, "%s: a q8_0 norm weight cannot be represented", src.source_name.c_str());
+    if (options_.int8_group >= 0 && !is_norm(kind)) {  // --quant int8…
+        TensorView view;
+        view.spec = src.spec;
+        view.data = src.data;
+        view.size = src.size;
+        return add_int8_tensor(writer_, name, view, options_.int8_group);
+    }
     TensorSpec out = src.spec;
     if (is_norm(kind) || options_.weights_to_f32) out.dtype = DType::kF32;
     if (out.dtype == t) {

@@ -24,6 +24,10 @@ struct SourceTensor {
 
 struct ConvertOptions {
     bool weights_to_f32 = false;  // widen every matrix to f32 (faster reference path, 2-4× the size)
+    // svla-convert --quant int8|int8-gN: every matrix (embedding and head included) as int8 packed
+    // for the int8 kernels, with this group along the inputs (0: one scale per output channel).
+    // Q8_0 sources with group 32 keep their values and scales exactly. -1: keep the dtypes.
+    int int8_group = -1;
 };
 
 class LlamaImageBuilder {

@@ -1,10 +1,14 @@
 // svla-convert — builds a model image (.svm) from a llama2.c checkpoint, a GGUF file or a Hugging
 // Face folder. See docs/cli.md.
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 
 #include "runtime/model_image.h"
+#include "quant/int8.h"
 #include "tools/convert/convert.h"
+#include "tools/convert/int8_convert.h"
+#include "tools/convert/synthetic.h"
 
 namespace {
 void usage() {
@@ -12,12 +16,20 @@ void usage() {
                  "usage: svla-convert --llama2c FILE.bin --tokenizer TOK.bin -o OUT.svm\n"
                  "       svla-convert --gguf FILE.gguf -o OUT.svm\n"
                  "       svla-convert --hf DIR -o OUT.svm\n"
-                 "  options: --f32   widen every weight matrix to f32 (default: keep f32/f16/bf16/q8_0 as stored)\n");
+                 "       svla-convert --image IN.svm --quant SCHEME -o OUT.svm     (re-quantise an image)\n"
+                 "       svla-convert --synthetic PRESET [--seed N] -o OUT.svm   (random weights; presets: %s)\n"
+                 "  options: --f32   widen every weight matrix to f32 (default: keep f32/f16/bf16/q8_0 as stored)\n"
+                 "           --quant f32|int8|int8-g32|int8-g64|int8-g128\n"
+                 "                   int8: every matrix as int8 for the int8 kernels, one scale per output channel;\n"
+                 "                   int8-gN: one scale per N inputs of a channel (a GGUF Q8_0 source with int8-g32\n"
+                 "                   keeps its values and scales exactly); f32: as --f32. Synthetic default: int8\n",
+                 svla::tools::synthetic_preset_names());
 }
 }  // namespace
 
 int main(int argc, char** argv) {
-    std::string llama2c, tokenizer, gguf, hf, out;
+    std::string llama2c, tokenizer, gguf, hf, synthetic, image, out, quant;
+    uint64_t seed = 1;
     svla::tools::ConvertOptions options;
     for (int i = 1; i < argc; i++) {
         const std::string a = argv[i];
@@ -34,6 +46,10 @@ int main(int argc, char** argv) {
         else if (a == "--hf") hf = value();
         else if (a == "-o" || a == "--output") out = value();
         else if (a == "--f32") options.weights_to_f32 = true;
+        else if (a == "--quant") quant = value();
+        else if (a == "--synthetic") synthetic = value();
+        else if (a == "--image") image = value();
+        else if (a == "--seed") seed = std::strtoull(value().c_str(), nullptr, 10);
         else if (a == "-h" || a == "--help") { usage(); return 0; }
         else {
             std::fprintf(stderr, "svla-convert: unknown argument %s\n", a.c_str());
@@ -41,13 +57,44 @@ int main(int argc, char** argv) {
             return 2;
         }
     }
-    const int inputs = !llama2c.empty() + !gguf.empty() + !hf.empty();
+    const int inputs = !llama2c.empty() + !gguf.empty() + !hf.empty() + !synthetic.empty() + !image.empty();
     if (inputs != 1 || out.empty() || (!llama2c.empty() && tokenizer.empty())) {
         usage();
         return 2;
     }
+    svla::quant::Scheme scheme = synthetic.empty() ? svla::quant::Scheme::kF32 : svla::quant::Scheme::kInt8;
+    if (!quant.empty()) {
+        auto parsed = svla::quant::parse_scheme(quant.c_str());
+        if (!parsed.ok()) {
+            std::fprintf(stderr, "svla-convert: %s\n", parsed.message());
+            return 2;
+        }
+        scheme = *parsed;
+        if (scheme == svla::quant::Scheme::kF32) options.weights_to_f32 = true;
+        else options.int8_group = svla::quant::scheme_group(scheme);
+    }
     svla::Status s;
-    if (!llama2c.empty()) s = svla::tools::convert_llama2c(llama2c, tokenizer, out, options);
+    if (!image.empty()) {
+        if (options.int8_group < 0) {
+            std::fprintf(stderr, "svla-convert: --image needs --quant int8|int8-g32|int8-g64|int8-g128\n");
+            return 2;
+        }
+        auto src = svla::runtime::ModelImage::open(image);
+        if (!src.ok()) {
+            std::fprintf(stderr, "svla-convert: %s\n", src.message());
+            return 1;
+        }
+        svla::runtime::ModelImageWriter w;
+        s = svla::tools::requantize_image(*src, options.int8_group, &w);
+        if (s.ok()) s = w.write(out);
+    } else if (!synthetic.empty()) {
+        auto config = svla::tools::synthetic_preset(synthetic);
+        if (!config.ok()) {
+            std::fprintf(stderr, "svla-convert: %s\n", config.message());
+            return 2;
+        }
+        s = svla::tools::write_synthetic({synthetic, *config, scheme, seed, nullptr}, out);
+    } else if (!llama2c.empty()) s = svla::tools::convert_llama2c(llama2c, tokenizer, out, options);
     else if (!gguf.empty()) s = svla::tools::convert_gguf(gguf, out, options);
     else s = svla::tools::convert_hf(hf, out, options);
     if (!s.ok()) {

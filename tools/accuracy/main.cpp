@@ -1,0 +1,179 @@
+// svla-accuracy — each int8 scheme of a model against the model itself (fp32), on a prompt set.
+//
+//   svla-accuracy --model FP32.svm --prompts FILE [--steps N] [--schemes int8,int8-g32,...]
+//                 [--threads N] [--isa NAME] [--json OUT] [--show-text]
+//
+// Prompt file: one prompt per line; with a llama2.c tokenizer in the image a line is text (encoded
+// with BOS, as run.c does; an empty line is BOS alone), otherwise — or when it starts with "ids:" —
+// comma-separated token ids. Lines starting with '#' are comments. See tools/accuracy/accuracy.h for
+// what is measured.
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "kernels/kernels.h"
+#include "runtime/llama2c_tokenizer.h"
+#include "runtime/llama_config.h"
+#include "runtime/thread_pool.h"
+#include "tools/accuracy/accuracy.h"
+
+namespace {
+
+int usage() {
+    std::fprintf(stderr,
+                 "usage: svla-accuracy --model FILE.svm --prompts FILE [--steps N] [--schemes int8,int8-g32,int8-g64,int8-g128]\n"
+                 "                     [--threads N] [--isa NAME] [--json OUT] [--show-text]\n");
+    return 2;
+}
+
+svla::Result<std::vector<int32_t>> parse_ids(const std::string& s) {
+    std::vector<int32_t> ids;
+    std::stringstream in(s);
+    std::string item;
+    while (std::getline(in, item, ',')) {
+        char* end = nullptr;
+        const long v = std::strtol(item.c_str(), &end, 10);
+        if (end == item.c_str()) return svla::Error::make(svla::ErrorCode::kInvalidArgument, "'%s' is not a token id", item.c_str());
+        ids.push_back(static_cast<int32_t>(v));
+    }
+    return ids;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    using namespace svla;
+    std::string model, prompts_path, json_path, schemes = "int8,int8-g32,int8-g64,int8-g128", isa;
+    int threads = 1;
+    bool show_text = false;
+    tools::AccuracyOptions options;
+    for (int i = 1; i < argc; i++) {
+        const std::string a = argv[i];
+        auto value = [&]() -> std::string {
+            if (i + 1 >= argc) std::exit(usage());
+            return argv[++i];
+        };
+        if (a == "--model") model = value();
+        else if (a == "--prompts") prompts_path = value();
+        else if (a == "--steps") options.steps = std::atoi(value().c_str());
+        else if (a == "--schemes") schemes = value();
+        else if (a == "--threads") threads = std::atoi(value().c_str());
+        else if (a == "--isa") isa = value();
+        else if (a == "--json") json_path = value();
+        else if (a == "--show-text") show_text = true;
+        else return usage();
+    }
+    if (model.empty() || prompts_path.empty() || options.steps < 1) return usage();
+    if (!isa.empty()) {
+        if (Status s = kernels::select_isa(isa.c_str()); !s.ok()) {
+            std::fprintf(stderr, "svla-accuracy: %s\n", s.message());
+            return 2;
+        }
+    }
+    options.schemes.clear();
+    {
+        std::stringstream in(schemes);
+        std::string name;
+        while (std::getline(in, name, ',')) {
+            auto s = quant::parse_scheme(name.c_str());
+            if (!s.ok()) {
+                std::fprintf(stderr, "svla-accuracy: %s\n", s.message());
+                return 2;
+            }
+            options.schemes.push_back(*s);
+        }
+    }
+    auto image = runtime::ModelImage::open(model);
+    if (!image.ok()) {
+        std::fprintf(stderr, "svla-accuracy: %s\n", image.message());
+        return 1;
+    }
+    std::unique_ptr<runtime::Llama2cTokenizer> tok;
+    if (image->find_meta(runtime::keys::kTokenizerKind)) {
+        auto t = runtime::Llama2cTokenizer::from_image(*image);
+        if (t.ok()) tok = std::make_unique<runtime::Llama2cTokenizer>(std::move(*t));
+    }
+    std::ifstream pf(prompts_path);
+    if (!pf) {
+        std::fprintf(stderr, "svla-accuracy: cannot read %s\n", prompts_path.c_str());
+        return 1;
+    }
+    std::vector<std::string> texts;
+    std::vector<std::vector<int32_t>> prompts;
+    for (std::string line; std::getline(pf, line);) {
+        if (!line.empty() && line[0] == '#') continue;
+        std::vector<int32_t> ids;
+        if (line.rfind("ids:", 0) == 0 || !tok) {
+            auto p = parse_ids(line.rfind("ids:", 0) == 0 ? line.substr(4) : line);
+            if (!p.ok()) {
+                std::fprintf(stderr, "svla-accuracy: %s: %s\n", prompts_path.c_str(), p.message());
+                return 1;
+            }
+            ids = *p;
+        } else if (Status s = tok->encode(line, true, false, &ids); !s.ok()) {
+            std::fprintf(stderr, "svla-accuracy: %s\n", s.message());
+            return 1;
+        }
+        texts.push_back(line);
+        prompts.push_back(ids);
+    }
+    auto pool = runtime::ThreadPool::create(threads);
+    if (!pool.ok()) {
+        std::fprintf(stderr, "svla-accuracy: %s\n", pool.message());
+        return 2;
+    }
+    options.parallel = (*pool)->as_parallel_for();
+    auto report = tools::measure_accuracy(*image, prompts, options);
+    if (!report.ok()) {
+        std::fprintf(stderr, "svla-accuracy: %s\n", report.message());
+        return 1;
+    }
+    auto detok = [&](const std::vector<int32_t>& ids, int prev) {
+        std::string s;
+        if (!tok) return s;
+        for (int32_t id : ids) {
+            s += std::string(tok->decode(prev, id));
+            prev = id;
+        }
+        return s;
+    };
+    std::printf("%s: %zu prompts × %d greedy steps, kernels %s\n", model.c_str(), prompts.size(), options.steps,
+                kernels::isa_name(kernels::active().isa));
+    std::printf("%-10s %10s %8s %12s %12s %12s %12s %14s %10s\n", "scheme", "bytes", "top-1", "max|dlogit|", "mean|dlogit|",
+                "mean KL", "max KL", "free-run same", "min prefix");
+    nlohmann::json out = {{"model", model}, {"prompts", prompts.size()}, {"steps", options.steps},
+                          {"isa", kernels::isa_name(kernels::active().isa)}, {"schemes", nlohmann::json::array()}};
+    for (const tools::SchemeAccuracy& s : report->schemes) {
+        const double same = static_cast<double>(s.free_identical) / static_cast<double>(s.free_tokens);
+        std::printf("%-10s %10llu %7.2f%% %12.4f %12.5f %12.3e %12.3e %13.1f%% %10d\n", quant::scheme_name(s.scheme),
+                    static_cast<unsigned long long>(s.image_bytes), 100 * s.logits.top1_agreement(), s.logits.max_abs_error,
+                    s.logits.mean_abs_error(), s.logits.mean_kl(), s.logits.max_kl, 100 * same, s.shortest_common_prefix);
+        nlohmann::json j = {{"scheme", quant::scheme_name(s.scheme)}, {"image_bytes", s.image_bytes},
+                            {"positions", s.logits.positions}, {"top1_agreement", s.logits.top1_agreement()},
+                            {"max_abs_logit_error", s.logits.max_abs_error}, {"mean_abs_logit_error", s.logits.mean_abs_error()},
+                            {"mean_kl", s.logits.mean_kl()}, {"max_kl", s.logits.max_kl},
+                            {"free_run_identical_share", same}, {"shortest_common_prefix", s.shortest_common_prefix}};
+        out["schemes"].push_back(j);
+    }
+    if (show_text)
+        for (size_t i = 0; i < prompts.size(); i++) {
+            const int last = prompts[i].back();
+            std::printf("\n[%zu] %s\n  f32      : %s\n", i, texts[i].c_str(), detok(report->reference[i], last).c_str());
+            for (const tools::SchemeAccuracy& s : report->schemes)
+                std::printf("  %-9s: %s\n", quant::scheme_name(s.scheme), detok(s.generated[i], last).c_str());
+        }
+    if (!json_path.empty()) {
+        std::ofstream f(json_path);
+        f << out.dump(2) << "\n";
+        if (!f) {
+            std::fprintf(stderr, "svla-accuracy: cannot write %s\n", json_path.c_str());
+            return 1;
+        }
+    }
+    return 0;
+}
