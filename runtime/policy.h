@@ -1,0 +1,193 @@
+// svla runtime — the StructVLA policy step: camera frames and the instruction in, the next action chunk out.
+//
+//   auto policy = Policy::create("libero.svm", "put the bowl on the plate", {});
+//   PolicyFrame views[2] = {PolicyFrame::jpeg(front, front_size), PolicyFrame::jpeg(wrist, wrist_size)};
+//   Result<PolicyStep> s = policy->step({views, 2});
+//   // s->actions: K × 7 doubles in robot units; s->timing: per stage; s->generated: the LM ids
+//   policy->reset();                                         // a new episode of the same task
+//   policy->set_instruction("open the drawer");              // a new task (allocates: not a step)
+//
+// One step is exactly what StructVLA's eval wrappers compute (wm-planner/structvla @ 119b0b10 :
+// reference/RoboVLMs/eval/{libero/model_wrapper_emu.py, simpler/model_wrapper.py}; docs/policy.md):
+//   1. each view's frame: JPEG decode → Pillow bicubic resize to the view's size → [−1, 1] → Emu3 VQ codes;
+//   2. the prompt: BOS + instruction, then for each observation of the history window (oldest first)
+//      its image blocks (primary, then wrist; `boi "1*H*W" img <H·W codes> eof eoi`) and `boa`, and
+//      after every observation but the newest the tokens generated for it (ending in `eoa`);
+//   3. greedy decoding over exactly the FAST ids of the model's tokenizer and `eoa`, stopping at `eoa`;
+//   4. FAST decode (runtime/fast), un-normalisation with q01/q99, the gripper rule of the profile.
+// Everything the model needs — vocabulary layout, views and sizes, history length, chunk shape, the
+// tokenizer files and norm stats — comes from the model image (docs/model-image.md, "policy.*").
+//
+// Where svla differs from the reference, it refuses instead of guessing (docs/policy.md):
+//   - generation that reaches max_new_tokens without `eoa` is an error (the reference drops the last
+//     real token and decodes the rest);
+//   - a sequence FAST cannot decode (invalid UTF-8, unknown ids, too few/many coefficients) is an
+//     error (the reference gives a zero chunk or a huge action); LengthPolicy::kRelaxed restores the
+//     reference's pad/truncate;
+//   - the decoded chunk is clipped to [−1, 1] before un-normalisation, so no arm action leaves
+//     [q01, q99] (the count of clipped values is reported); relaxed mode does not clip, as the reference;
+//   - the logits mask admits the V FAST ids and `eoa`, not the reference's V + 1 ids.
+// A failed step leaves the history as it was before the step: the caller may retry or reset.
+//
+// Memory: create() maps the image, plans and reserves everything (decoder arena with the KV cache,
+// VQ arenas, frame buffers, the history ring buffers, the prompt); step() makes no heap allocation.
+// The KV cache is reused across steps wherever the new prompt extends what is cached (the instruction
+// always; the whole previous step while the history window fills); PolicyOptions::reuse_kv_cache =
+// false re-prefills everything each step and gives the same ids and chunks.
+//
+// Threading: a Policy is used by one thread at a time (the executive's policy worker).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <string_view>
+
+#include "kernels/base/status.h"
+#include "runtime/fast/fast_decoder.h"
+#include "runtime/image/rgb_image.h"
+#include "runtime/parallel.h"
+
+namespace svla::runtime {
+
+inline constexpr int kPolicyMaxViews = 4;
+
+// How the next token is chosen among the allowed ones.
+enum class PolicyDecoding : uint8_t {
+    // StructVLA's: greedy over the FAST ids ∪ {eoa}, stop at eoa.
+    kReference,
+    // svla extension, not the reference: greedy over the tokens that keep the FAST bytes valid UTF-8,
+    // the code-point count ≤ K·D and every coefficient in range, with eoa forced exactly at K·D. Every
+    // step then decodes; for demos of randomly initialised models (which carry no skill).
+    kGrammar,
+};
+const char* policy_decoding_name(PolicyDecoding d);
+
+struct PolicyOptions {
+    int history = 0;                 // observations in the window; 0: the image's policy.history (StructVLA: 4)
+    int max_new_tokens = 0;          // 0: the image's policy.max_new_tokens (StructVLA LIBERO 80, Bridge 100)
+    int max_instruction_tokens = 256;  // the KV cache is planned for instructions up to this long
+    PolicyDecoding decoding = PolicyDecoding::kReference;
+    // kStrict: exactly K·D coefficients or an error, and the chunk clipped to [−1, 1] before
+    // un-normalising. kRelaxed: the reference's pad/truncate, no clipping.
+    fast::LengthPolicy lengths = fast::LengthPolicy::kStrict;
+    bool reuse_kv_cache = true;      // false: re-prefill the whole prompt every step (same results)
+    int prefill_batch = 64;          // prompt tokens per prefill GEMM
+    uint64_t decoder_memory_budget = 0;  // 0: exactly the decoder's plan
+    int max_frame_width = 1920;      // largest camera frame accepted, per view
+    int max_frame_height = 1200;
+    ParallelFor parallel;            // decoder and VQ work split (runtime/thread_pool.h); default: inline
+};
+
+// One view's camera frame: JPEG bytes, or a packed RGB image. Borrowed for the duration of step().
+struct PolicyFrame {
+    const uint8_t* jpeg_data = nullptr;
+    size_t jpeg_size = 0;
+    image::RgbView rgb{};  // used when jpeg_data is null
+
+    static PolicyFrame jpeg(const uint8_t* data, size_t size) { return {data, size, {}}; }
+    static PolicyFrame raw(image::RgbView view) { return {nullptr, 0, view}; }
+};
+
+struct PolicyObservation {
+    const PolicyFrame* views = nullptr;  // in the model's view order (policy.view_names)
+    int n_views = 0;
+    const float* proprio = nullptr;      // StructVLA uses none (policy.proprio_dim = 0): must be empty then
+    int n_proprio = 0;
+};
+
+// Wall time of one step by stage, in milliseconds (summed over views where there are several).
+struct PolicyTimings {
+    double jpeg_decode_ms = 0;
+    double resize_ms = 0;       // resize and pixel normalisation
+    double vq_encode_ms = 0;
+    double prompt_ms = 0;       // building the prompt ids and finding the cached prefix
+    double prefill_ms = 0;
+    double decode_ms = 0;       // generating the action tokens
+    double fast_decode_ms = 0;  // FAST decode, clip, un-normalise, gripper
+    double total_ms = 0;
+};
+
+// What a step produced. The spans point into the Policy and stay valid until its next step(),
+// reset() or set_instruction().
+struct PolicyStep {
+    uint64_t step_index = 0;             // 0 for the first step of an episode
+    int horizon = 0;                     // K
+    int action_dim = 0;                  // D (7)
+    std::span<const double> actions;     // K·D, row-major (t outer), robot units: un-normalised, gripper rule applied
+    std::span<const double> normalised;  // K·D as FAST decoded them, before clipping and un-normalising
+    std::span<const int32_t> generated;  // the LM ids generated, ending with eoa
+    int clipped_values = 0;              // values of `normalised` outside [−1, 1] that were clipped
+    int prompt_tokens = 0;               // the prompt's length
+    int prefilled_tokens = 0;            // prompt tokens computed this step (the rest came from the KV cache)
+    PolicyTimings timing;
+};
+
+// Why a step failed (the Error says where, with ids and positions).
+enum class PolicyFault : uint8_t {
+    kNone = 0,
+    kBadObservation,    // wrong number of views, proprioception the model does not take
+    kBadFrame,          // a frame that does not decode or has the wrong size
+    kContextFull,       // the prompt plus generation would not fit the planned KV cache
+    kNoEndOfAction,     // max_new_tokens generated without eoa
+    kUndecodableChunk,  // FAST refused the tokens (fast_fault() says why)
+    kInternal,
+};
+const char* policy_fault_name(PolicyFault f);
+
+// The model image's policy description (policy.*, fast.*, vocab.* keys), for tools and the executive.
+struct PolicyInfo {
+    std::string profile;             // "libero", "bridge", ...
+    int n_views = 0;
+    std::string view_names[kPolicyMaxViews];
+    int view_width[kPolicyMaxViews] = {};   // pixels into the VQ encoder
+    int view_height[kPolicyMaxViews] = {};
+    int history = 0;                 // the window the policy runs with
+    int horizon = 0, action_dim = 0;
+    int max_new_tokens = 0;
+    int proprio_dim = 0;
+    int fast_vocab_size = 0;
+    bool synthetic = false;          // random weights: no skill at all
+    std::string source;              // general.source
+};
+
+class Policy {
+public:
+    // Loads the model image, plans and reserves all memory, tokenizes the instruction and prefills it.
+    static Result<std::unique_ptr<Policy>> create(const std::string& model_path, std::string_view instruction,
+                                                  const PolicyOptions& options = {});
+    ~Policy();
+    Policy(const Policy&) = delete;
+    Policy& operator=(const Policy&) = delete;
+
+    // One policy step. No heap allocation. On failure the history is as it was before the call.
+    Result<PolicyStep> step(const PolicyObservation& observation);
+
+    // A new episode of the same task: clears the observation and action history (the instruction
+    // stays cached). No heap allocation.
+    void reset();
+    // A new task: tokenizes the instruction (allocates: call it between episodes, not per step) and
+    // resets the history.
+    Status set_instruction(std::string_view instruction);
+
+    const PolicyInfo& info() const;
+    const PolicyOptions& options() const;
+    // Why the last step failed; kNone after a successful one.
+    PolicyFault last_fault() const;
+    fast::DecodeFault fast_fault() const;  // for kUndecodableChunk
+    // The exact prompt ids of the last step (also after a failed one, once built).
+    std::span<const int32_t> last_prompt() const;
+    std::span<const int32_t> instruction_ids() const;  // BOS + instruction
+    // Memory: the decoder's plan and use, the VQ arenas, the policy's own buffers.
+    std::string memory_report() const;
+
+    struct Impl;
+
+private:
+    explicit Policy(std::unique_ptr<Impl> impl);
+    std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace svla::runtime
