@@ -49,10 +49,11 @@
 #include "runtime/fast/fast_decoder.h"
 #include "runtime/image/rgb_image.h"
 #include "runtime/parallel.h"
+#include "runtime/policy_config.h"
 
 namespace svla::runtime {
 
-inline constexpr int kPolicyMaxViews = 4;
+inline constexpr int kPolicyMaxViews = kPolicyConfigMaxViews;
 
 // How the next token is chosen among the allowed ones.
 enum class PolicyDecoding : uint8_t {
@@ -92,7 +93,7 @@ struct PolicyFrame {
 };
 
 struct PolicyObservation {
-    const PolicyFrame* views = nullptr;  // in the model's view order (policy.view_names)
+    const PolicyFrame* views = nullptr;  // in the model's view order (config().view_names)
     int n_views = 0;
     const float* proprio = nullptr;      // StructVLA uses none (policy.proprio_dim = 0): must be empty then
     int n_proprio = 0;
@@ -137,22 +138,6 @@ enum class PolicyFault : uint8_t {
 };
 const char* policy_fault_name(PolicyFault f);
 
-// The model image's policy description (policy.*, fast.*, vocab.* keys), for tools and the executive.
-struct PolicyInfo {
-    std::string profile;             // "libero", "bridge", ...
-    int n_views = 0;
-    std::string view_names[kPolicyMaxViews];
-    int view_width[kPolicyMaxViews] = {};   // pixels into the VQ encoder
-    int view_height[kPolicyMaxViews] = {};
-    int history = 0;                 // the window the policy runs with
-    int horizon = 0, action_dim = 0;
-    int max_new_tokens = 0;
-    int proprio_dim = 0;
-    int fast_vocab_size = 0;
-    bool synthetic = false;          // random weights: no skill at all
-    std::string source;              // general.source
-};
-
 class Policy {
 public:
     // Loads the model image, plans and reserves all memory, tokenizes the instruction and prefills it.
@@ -165,6 +150,11 @@ public:
     // One policy step. No heap allocation. On failure the history is as it was before the call.
     Result<PolicyStep> step(const PolicyObservation& observation);
 
+    // The second half of a step on given LM ids (ending with eoa): FAST decode, clip, un-normalise,
+    // gripper — for checks and for replaying logged generations. The history is not touched (the
+    // Bridge gripper run counter is). `generated` must outlive the result.
+    Result<PolicyStep> decode_tokens(std::span<const int32_t> generated);
+
     // A new episode of the same task: clears the observation and action history (the instruction
     // stays cached). No heap allocation.
     void reset();
@@ -172,7 +162,8 @@ public:
     // resets the history.
     Status set_instruction(std::string_view instruction);
 
-    const PolicyInfo& info() const;
+    // What the model image says (views, sizes, history, chunk shape, gripper rule, synthetic or not).
+    const PolicyConfig& config() const;
     const PolicyOptions& options() const;
     // Why the last step failed; kNone after a successful one.
     PolicyFault last_fault() const;
@@ -180,6 +171,8 @@ public:
     // The exact prompt ids of the last step (also after a failed one, once built).
     std::span<const int32_t> last_prompt() const;
     std::span<const int32_t> instruction_ids() const;  // BOS + instruction
+    // The VQ codes of view `view` in the last step's observation (code_height × code_width, row-major).
+    std::span<const int32_t> last_codes(int view) const;
     // Memory: the decoder's plan and use, the VQ arenas, the policy's own buffers.
     std::string memory_report() const;
 

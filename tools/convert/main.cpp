@@ -8,6 +8,7 @@
 #include "quant/int8.h"
 #include "tools/convert/convert.h"
 #include "tools/convert/int8_convert.h"
+#include "tools/convert/policy_convert.h"
 #include "tools/convert/synthetic.h"
 #include "tools/convert/vq_convert.h"
 
@@ -19,18 +20,24 @@ void usage() {
                  "       svla-convert --hf DIR -o OUT.svm\n"
                  "       svla-convert --vq DIR -o OUT.svm     (Emu3-VisionTokenizer: VQ encoder, quant_conv, codebook)\n"
                  "       svla-convert --image IN.svm --quant SCHEME -o OUT.svm     (re-quantise an image)\n"
-                 "       svla-convert --synthetic PRESET [--seed N] -o OUT.svm   (random weights; presets: %s)\n"
+                 "       svla-convert --synthetic PRESET [--seed N] [--data DIR] -o OUT.svm   (random weights; presets: %s,\n"
+                 "                   and policy presets %s with the real vocabulary, tokenizers from DIR (tests/data))\n"
                  "  options: --f32   widen every weight matrix to f32 (default: keep f32/f16/bf16/q8_0 as stored)\n"
                  "           --quant f32|int8|int8-g32|int8-g64|int8-g128\n"
                  "                   int8: every matrix as int8 for the int8 kernels, one scale per output channel;\n"
                  "                   int8-gN: one scale per N inputs of a channel (a GGUF Q8_0 source with int8-g32\n"
                  "                   keeps its values and scales exactly); f32: as --f32. Synthetic default: int8\n",
-                 svla::tools::synthetic_preset_names());
+                 svla::tools::synthetic_preset_names(), svla::tools::policy_preset_names());
+}
+// The bundled tokenizers and norm stats: $SVLA_ROOT/tests/data when set, else ./tests/data.
+std::string default_data_dir() {
+    const char* root = std::getenv("SVLA_ROOT");
+    return std::string(root && *root ? root : ".") + "/tests/data";
 }
 }  // namespace
 
 int main(int argc, char** argv) {
-    std::string llama2c, tokenizer, gguf, hf, vq, synthetic, image, out, quant;
+    std::string llama2c, tokenizer, gguf, hf, vq, synthetic, image, out, quant, data_dir = default_data_dir();
     uint64_t seed = 1;
     svla::tools::ConvertOptions options;
     for (int i = 1; i < argc; i++) {
@@ -53,6 +60,7 @@ int main(int argc, char** argv) {
         else if (a == "--synthetic") synthetic = value();
         else if (a == "--image") image = value();
         else if (a == "--seed") seed = std::strtoull(value().c_str(), nullptr, 10);
+        else if (a == "--data") data_dir = value();
         else if (a == "-h" || a == "--help") { usage(); return 0; }
         else {
             std::fprintf(stderr, "svla-convert: unknown argument %s\n", a.c_str());
@@ -91,6 +99,8 @@ int main(int argc, char** argv) {
         svla::runtime::ModelImageWriter w;
         s = svla::tools::requantize_image(*src, options.int8_group, &w);
         if (s.ok()) s = w.write(out);
+    } else if (svla::tools::is_policy_preset(synthetic)) {
+        s = svla::tools::write_policy_synthetic(synthetic, scheme, seed, data_dir, out);
     } else if (!synthetic.empty()) {
         auto config = svla::tools::synthetic_preset(synthetic);
         if (!config.ok()) {

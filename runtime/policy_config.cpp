@@ -1,0 +1,130 @@
+// Reading and writing the policy.* keys (see policy_config.h).
+#include "runtime/policy_config.h"
+
+#include <vector>
+
+#include "runtime/llama_config.h"
+#include "runtime/model_image.h"
+
+namespace svla::runtime {
+
+const char* gripper_rule_name(fast::GripperRule r) {
+    switch (r) {
+        case fast::GripperRule::kNone: return "none";
+        case fast::GripperRule::kSign: return "sign";
+        case fast::GripperRule::kBridgeLateClose: return "bridge_late_close";
+    }
+    return "?";
+}
+
+Result<fast::GripperRule> parse_gripper_rule(std::string_view name) {
+    for (fast::GripperRule r : {fast::GripperRule::kNone, fast::GripperRule::kSign, fast::GripperRule::kBridgeLateClose})
+        if (name == gripper_rule_name(r)) return r;
+    return Error::make(ErrorCode::kCorrupt, "%s is '%.*s', not none, sign or bridge_late_close", keys::kPolicyGripper,
+                       static_cast<int>(name.size()), name.data());
+}
+
+Status PolicyConfig::validate() const {
+    if (kind != kPolicyKindStructVla)
+        return Error::make(ErrorCode::kUnsupported, "%s is '%s'; svla runs '%s'", keys::kPolicyKind, kind.c_str(), kPolicyKindStructVla);
+    if (n_views < 1 || n_views > kPolicyConfigMaxViews)
+        return Error::make(ErrorCode::kCorrupt, "%s has %d views; 1..%d are supported", keys::kPolicyViewNames, n_views,
+                           kPolicyConfigMaxViews);
+    for (int v = 0; v < n_views; v++) {
+        if (view_names[v].empty()) return Error::make(ErrorCode::kCorrupt, "%s: view %d has no name", keys::kPolicyViewNames, v);
+        if (view_width[v] < 8 || view_height[v] < 8 || view_width[v] > kPolicyMaxImageSide || view_height[v] > kPolicyMaxImageSide)
+            return Error::make(ErrorCode::kCorrupt, "view %d (%s) is %d×%d pixels; 8..%d per side", v, view_names[v].c_str(),
+                               view_width[v], view_height[v], kPolicyMaxImageSide);
+    }
+    struct Field { const char* key; int value, lo, hi; };
+    const Field fields[] = {{keys::kPolicyHistory, history, 1, kPolicyMaxHistory},
+                            {keys::kPolicyHorizon, horizon, 1, 1024},
+                            {keys::kPolicyActionDim, action_dim, 1, 64},
+                            {keys::kPolicyMaxNewTokens, max_new_tokens, 1, kPolicyMaxNewTokensLimit}};
+    for (const Field& f : fields)
+        if (f.value < f.lo || f.value > f.hi)
+            return Error::make(ErrorCode::kCorrupt, "%s = %d is outside %d..%d", f.key, f.value, f.lo, f.hi);
+    if (proprio_dim != 0)
+        return Error::make(ErrorCode::kUnsupported, "%s = %d; StructVLA's policy takes no proprioception and svla has no prompt "
+                           "layout for it", keys::kPolicyProprioDim, proprio_dim);
+    if (int64_t{horizon} * action_dim > fast::kMaxChunkValues)
+        return Error::make(ErrorCode::kCorrupt, "a %d×%d chunk is larger than %u values", horizon, action_dim, fast::kMaxChunkValues);
+    if (norm_stats_key.empty()) return Error::make(ErrorCode::kCorrupt, "%s is empty", keys::kNormStatsKey);
+    return {};
+}
+
+namespace {
+Status read_positive(const ModelImage& img, const char* key, int* out) {
+    SVLA_ASSIGN_OR_RETURN(uint32_t v, img.get_u32(key));
+    if (v > 1u << 20) return Error::make(ErrorCode::kCorrupt, "%s = %u is absurd", key, v);
+    *out = static_cast<int>(v);
+    return {};
+}
+}  // namespace
+
+Result<PolicyConfig> PolicyConfig::from_image(const ModelImage& img) {
+    PolicyConfig c;
+    SVLA_ASSIGN_OR_RETURN(std::string_view kind, img.get_string(keys::kPolicyKind));
+    c.kind = std::string(kind);
+    if (img.has(keys::kPolicyProfile)) {
+        SVLA_ASSIGN_OR_RETURN(std::string_view p, img.get_string(keys::kPolicyProfile));
+        c.profile = std::string(p);
+    }
+    SVLA_ASSIGN_OR_RETURN(const MetaEntry* names, img.get_array(keys::kPolicyViewNames, MetaType::kString));
+    SVLA_ASSIGN_OR_RETURN(const MetaEntry* widths, img.get_array(keys::kPolicyViewWidth, MetaType::kI32));
+    SVLA_ASSIGN_OR_RETURN(const MetaEntry* heights, img.get_array(keys::kPolicyViewHeight, MetaType::kI32));
+    if (names->count < 1 || names->count > kPolicyConfigMaxViews || widths->count != names->count || heights->count != names->count)
+        return Error::make(ErrorCode::kCorrupt, "%s, %s and %s have %llu, %llu and %llu entries; they must agree, 1..%d",
+                           keys::kPolicyViewNames, keys::kPolicyViewWidth, keys::kPolicyViewHeight,
+                           static_cast<unsigned long long>(names->count), static_cast<unsigned long long>(widths->count),
+                           static_cast<unsigned long long>(heights->count), kPolicyConfigMaxViews);
+    c.n_views = static_cast<int>(names->count);
+    const std::vector<std::string_view> view_names = names->strings();
+    for (int v = 0; v < c.n_views; v++) {
+        c.view_names[v] = std::string(view_names[v]);
+        c.view_width[v] = widths->i32_at(v);
+        c.view_height[v] = heights->i32_at(v);
+    }
+    SVLA_TRY(read_positive(img, keys::kPolicyHistory, &c.history));
+    SVLA_TRY(read_positive(img, keys::kPolicyHorizon, &c.horizon));
+    SVLA_TRY(read_positive(img, keys::kPolicyActionDim, &c.action_dim));
+    SVLA_TRY(read_positive(img, keys::kPolicyMaxNewTokens, &c.max_new_tokens));
+    SVLA_TRY(read_positive(img, keys::kPolicyProprioDim, &c.proprio_dim));
+    SVLA_ASSIGN_OR_RETURN(std::string_view gripper, img.get_string(keys::kPolicyGripper));
+    SVLA_ASSIGN_OR_RETURN(c.gripper, parse_gripper_rule(gripper));
+    if (c.gripper == fast::GripperRule::kBridgeLateClose) {
+        SVLA_ASSIGN_OR_RETURN(c.late_close_steps, img.get_u32(keys::kPolicyLateClose));
+    }
+    SVLA_ASSIGN_OR_RETURN(std::string_view stats_key, img.get_string(keys::kNormStatsKey));
+    c.norm_stats_key = std::string(stats_key);
+    if (img.has(keys::kPolicySynthetic)) {
+        SVLA_ASSIGN_OR_RETURN(c.synthetic, img.get_bool(keys::kPolicySynthetic));
+    }
+    if (img.has(keys::kSource)) {
+        SVLA_ASSIGN_OR_RETURN(std::string_view s, img.get_string(keys::kSource));
+        c.source = std::string(s);
+    }
+    SVLA_TRY(c.validate());
+    return c;
+}
+
+void PolicyConfig::write_to(ModelImageWriter& w) const {
+    w.set_string(keys::kPolicyKind, kind);
+    if (!profile.empty()) w.set_string(keys::kPolicyProfile, profile);
+    std::vector<std::string> names(view_names, view_names + n_views);
+    w.set_string_array(keys::kPolicyViewNames, names);
+    w.set_i32_array(keys::kPolicyViewWidth, std::vector<int32_t>(view_width, view_width + n_views));
+    w.set_i32_array(keys::kPolicyViewHeight, std::vector<int32_t>(view_height, view_height + n_views));
+    w.set_u32(keys::kPolicyHistory, static_cast<uint32_t>(history));
+    w.set_u32(keys::kPolicyHorizon, static_cast<uint32_t>(horizon));
+    w.set_u32(keys::kPolicyActionDim, static_cast<uint32_t>(action_dim));
+    w.set_u32(keys::kPolicyMaxNewTokens, static_cast<uint32_t>(max_new_tokens));
+    w.set_u32(keys::kPolicyProprioDim, static_cast<uint32_t>(proprio_dim));
+    w.set_string(keys::kPolicyGripper, gripper_rule_name(gripper));
+    if (gripper == fast::GripperRule::kBridgeLateClose) w.set_u32(keys::kPolicyLateClose, late_close_steps);
+    w.set_string(keys::kNormStatsKey, norm_stats_key);
+    w.set_bool(keys::kPolicySynthetic, synthetic);
+    w.set_string(keys::kTokenizerKind, kTokenizerEmu3Tiktoken);
+}
+
+}  // namespace svla::runtime

@@ -1,0 +1,256 @@
+// The policy parts of a model image (see policy_convert.h).
+#include "tools/convert/policy_convert.h"
+
+#include <cmath>
+#include <cstring>
+#include <vector>
+
+#include "runtime/fast/action_postprocess.h"
+#include "runtime/fast/fast_tokenizer.h"
+#include "runtime/llama_config.h"
+#include "runtime/text/emu3_vocab.h"
+#include "runtime/text/qwen_tokenizer.h"
+#include "runtime/vocab.h"
+#include "runtime/vq/vq_weights.h"
+#include "tools/convert/mapped_file.h"
+#include "tools/convert/synthetic.h"
+
+namespace svla::tools {
+
+using namespace svla::runtime;
+
+const char* policy_profile_names() { return "libero, bridge"; }
+
+Result<PolicyProfile> policy_profile(std::string_view name) {
+    PolicyProfile p;
+    PolicyConfig& c = p.config;
+    c.profile = std::string(name);
+    c.history = 4;  // StructVLA's eval wrappers: window_size = 4
+    c.action_dim = 7;
+    if (name == "libero") {
+        // libero/model_wrapper_emu.py: agentview and wrist, each PIL-resized to 200×200; K 10;
+        // max_new_tokens 80; gripper +1 if > 0 else −1; pretrain/fast (FAST+).
+        c.n_views = 2;
+        c.view_names[0] = "agentview";
+        c.view_names[1] = "wrist";
+        c.view_width[0] = c.view_height[0] = c.view_width[1] = c.view_height[1] = 200;
+        c.horizon = 10;
+        c.max_new_tokens = 80;
+        c.gripper = fast::GripperRule::kSign;
+        c.norm_stats_key = "libero";
+        p.fast_tokenizer = "fast";
+        p.norm_stats = "libero.json";
+    } else if (name == "bridge") {
+        // simpler/model_wrapper.py (widowx_bridge): one view at 256×256; K 5; max_new_tokens 100;
+        // transform_action with late_close_gripper = 1; pretrain/fast_bridge_t5_s50.
+        c.n_views = 1;
+        c.view_names[0] = "primary";
+        c.view_width[0] = c.view_height[0] = 256;
+        c.horizon = 5;
+        c.max_new_tokens = 100;
+        c.gripper = fast::GripperRule::kBridgeLateClose;
+        c.late_close_steps = fast::kStructVlaBridgeLateClose;
+        c.norm_stats_key = "bridge_robot";
+        p.fast_tokenizer = "fast_bridge_t5_s50";
+        p.norm_stats = "bridge.json";
+    } else {
+        return Error::make(ErrorCode::kNotFound, "no policy profile '%.*s' (%s)", static_cast<int>(name.size()), name.data(),
+                           policy_profile_names());
+    }
+    return p;
+}
+
+PolicyAssets PolicyAssets::bundled(const std::string& data_dir, const PolicyProfile& profile) {
+    PolicyAssets a;
+    a.tiktoken = data_dir + "/qwen_tiktoken/qwen.tiktoken";
+    a.fast_dir = data_dir + "/fast_tokenizers/" + profile.fast_tokenizer;
+    a.norm_stats = data_dir + "/fast_tokenizers/norm_stats/" + profile.norm_stats;
+    return a;
+}
+
+Status add_policy_parts(ModelImageWriter& w, const PolicyConfig& config, const PolicyAssets& assets) {
+    SVLA_TRY(config.validate());
+    SVLA_ASSIGN_OR_RETURN(std::string ranks, read_text_file(assets.tiktoken));
+    SVLA_ASSIGN_OR_RETURN(std::string tokenizer_json, read_text_file(assets.fast_dir + "/tokenizer.json"));
+    SVLA_ASSIGN_OR_RETURN(std::string processor_json, read_text_file(assets.fast_dir + "/processor_config.json"));
+    SVLA_ASSIGN_OR_RETURN(std::string stats_json, read_text_file(assets.norm_stats));
+    // What the policy will load at start-up must load now.
+    {
+        auto text = text::QwenTokenizer::load_emu3(ranks);
+        if (!text.ok()) return text.error().with_context("%s", assets.tiktoken.c_str());
+    }
+    auto fast_tok = fast::FastTokenizer::load(tokenizer_json, processor_json);
+    if (!fast_tok.ok()) return fast_tok.error().with_context("%s", assets.fast_dir.c_str());
+    auto bounds = fast::parse_norm_stats(stats_json, config.norm_stats_key);
+    if (!bounds.ok()) return bounds.error().with_context("%s", assets.norm_stats.c_str());
+    if (bounds->q01.size() != static_cast<size_t>(config.action_dim))
+        return Error::make(ErrorCode::kCorrupt, "%s: '%s' has %zu dimensions; the policy's actions have %d", assets.norm_stats.c_str(),
+                           config.norm_stats_key.c_str(), bounds->q01.size(), config.action_dim);
+
+    const VocabLayout vocab = VocabLayout::emu3(fast_tok->vocab_size());
+    SVLA_TRY(vocab.validate());
+    vocab.write_to(w);
+    config.write_to(w);
+    SVLA_TRY(w.add_blob(kTiktokenBlob, ranks.data(), ranks.size()));
+    SVLA_TRY(w.add_blob(kFastTokenizerBlob, tokenizer_json.data(), tokenizer_json.size()));
+    SVLA_TRY(w.add_blob(kFastProcessorBlob, processor_json.data(), processor_json.size()));
+    SVLA_TRY(w.add_blob(kNormStatsBlob, stats_json.data(), stats_json.size()));
+    return {};
+}
+
+namespace {
+
+// splitmix64 (as the LM's synthetic writer): each value depends only on (seed, tensor, index).
+uint64_t mix(uint64_t x) {
+    x += 0x9E3779B97F4A7C15ull;
+    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+    return x ^ (x >> 31);
+}
+float uniform(uint64_t r) { return static_cast<float>(r >> 40) / 16777216.0f * 2.0f - 1.0f; }  // [−1, 1)
+
+bool ends_with(const std::string& s, std::string_view suffix) {
+    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+enum class VqInit { kOnes, kZeros, kUniform, kNormal };
+
+}  // namespace
+
+Status add_random_vq(ModelImageWriter& w, const vq::VqConfig& config, uint64_t seed) {
+    SVLA_TRY(config.validate());
+    config.write_metadata(w);
+    uint64_t index = 0;
+    for (const vq::VqTensorInfo& t : vq::vq_encoder_tensors(config)) {
+        const bool norm = t.name.find("norm") != std::string::npos && t.shape.size() == 1;
+        VqInit init = VqInit::kUniform;
+        float bound = 0;
+        if (t.name == "quantize.embedding.weight") init = VqInit::kNormal;
+        else if (norm && ends_with(t.name, "running_var")) init = VqInit::kOnes;
+        else if (norm && (ends_with(t.name, "running_mean") || ends_with(t.name, ".bias"))) init = VqInit::kZeros;
+        else if (norm) init = VqInit::kOnes;  // GroupNorm / BatchNorm weight
+        else if (t.shape.size() == 1) init = VqInit::kZeros;  // a convolution's bias
+        else {
+            // He-uniform, U(±√(6 / fan_in)): keeps the signal's scale through the convolutions, so the
+            // latent follows the image and the codes vary with it. (PyTorch's default, U(±1/√fan_in),
+            // shrinks it by about 3× per layer: after the 2-D and temporal stacks every position of a
+            // random model lands on the same code.)
+            int64_t fan_in = 1;
+            for (size_t d = 1; d < t.shape.size(); d++) fan_in *= t.shape[d];
+            bound = std::sqrt(6.0f / static_cast<float>(fan_in));
+        }
+        TensorSpec spec;
+        spec.dtype = DType::kF32;
+        spec.shape.n_dims = static_cast<int>(t.shape.size());
+        for (size_t d = 0; d < t.shape.size(); d++) spec.shape.dims[d] = t.shape[d];
+        const uint64_t key = mix(seed ^ 0x5651u) ^ mix(++index);
+        SVLA_TRY(w.add_tensor("vq." + t.name, spec, [init, bound, key](uint8_t* dst, uint64_t bytes) -> Status {
+            float* f = reinterpret_cast<float*>(dst);
+            const uint64_t n = bytes / sizeof(float);
+            for (uint64_t i = 0; i < n; i++) {
+                const uint64_t r = mix(key + i);
+                switch (init) {
+                    case VqInit::kOnes: f[i] = 1.0f; break;
+                    case VqInit::kZeros: f[i] = 0.0f; break;
+                    case VqInit::kUniform: f[i] = bound * uniform(r); break;
+                    case VqInit::kNormal: {
+                        // Irwin–Hall of four uniforms, scaled to unit variance.
+                        float u = 0;
+                        for (int b = 0; b < 4; b++) u += static_cast<float>((r >> (16 * b)) & 0xFFFF) / 65535.0f;
+                        f[i] = (u - 2.0f) / 0.57735f;
+                        break;
+                    }
+                }
+            }
+            return {};
+        }));
+    }
+    return {};
+}
+
+namespace {
+
+struct PolicyPreset {
+    const char* name;
+    const char* profile;
+    bool full_size;
+};
+constexpr PolicyPreset kPresets[] = {
+    {"libero-tiny", "libero", false},
+    {"bridge-tiny", "bridge", false},
+    {"libero-8b", "libero", true},
+    {"bridge-8b", "bridge", true},
+};
+
+const PolicyPreset* find_preset(std::string_view name) {
+    for (const PolicyPreset& p : kPresets)
+        if (name == p.name) return &p;
+    return nullptr;
+}
+
+// The small LM of the tiny presets: the Emu3 architecture and vocabulary (184 622 ids), 2 layers of
+// width 64 — small enough to build in seconds and step well under a second.
+LlamaConfig tiny_policy_lm() {
+    LlamaConfig c;
+    c.dim = 64;
+    c.hidden_dim = 176;
+    c.n_layers = 2;
+    c.n_heads = 4;
+    c.n_kv_heads = 2;
+    c.head_dim = 16;
+    c.vocab_size = static_cast<int>(text::emu3::kVocabSize);
+    c.max_seq_len = 8192;
+    c.norm_eps = 1e-5f;
+    c.rope_theta = 1e6f;
+    c.rope_layout = kernels::RopeLayout::kHalfSplit;
+    c.tied_embeddings = false;
+    return c;
+}
+
+// The small VQ of the tiny presets: Emu3's structure (4 levels, so codes are 1/8 of the pixels,
+// attention at the last level, the temporal stack) at width 32 with one res block per level.
+vq::VqConfig tiny_vq() {
+    vq::VqConfig c;
+    c.ch = 32;
+    c.n_levels = 4;
+    c.ch_mult[0] = 1;
+    c.ch_mult[1] = 1;
+    c.ch_mult[2] = 2;
+    c.ch_mult[3] = 2;
+    c.num_res_blocks = 1;
+    c.attn_levels = 1u << 3;
+    return c;
+}
+
+}  // namespace
+
+bool is_policy_preset(std::string_view name) { return find_preset(name) != nullptr; }
+const char* policy_preset_names() { return "libero-tiny, bridge-tiny, libero-8b, bridge-8b"; }
+
+Status write_policy_synthetic(std::string_view preset_name, quant::Scheme scheme, uint64_t seed, const std::string& data_dir,
+                              const std::string& out) {
+    const PolicyPreset* preset = find_preset(preset_name);
+    if (!preset)
+        return Error::make(ErrorCode::kNotFound, "no synthetic policy preset '%.*s' (%s)", static_cast<int>(preset_name.size()),
+                           preset_name.data(), policy_preset_names());
+    SVLA_ASSIGN_OR_RETURN(PolicyProfile profile, policy_profile(preset->profile));
+    profile.config.synthetic = true;
+    const PolicyAssets assets = PolicyAssets::bundled(data_dir, profile);
+    SyntheticModel m;
+    m.preset = preset->name;
+    m.scheme = scheme;
+    m.seed = seed;
+    if (preset->full_size) {
+        SVLA_ASSIGN_OR_RETURN(m.config, synthetic_preset("emu3-8b"));
+    } else {
+        m.config = tiny_policy_lm();
+    }
+    const vq::VqConfig vq_config = preset->full_size ? vq::VqConfig{} : tiny_vq();
+    m.extend = [&](ModelImageWriter& w) -> Status {
+        SVLA_TRY(add_policy_parts(w, profile.config, assets));
+        return add_random_vq(w, vq_config, seed);
+    };
+    return write_synthetic(m, out);
+}
+
+}  // namespace svla::tools

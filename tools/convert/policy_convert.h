@@ -1,0 +1,63 @@
+// svla tools — the policy parts of a model image: the vocabulary layout, the policy.* description,
+// the tokenizer files and norm stats as blobs, and the VQ encoder. Used by
+//
+//   svla-convert --hf DIR [--lora ADAPTER] --policy PROFILE --vq VQDIR --tiktoken FILE --fast DIR
+//                --norm-stats FILE -o OUT.svm             a real StructVLA checkpoint
+//   svla-convert --synthetic PRESET -o OUT.svm            random weights, real layout and tokenizers
+//
+// Profiles are StructVLA's eval settings (wm-planner/structvla @ 119b0b10 : reference/RoboVLMs/eval/
+// {libero/model_wrapper_emu.py, simpler/model_wrapper.py}; KEYSTEPS §2, MODEL-FORMATS §3.3):
+//   libero   agentview + wrist, 200×200 each, history 4, K 10, max_new_tokens 80, FAST+ (fast),
+//            gripper sign, norm stats "libero"
+//   bridge   one 256×256 view, history 4, K 5, max_new_tokens 100, fast_bridge_t5_s50, gripper
+//            bridge_late_close (late_close_gripper 1), norm stats "bridge_robot"
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+#include "kernels/base/status.h"
+#include "quant/int8.h"
+#include "runtime/model_image.h"
+#include "runtime/policy_config.h"
+#include "runtime/vq/vq_config.h"
+
+namespace svla::tools {
+
+struct PolicyProfile {
+    runtime::PolicyConfig config;
+    std::string fast_tokenizer;  // the folder name under fast_tokenizers/ ("fast", "fast_bridge_t5_s50")
+    std::string norm_stats;      // the file under fast_tokenizers/norm_stats/ ("libero.json", "bridge.json")
+};
+Result<PolicyProfile> policy_profile(std::string_view name);
+const char* policy_profile_names();  // "libero, bridge"
+
+// The files the policy parts are built from.
+struct PolicyAssets {
+    std::string tiktoken;       // Qwen/Emu3 ranks (emu3.tiktoken or qwen.tiktoken)
+    std::string fast_dir;       // tokenizer.json + processor_config.json
+    std::string norm_stats;     // norm_stats.json
+    // The bundled copies (tests/data) under a data folder, for the profile's tokenizer.
+    static PolicyAssets bundled(const std::string& data_dir, const PolicyProfile& profile);
+};
+
+// Adds the vocabulary layout (Emu3's, with the FAST tokenizer's size), the policy keys and the
+// tokenizer and norm-stats blobs. Checks what the policy will check at start-up (the files parse, the
+// norm stats hold the profile's key with action_dim values), so a bad input fails here, not on the robot.
+Status add_policy_parts(runtime::ModelImageWriter& w, const runtime::PolicyConfig& config, const PolicyAssets& assets);
+
+// A randomly initialised VQ encoder of this configuration ("vq.*" keys and tensors): He-uniform
+// convolutions with zero biases (so the latent follows the image and the codes vary with it), norms
+// at identity, a standard-normal codebook; from a counter-based generator keyed on the seed.
+Status add_random_vq(runtime::ModelImageWriter& w, const runtime::vq::VqConfig& config, uint64_t seed);
+
+// Synthetic policy presets: "libero-tiny", "bridge-tiny" (a small LM and VQ encoder, for tests and
+// the demo) and "libero-8b", "bridge-8b" (Emu3-8B's LM and the full Emu3 VQ encoder, random).
+bool is_policy_preset(std::string_view name);
+const char* policy_preset_names();
+// Writes the preset to `out`; `data_dir` holds the bundled tokenizers (tests/data).
+Status write_policy_synthetic(std::string_view preset, quant::Scheme scheme, uint64_t seed, const std::string& data_dir,
+                              const std::string& out);
+
+}  // namespace svla::tools

@@ -1,0 +1,250 @@
+// svla-policy — one StructVLA policy step from the command line: camera JPEGs and an instruction in,
+// the action chunk out as JSON (docs/policy.md, docs/cli.md).
+//
+//   svla-policy --model M.svm --instruction TEXT --front a.jpg [--wrist b.jpg] [--history DIR]
+//               [--dump-tokens] [--grammar] [--relaxed] [--no-kv-reuse] [--threads N]
+//               [--max-new-tokens N] [--history-length L] [--memory]
+//
+// --history DIR steps through earlier observations first, oldest first: DIR/front/*.jpg and
+// DIR/wrist/*.jpg (sorted by name, equally many), or for a one-view model the JPEGs in DIR itself.
+// Every step is printed; the last is the one for --front/--wrist.
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "runtime/policy.h"
+#include "runtime/thread_pool.h"
+
+namespace {
+
+using svla::runtime::Policy;
+using svla::runtime::PolicyFrame;
+using nlohmann::json;
+
+void usage() {
+    std::fprintf(stderr,
+                 "usage: svla-policy --model M.svm --instruction TEXT --front A.jpg [--wrist B.jpg] [--history DIR]\n"
+                 "       [--dump-tokens] [--grammar] [--relaxed] [--no-kv-reuse] [--threads N] [--max-new-tokens N]\n"
+                 "       [--history-length L] [--memory]\n"
+                 "  --history DIR     earlier observations, oldest first: DIR/front/*.jpg, DIR/wrist/*.jpg (or DIR/*.jpg\n"
+                 "                    for a one-view model); each is a step before the one for --front/--wrist\n"
+                 "  --dump-tokens     print each step's exact prompt ids, the instruction ids and the new codes\n"
+                 "  --grammar         svla extension: token mask that only admits decodable FAST sequences (for\n"
+                 "                    randomly initialised models); the default is StructVLA's decoding\n"
+                 "  --relaxed         the reference's FAST pad/truncate and no clipping to [q01, q99]\n"
+                 "  --no-kv-reuse     re-prefill the whole prompt every step (same results, slower)\n");
+}
+
+std::vector<uint8_t> read_bytes(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) {
+        std::fprintf(stderr, "svla-policy: cannot read %s\n", path.c_str());
+        std::exit(2);
+    }
+    return std::vector<uint8_t>((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+std::vector<std::string> jpegs_in(const std::filesystem::path& dir) {
+    std::vector<std::string> files;
+    std::error_code ec;
+    for (const auto& e : std::filesystem::directory_iterator(dir, ec)) {
+        std::string ext = e.path().extension().string();
+        std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+        if (e.is_regular_file() && (ext == ".jpg" || ext == ".jpeg")) files.push_back(e.path().string());
+    }
+    std::sort(files.begin(), files.end());
+    return files;
+}
+
+// Earlier observations: one list of files per view, all of the same length.
+std::vector<std::vector<std::string>> history_files(const std::string& dir, int n_views) {
+    std::vector<std::vector<std::string>> views(n_views);
+    const char* names[2] = {"front", "wrist"};
+    if (n_views == 1 && !std::filesystem::is_directory(std::filesystem::path(dir) / "front")) {
+        views[0] = jpegs_in(dir);
+    } else {
+        for (int v = 0; v < n_views; v++) {
+            if (v >= 2) {
+                std::fprintf(stderr, "svla-policy: --history supports front and wrist views\n");
+                std::exit(2);
+            }
+            views[v] = jpegs_in(std::filesystem::path(dir) / names[v]);
+        }
+    }
+    for (int v = 1; v < n_views; v++)
+        if (views[v].size() != views[0].size()) {
+            std::fprintf(stderr, "svla-policy: %s has %zu front and %zu wrist frames\n", dir.c_str(), views[0].size(), views[v].size());
+            std::exit(2);
+        }
+    if (views[0].empty()) {
+        std::fprintf(stderr, "svla-policy: no JPEG files for the history in %s\n", dir.c_str());
+        std::exit(2);
+    }
+    return views;
+}
+
+json step_json(const Policy& policy, const svla::runtime::PolicyStep& s, bool dump_tokens) {
+    json j;
+    j["step"] = s.step_index;
+    json rows = json::array();
+    for (int t = 0; t < s.horizon; t++) {
+        json row = json::array();
+        for (int d = 0; d < s.action_dim; d++) row.push_back(s.actions[static_cast<size_t>(t) * s.action_dim + d]);
+        rows.push_back(row);
+    }
+    j["actions"] = rows;
+    j["generated"] = std::vector<int32_t>(s.generated.begin(), s.generated.end());
+    j["clipped_values"] = s.clipped_values;
+    j["prompt_tokens"] = s.prompt_tokens;
+    j["prefilled_tokens"] = s.prefilled_tokens;
+    const auto& t = s.timing;
+    j["timing_ms"] = {{"jpeg_decode", t.jpeg_decode_ms}, {"resize", t.resize_ms},   {"vq_encode", t.vq_encode_ms},
+                      {"prompt", t.prompt_ms},           {"prefill", t.prefill_ms}, {"decode_tokens", t.decode_ms},
+                      {"fast_decode", t.fast_decode_ms}, {"total", t.total_ms}};
+    if (dump_tokens) {
+        const auto p = policy.last_prompt();
+        j["prompt"] = std::vector<int32_t>(p.begin(), p.end());
+        json codes = json::array();
+        for (int v = 0; v < policy.config().n_views; v++) {
+            const auto c = policy.last_codes(v);
+            codes.push_back(std::vector<int32_t>(c.begin(), c.end()));
+        }
+        j["codes"] = codes;
+    }
+    return j;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    std::string model, instruction, front, wrist, history;
+    bool dump_tokens = false, memory = false, have_instruction = false;
+    int threads = 1;
+    svla::runtime::PolicyOptions options;
+    for (int i = 1; i < argc; i++) {
+        const std::string a = argv[i];
+        auto value = [&]() -> std::string {
+            if (i + 1 >= argc) {
+                std::fprintf(stderr, "svla-policy: %s needs a value\n", a.c_str());
+                std::exit(2);
+            }
+            return argv[++i];
+        };
+        if (a == "--model") model = value();
+        else if (a == "--instruction") instruction = value(), have_instruction = true;
+        else if (a == "--front") front = value();
+        else if (a == "--wrist") wrist = value();
+        else if (a == "--history") history = value();
+        else if (a == "--dump-tokens") dump_tokens = true;
+        else if (a == "--memory") memory = true;
+        else if (a == "--grammar") options.decoding = svla::runtime::PolicyDecoding::kGrammar;
+        else if (a == "--relaxed") options.lengths = svla::fast::LengthPolicy::kRelaxed;
+        else if (a == "--no-kv-reuse") options.reuse_kv_cache = false;
+        else if (a == "--threads") threads = std::atoi(value().c_str());
+        else if (a == "--max-new-tokens") options.max_new_tokens = std::atoi(value().c_str());
+        else if (a == "--history-length") options.history = std::atoi(value().c_str());
+        else if (a == "-h" || a == "--help") {
+            usage();
+            return 0;
+        } else {
+            std::fprintf(stderr, "svla-policy: unknown argument %s\n", a.c_str());
+            usage();
+            return 2;
+        }
+    }
+    if (model.empty() || !have_instruction || front.empty() || threads < 1) {
+        usage();
+        return 2;
+    }
+    std::unique_ptr<svla::runtime::ThreadPool> pool;
+    if (threads > 1) {
+        auto p = svla::runtime::ThreadPool::create(threads);
+        if (!p.ok()) {
+            std::fprintf(stderr, "svla-policy: %s\n", p.message());
+            return 1;
+        }
+        pool = std::move(*p);
+        options.parallel = pool->as_parallel_for();
+    }
+    auto policy = Policy::create(model, instruction, options);
+    if (!policy.ok()) {
+        std::fprintf(stderr, "svla-policy: %s\n", policy.message());
+        return 1;
+    }
+    Policy& p = **policy;
+    const svla::runtime::PolicyConfig& config = p.config();
+    if (config.n_views == 2 && wrist.empty()) {
+        std::fprintf(stderr, "svla-policy: the model takes %s and %s views: give --wrist too\n", config.view_names[0].c_str(),
+                     config.view_names[1].c_str());
+        return 2;
+    }
+    if (config.n_views > 2 || (config.n_views == 1 && !wrist.empty())) {
+        std::fprintf(stderr, "svla-policy: the model takes %d view(s); --front/--wrist give %d\n", config.n_views, wrist.empty() ? 1 : 2);
+        return 2;
+    }
+
+    // Observations, oldest first: the history, then --front/--wrist.
+    std::vector<std::vector<std::string>> per_step;
+    if (!history.empty()) {
+        const auto h = history_files(history, config.n_views);
+        for (size_t i = 0; i < h[0].size(); i++) {
+            std::vector<std::string> step;
+            for (int v = 0; v < config.n_views; v++) step.push_back(h[v][i]);
+            per_step.push_back(step);
+        }
+    }
+    per_step.push_back(config.n_views == 2 ? std::vector<std::string>{front, wrist} : std::vector<std::string>{front});
+
+    json out;
+    out["model"] = model;
+    out["profile"] = config.profile;
+    out["views"] = std::vector<std::string>(config.view_names, config.view_names + config.n_views);
+    out["horizon"] = config.horizon;
+    out["action_dim"] = config.action_dim;
+    out["decoding"] = svla::runtime::policy_decoding_name(options.decoding);
+    out["synthetic"] = config.synthetic;
+    if (config.synthetic) {
+        out["warning"] = "randomly initialised weights: these actions carry no skill";
+        std::fprintf(stderr, "svla-policy: %s has random weights (policy.synthetic): its actions carry no skill\n", model.c_str());
+    }
+    if (dump_tokens) {
+        const auto ids = p.instruction_ids();
+        out["instruction_ids"] = std::vector<int32_t>(ids.begin(), ids.end());
+    }
+    json steps = json::array();
+    int status = 0;
+    for (const auto& files : per_step) {
+        std::vector<std::vector<uint8_t>> bytes;
+        PolicyFrame frames[svla::runtime::kPolicyMaxViews];
+        for (size_t v = 0; v < files.size(); v++) bytes.push_back(read_bytes(files[v]));
+        for (size_t v = 0; v < files.size(); v++) frames[v] = PolicyFrame::jpeg(bytes[v].data(), bytes[v].size());
+        auto s = p.step({frames, static_cast<int>(files.size())});
+        if (!s.ok()) {
+            json e;
+            e["error"] = svla::runtime::policy_fault_name(p.last_fault());
+            if (p.last_fault() == svla::runtime::PolicyFault::kUndecodableChunk)
+                e["fast_fault"] = svla::fast::decode_fault_name(p.fast_fault());
+            e["message"] = s.message();
+            if (dump_tokens) {
+                const auto pr = p.last_prompt();
+                e["prompt"] = std::vector<int32_t>(pr.begin(), pr.end());
+            }
+            steps.push_back(e);
+            std::fprintf(stderr, "svla-policy: step %zu: %s\n", steps.size() - 1, s.message());
+            status = 1;
+            break;
+        }
+        steps.push_back(step_json(p, *s, dump_tokens));
+    }
+    out["steps"] = steps;
+    std::printf("%s\n", out.dump().c_str());
+    if (memory) std::fprintf(stderr, "%s", p.memory_report().c_str());
+    return status;
+}
