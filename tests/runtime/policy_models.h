@@ -1,0 +1,72 @@
+// svla tests — synthetic policy images for the policy tests: the real vocabulary, tokenizers and norm
+// stats, random weights, and (for speed) small views unless a test asks for a preset's own.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <vector>
+
+#include "runtime/model_image.h"
+#include "runtime/policy.h"
+#include "tests/support/test_paths.h"
+#include "tools/convert/policy_convert.h"
+#include "tools/convert/synthetic.h"
+
+namespace svla::test {
+
+// A policy image with the profile's tokenizer, norm stats, history, K and gripper rule, the views
+// resized to `side`×`side` pixels (0: the profile's own sizes), a 2-layer LM of width 64 and the
+// small VQ encoder. Written once per (profile, side, seed) per test binary.
+inline std::string policy_image(const std::string& profile_name, int side = 32, uint64_t seed = 7) {
+    const std::string path =
+        testing::TempDir() + "/policy_" + profile_name + "_" + std::to_string(side) + "_" + std::to_string(seed) + ".svm";
+    if (std::ifstream(path).good()) return path;
+    auto profile = tools::policy_profile(profile_name);
+    EXPECT_TRUE(profile.ok()) << profile.message();
+    runtime::PolicyConfig c = profile->config;
+    c.synthetic = true;
+    if (side > 0)
+        for (int v = 0; v < c.n_views; v++) c.view_width[v] = c.view_height[v] = side;
+    tools::SyntheticModel m;
+    m.preset = "test-" + profile_name;
+    auto lm = tools::synthetic_preset("tiny");
+    EXPECT_TRUE(lm.ok());
+    m.config = *lm;
+    m.config.vocab_size = 184622;  // Emu3's vocabulary
+    m.config.max_seq_len = 8192;
+    m.config.rope_theta = 1e6f;
+    m.seed = seed;
+    runtime::vq::VqConfig vq;
+    vq.ch = 32;
+    vq.ch_mult[0] = vq.ch_mult[1] = 1;
+    vq.ch_mult[2] = vq.ch_mult[3] = 2;
+    vq.num_res_blocks = 1;
+    const tools::PolicyAssets assets = tools::PolicyAssets::bundled(repo_root() + "/tests/data", *profile);
+    m.extend = [&](runtime::ModelImageWriter& w) -> Status {
+        SVLA_TRY(tools::add_policy_parts(w, c, assets));
+        return tools::add_random_vq(w, vq, seed);
+    };
+    Status s = tools::write_synthetic(m, path);
+    EXPECT_TRUE(s.ok()) << s.message();
+    return path;
+}
+
+inline std::vector<uint8_t> read_bytes(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    EXPECT_TRUE(in.good()) << path;
+    return std::vector<uint8_t>((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// Real camera frames (BridgeData V1 JPEGs, 640×480): episode e, time step t.
+inline std::string bridge_frame(int t, int episode = 23) {
+    const char* dirs[] = {"ep23_put_carrot_on_plate_7", "ep01_flip_pot_upright_which_is_in_sink_0"};
+    const std::string dir = episode == 23 ? dirs[0] : dirs[1];
+    char name[32];
+    std::snprintf(name, sizeof name, "image_0_t%02d.jpg", t);
+    return data_path("bridge_v1_octo_debug/frames/" + dir + "/" + name);
+}
+
+}  // namespace svla::test
