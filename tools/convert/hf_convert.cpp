@@ -2,8 +2,10 @@
 // keep their names (they are the decoder's names) and their bytes; norms are widened to f32.
 // RoPE layout: half_split (transformers' rotate_half), weights unpermuted.
 #include <map>
+#include <optional>
 
 #include "tools/convert/convert.h"
+#include "tools/convert/lora.h"
 #include "tools/convert/safetensors.h"
 
 namespace svla::tools {
@@ -83,8 +85,17 @@ Status convert_hf(const std::string& dir, const std::string& out, const ConvertO
     c.tied_embeddings = config_flag(j, "tie_word_embeddings");
     if (Status s = c.validate(); !s.ok()) return s.error().with_context("%s/config.json", dir.c_str());
 
+    std::optional<LoraAdapter> lora;
+    if (!options.lora_dir.empty()) {
+        SVLA_ASSIGN_OR_RETURN(LoraAdapter a, LoraAdapter::open(options.lora_dir));
+        SVLA_TRY(a.check_against(ckpt));
+        lora.emplace(std::move(a));
+    }
     LlamaImageBuilder b(c, options);
     ModelImageWriter& w = b.writer();
+    if (lora)
+        w.set_string("general.lora", options.lora_dir + " (r " + std::to_string(lora->config().r) + ", scale " +
+                                         std::to_string(lora->config().scale()) + ", merged)");
     w.set_string(keys::kSource, "Hugging Face " + model_type + " " + dir);
     for (const char* id : {"bos_token_id", "eos_token_id", "pad_token_id"}) {
         const auto it = j.find(id);
@@ -117,9 +128,18 @@ Status convert_hf(const std::string& dir, const std::string& out, const ConvertO
                                name.c_str());
         }
         SVLA_ASSIGN_OR_RETURN(TensorSpec spec, spec_of(*t));
+        if (const LoraPair* pair = lora ? lora->find(name) : nullptr) {
+            const TensorShape want = c.shape_of(kind);
+            if (spec.shape.n_dims != 2 || spec.shape.dims[0] != want.dims[0] || spec.shape.dims[1] != want.dims[1])
+                return Error::make(ErrorCode::kCorrupt, "%s has shape %s; the configuration needs %s", name.c_str(),
+                                   shape_string(spec.shape).c_str(), shape_string(want).c_str());
+            SVLA_TRY(add_merged_tensor(w, llama_tensor_name(kind, layer), *t, *pair, lora->config().scale(), options.int8_group));
+            continue;
+        }
         SourceTensor s{name, spec, t->data, t->size};
         SVLA_TRY(b.add(kind, layer, s));
     }
+    if (options.extend) SVLA_TRY(options.extend(w));
     return b.write(out);
 }
 

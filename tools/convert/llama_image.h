@@ -6,6 +6,7 @@
 // widens norm weights to f32 (exact), and refuses anything else with the tensor's name.
 #pragma once
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -28,6 +29,10 @@ struct ConvertOptions {
     // for the int8 kernels, with this group along the inputs (0: one scale per output channel).
     // Q8_0 sources with group 32 keep their values and scales exactly. -1: keep the dtypes.
     int int8_group = -1;
+    // --hf only: a PEFT LoRA adapter folder merged into the base weights first (tools/convert/lora.h).
+    std::string lora_dir;
+    // Runs before the image is written: more metadata, blobs and tensors (the policy parts).
+    std::function<Status(runtime::ModelImageWriter&)> extend;
 };
 
 class LlamaImageBuilder {

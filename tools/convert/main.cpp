@@ -2,6 +2,7 @@
 // Face folder. See docs/cli.md.
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <string>
 
 #include "runtime/model_image.h"
@@ -17,7 +18,10 @@ void usage() {
     std::fprintf(stderr,
                  "usage: svla-convert --llama2c FILE.bin --tokenizer TOK.bin -o OUT.svm\n"
                  "       svla-convert --gguf FILE.gguf -o OUT.svm\n"
-                 "       svla-convert --hf DIR -o OUT.svm\n"
+                 "       svla-convert --hf DIR [--lora ADAPTER_DIR] -o OUT.svm\n"
+                 "       svla-convert --hf DIR [--lora ADAPTER_DIR] --policy PROFILE --vq VQDIR --norm-stats FILE\n"
+                 "                    [--tiktoken FILE] [--fast DIR] -o OUT.svm   (a StructVLA policy; profiles: %s;\n"
+                 "                    tokenizers default to the bundled copies under --data)\n"
                  "       svla-convert --vq DIR -o OUT.svm     (Emu3-VisionTokenizer: VQ encoder, quant_conv, codebook)\n"
                  "       svla-convert --image IN.svm --quant SCHEME -o OUT.svm     (re-quantise an image)\n"
                  "       svla-convert --synthetic PRESET [--seed N] [--data DIR] -o OUT.svm   (random weights; presets: %s,\n"
@@ -27,7 +31,7 @@ void usage() {
                  "                   int8: every matrix as int8 for the int8 kernels, one scale per output channel;\n"
                  "                   int8-gN: one scale per N inputs of a channel (a GGUF Q8_0 source with int8-g32\n"
                  "                   keeps its values and scales exactly); f32: as --f32. Synthetic default: int8\n",
-                 svla::tools::synthetic_preset_names(), svla::tools::policy_preset_names());
+                 svla::tools::policy_profile_names(), svla::tools::synthetic_preset_names(), svla::tools::policy_preset_names());
 }
 // The bundled tokenizers and norm stats: $SVLA_ROOT/tests/data when set, else ./tests/data.
 std::string default_data_dir() {
@@ -38,6 +42,7 @@ std::string default_data_dir() {
 
 int main(int argc, char** argv) {
     std::string llama2c, tokenizer, gguf, hf, vq, synthetic, image, out, quant, data_dir = default_data_dir();
+    std::string policy, tiktoken, fast_dir, norm_stats;
     uint64_t seed = 1;
     svla::tools::ConvertOptions options;
     for (int i = 1; i < argc; i++) {
@@ -61,6 +66,11 @@ int main(int argc, char** argv) {
         else if (a == "--image") image = value();
         else if (a == "--seed") seed = std::strtoull(value().c_str(), nullptr, 10);
         else if (a == "--data") data_dir = value();
+        else if (a == "--lora") options.lora_dir = value();
+        else if (a == "--policy") policy = value();
+        else if (a == "--tiktoken") tiktoken = value();
+        else if (a == "--fast") fast_dir = value();
+        else if (a == "--norm-stats") norm_stats = value();
         else if (a == "-h" || a == "--help") { usage(); return 0; }
         else {
             std::fprintf(stderr, "svla-convert: unknown argument %s\n", a.c_str());
@@ -68,11 +78,41 @@ int main(int argc, char** argv) {
             return 2;
         }
     }
+    // With --policy, --vq names the policy's VQ encoder, not an image of its own.
+    const bool policy_image = !policy.empty();
     const int inputs =
-        !llama2c.empty() + !gguf.empty() + !hf.empty() + !vq.empty() + !synthetic.empty() + !image.empty();
-    if (inputs != 1 || out.empty() || (!llama2c.empty() && tokenizer.empty())) {
+        !llama2c.empty() + !gguf.empty() + !hf.empty() + (!vq.empty() && !policy_image) + !synthetic.empty() + !image.empty();
+    if (inputs != 1 || out.empty() || (!llama2c.empty() && tokenizer.empty()) || (policy_image && hf.empty()) ||
+        (!options.lora_dir.empty() && hf.empty())) {
         usage();
         return 2;
+    }
+    std::optional<svla::tools::HfCheckpoint> vq_checkpoint;  // read while the image is written
+    svla::tools::PolicyAssets assets;
+    svla::tools::PolicyProfile profile;
+    if (policy_image) {
+        auto p = svla::tools::policy_profile(policy);
+        if (!p.ok() || vq.empty() || norm_stats.empty()) {
+            std::fprintf(stderr, "svla-convert: %s\n", !p.ok() ? p.message() : "--policy needs --vq VQDIR and --norm-stats FILE "
+                                                                 "(StructVLA's own norm_stats.json: its q01/q99 differ from UniVLA's)");
+            return 2;
+        }
+        profile = *p;
+        assets = svla::tools::PolicyAssets::bundled(data_dir, profile);
+        if (!tiktoken.empty()) assets.tiktoken = tiktoken;
+        if (!fast_dir.empty()) assets.fast_dir = fast_dir;
+        assets.norm_stats = norm_stats;
+        auto ckpt = svla::tools::HfCheckpoint::open(vq);
+        if (!ckpt.ok()) {
+            std::fprintf(stderr, "svla-convert: %s\n", ckpt.message());
+            return 1;
+        }
+        vq_checkpoint.emplace(std::move(*ckpt));
+        options.extend = [&](svla::runtime::ModelImageWriter& w) -> svla::Status {
+            SVLA_TRY(svla::tools::add_policy_parts(w, profile.config, assets));
+            SVLA_ASSIGN_OR_RETURN(svla::runtime::vq::VqConfig vq_config, svla::tools::vq_config_from_json(vq_checkpoint->config()));
+            return svla::tools::add_vq_encoder(*vq_checkpoint, vq_config, w);
+        };
     }
     svla::quant::Scheme scheme = synthetic.empty() ? svla::quant::Scheme::kF32 : svla::quant::Scheme::kInt8;
     if (!quant.empty()) {
@@ -110,7 +150,7 @@ int main(int argc, char** argv) {
         s = svla::tools::write_synthetic({synthetic, *config, scheme, seed, nullptr}, out);
     } else if (!llama2c.empty()) s = svla::tools::convert_llama2c(llama2c, tokenizer, out, options);
     else if (!gguf.empty()) s = svla::tools::convert_gguf(gguf, out, options);
-    else if (!vq.empty()) s = svla::tools::convert_vq(vq, out);
+    else if (!vq.empty() && !policy_image) s = svla::tools::convert_vq(vq, out);
     else s = svla::tools::convert_hf(hf, out, options);
     if (!s.ok()) {
         std::fprintf(stderr, "svla-convert: %s\n", s.message());
