@@ -9,7 +9,7 @@
 // drawn from hand-picked pools (scripts, combining marks, emoji, digits, whitespace incl. U+0085,
 // CR/LF runs, contractions, special-token fragments). Checks encode ids and that svla decodes its ids
 // back to the NFC text. Last line: "N passed, N failed".
-import { Tiktoken } from "tiktoken/lite";
+import { emu3Encoding } from "./emu3_tiktoken.mjs";
 import { spawnSync } from "node:child_process";
 import fs from "node:fs";
 import path from "node:path";
@@ -21,18 +21,8 @@ const svlaText = process.argv[2];
 const ranksPath = path.join(root, "tests/data/qwen_tiktoken/qwen.tiktoken");
 const RANDOM_STRINGS = Number(process.env.SVLA_TIKTOKEN_PEER_RANDOM ?? 3000);
 
-// --- the reference, set up like Emu3: emu3/mllm/tokenization_emu3.py
-const PAT_STR =
-  "(?i:'s|'t|'re|'ve|'m|'ll|'d)|[^\\r\\n\\p{L}\\p{N}]?\\p{L}+|\\p{N}| ?[^\\s\\p{L}\\p{N}]+[\\r\\n]*|\\s*[\\r\\n]+|\\s+(?!\\S)|\\s+";
-const specials = {};
-let next = 151643;
-for (const s of ["<|endoftext|>", "<|im_start|>", "<|im_end|>"]) specials[s] = next++;
-for (let k = 0; k < 205; k++) specials[`<|extra_${k}|>`] = next++;
-for (const s of ["<|image token|>", "<|image start|>", "<|image end|>"]) specials[s] = next++;
-for (let n = 0; n < 32768; n++) specials[`<|visual token ${String(n).padStart(6, "0")}|>`] = next++;
-// tiktoken's own loader reads "base64 rank" lines; our copy of the file has CRLF line ends.
-const ranks = fs.readFileSync(ranksPath, "latin1").replaceAll("\r\n", "\n");
-const enc = new Tiktoken(ranks, specials, PAT_STR);
+// --- the reference, set up like Emu3 (emu3_tiktoken.mjs)
+const enc = emu3Encoding(ranksPath);
 
 // --- the corpus
 const episodes = JSON.parse(fs.readFileSync(path.join(root, "tests/data/bridge_v1_octo_debug/episodes.json"), "utf8"));
