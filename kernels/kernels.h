@@ -12,6 +12,7 @@
 #include <cstdint>
 
 #include "kernels/base/status.h"
+#include "kernels/int8.h"
 
 namespace svla::kernels {
 
@@ -33,8 +34,69 @@ enum class RopeLayout : uint8_t {
     kInterleaved = 1,  // llama2.c / Meta: dimension 2i pairs with 2i + 1
 };
 
+// One convolution as an implicit GEMM (kernels/kernels.h, conv_taps_f32):
+//   out[co·out_cstride + p] = (bias[co] + Σ_ci Σ_t w[co·w_stride + ci·n_taps + t] · in[ci·in_cstride + p + taps[t]])
+//                             + residual[co·out_cstride + p]
+// Sums run over ci, then t, in order. bias and residual may be null; residual may alias out (each
+// position is read before it is written). Positions p + taps[t] must lie inside `in`'s allocation.
+struct ConvTaps {
+    float* out;
+    ptrdiff_t out_cstride;
+    const float* in;
+    ptrdiff_t in_cstride;
+    const float* w;
+    ptrdiff_t w_stride;  // floats from one output channel's weights to the next (≥ c_in·n_taps)
+    const float* bias;
+    const float* residual;
+    int c_in;
+    int n_taps;
+    const ptrdiff_t* taps;  // n_taps offsets, in floats
+};
+
+// The same convolution with 8-bit operands, for processors with int8 dot products (VNNI):
+//   out[co·out_cstride + p] = (float(acc − zero_point · w_sum[co]) · scale[co] + bias[co]) + residual[co·out_cstride + p]
+//   acc = Σ_g Σ_t Σ_j w[co·w_stride + (g·n_taps + t)·4 + j] · in[g·in_gstride + 4·(p + taps[t]) + j]
+// Input channels come in groups of 4, interleaved per position (in: u8, activation q = x/s + zero_point);
+// weights are s8 with the same grouping. The integer sum is exact, so every variant gives the
+// reference's bits. scale[co] = weight scale of co × activation scale.
+struct ConvTapsU8S8 {
+    float* out;
+    ptrdiff_t out_cstride;
+    const uint8_t* in;
+    ptrdiff_t in_gstride;  // bytes from one group of 4 channels to the next
+    const int8_t* w;
+    ptrdiff_t w_stride;    // bytes per output channel (≥ c_groups·n_taps·4)
+    const float* scale;
+    const int32_t* w_sum;  // Σ of co's weights, for the zero point
+    int32_t zero_point;
+    const float* bias;
+    const float* residual;
+    int c_groups;
+    int n_taps;
+    const ptrdiff_t* taps;  // in positions
+};
+
 struct Table {
     Isa isa;
+
+    // --- int8 (kernels/int8.h has the scheme and the packing; docs/kernels.md the details) ---------
+    // Quantises rows i < m of x (row stride ldx, k values each) into out (arrays sized for m rows of
+    // int8_rows_k_pad(k)): per-row scale amax/127, q = round-to-nearest-even(x · 127/amax), sums per
+    // 32 k. Sets out->m, k, k_pad.
+    void (*quantize_rows_s8)(Int8Rows* out, const float* x, int ldx, int m, int k);
+
+    // Decode: y[j] for n0 ≤ j < n1 from row 0 of a (weights streamed once, prefetched).
+    // n0 is a multiple of kInt8PanelCols; n1 is one too or w.n. a.k == w.k.
+    void (*gemv_s8)(float* y, const Int8Rows& a, const Int8Weights& w, int n0, int n1);
+
+    // Prefill: y[i·ldy + j] for every row i < a.m and n0 ≤ j < n1 (register-blocked, K-blocked).
+    void (*gemm_s8)(float* y, int ldy, const Int8Rows& a, const Int8Weights& w, int n0, int n1);
+
+    // The same computations stopped at the exact int32 accumulators, for the equivalence tests:
+    // acc[(i·w.n + j)·w.groups() + g]. Slow epilogue; not for production.
+    void (*gemv_s8_s32)(int32_t* acc, const Int8Rows& a, const Int8Weights& w, int n0, int n1);
+    void (*gemm_s8_s32)(int32_t* acc, const Int8Rows& a, const Int8Weights& w, int n0, int n1);
+    // --- fp32 ---------------------------------------------------------------------------------------
 
     // out[i] = w[i] * x[i] / sqrt(mean(x²) + eps); the sum of squares runs in order, in fp32.
     void (*rmsnorm_f32)(float* out, const float* x, const float* w, int n, float eps);
@@ -53,11 +115,52 @@ struct Table {
     // out[i] = silu(gate[i]) · up[i]; silu(g) = g / (1 + exp(−g)).
     void (*silu_mul_f32)(float* out, const float* gate, const float* up, int n);
 
+    // Grouped-query attention for one KV head and the n_q query heads that share it (q: n_q rows of
+    // head_dim, contiguous; out likewise): each head gets the attention_f32 result, but every cached
+    // k_p and v_p is read once for all n_q heads. scores: scratch for n_q · n_pos floats.
+    void (*attention_gqa_f32)(float* out, const float* q, int n_q, const float* k, const float* v, int n_pos,
+                              int head_dim, int kv_stride, float scale, float* scores);
+
     // One query head against n_pos cached positions of its KV head:
     //   out = Σ_p softmax_p(q·k_p · scale) · v_p.   k_p = k + p·kv_stride, v_p likewise.
     // scores: scratch for n_pos floats.
     void (*attention_f32)(float* out, const float* q, const float* k, const float* v, int n_pos, int head_dim,
                           int kv_stride, float scale, float* scores);
+
+    // ---- Vision (Emu3 VQ encoder). Feature maps are planes of (h+2)·(w+2) floats, one per channel,
+    // with a one-pixel border around the h×w image, so a 3×3 convolution with padding 1 reads fixed
+    // offsets around each position; see conv_taps_f32 and docs/vision.md.
+
+    // A convolution as an implicit GEMM over tap offsets, for output channels co0 ≤ co < co1 and
+    // positions p0 ≤ p < p1 (ConvTaps has the formula). One kernel serves 3×3 (9 taps), 1×1 (1 tap),
+    // stride-2 (taps over the four phases of the input), causal 3-D (taps over frames) convolutions
+    // and the attention matmuls.
+    void (*conv_taps_f32)(const ConvTaps& c, int co0, int co1, int p0, int p1);
+
+    // GroupNorm (+ swish) of groups g0 ≤ g < g1 (channels/groups consecutive channels each) over
+    // bordered planes: statistics over the h×w image of the group, y = γ·(x − mean)·rstd + β, then
+    // y·sigmoid(y) when swish; the border of `out` is written with zeros. in and out may be the same.
+    void (*group_norm_f32)(float* out, const float* in, size_t plane_stride, int channels, int groups, int height,
+                           int width, const float* gamma, const float* beta, float eps, bool swish, int g0, int g1);
+
+    // Nearest codebook entry of each of n vectors x_i (dim d, row-major), in PyTorch's arithmetic:
+    // argmin_k (|x|² + |e_k|²) − 2·(x·e_k) in fp32, first index on ties; |x|² sums x_j·x_j left to
+    // right (multiply, then add), x·e_k is a chain of fused multiply-adds from 0 in order j = 0..d−1 —
+    // bit for bit what torch.sum(x**2) + torch.sum(e**2) − 2·einsum(x, eᵀ) gives with OpenBLAS'
+    // sgemm. codebook_t is the codebook transposed to [d][n_codes]; code_norms[k] = |e_k|² (in order).
+    void (*nearest_code_f32)(int32_t* index, const float* x, int n, int d, const float* codebook_t,
+                             const float* code_norms, int n_codes);
+
+    // int8 convolution (ConvTapsU8S8 has the formula), output channels co0 ≤ co < co1, positions p0 ≤ p < p1.
+    void (*conv_taps_u8s8)(const ConvTapsU8S8& c, int co0, int co1, int p0, int p1);
+
+    // Smallest and largest value over the h×w image of bordered planes c0 ≤ c < c1.
+    void (*min_max_f32)(const float* x, size_t plane_stride, int c0, int c1, int height, int width, float* min, float* max);
+
+    // Activations to u8 in groups of 4 channels: q[g·q_gstride + 4·p + j] = clamp(nearbyint(x[(4g + j)·x_cstride + p]
+    // · inv_scale) + zero_point, 0, 255) for groups g0 ≤ g < g1, positions p0 ≤ p < p1 (round half to even).
+    void (*quantize_u8x4)(uint8_t* q, ptrdiff_t q_gstride, const float* x, ptrdiff_t x_cstride, float inv_scale,
+                          int zero_point, int g0, int g1, int p0, int p1);
 };
 
 // The table of the given ISA; nullptr when this build or this CPU lacks it.

@@ -1,0 +1,241 @@
+// svla-vision — the camera-to-codes half of a policy step, from files: JPEG / raw RGB frames →
+// decode → Pillow-exact resize → Emu3 normalisation → (with a model) VQ codes. For checks against
+// Pillow and PyTorch (tests/peers/) and for timing.
+//
+//   svla-vision decode [--scale M] [--backend arena|turbojpeg] OUT.rgb FILE.jpg...
+//   svla-vision frames --size WxH [--dct-prescale] [--rotate-180] [--out-rgb OUT.rgb] [--out-chw OUT.f32] INPUT...
+//   svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--int8] [--clip] [--repeat N]
+//                      [--out-codes OUT.i32] [--out-latent OUT.f32] INPUT...
+//
+// encode: each INPUT through the frame path and the VQ encoder (or, with --clip, every 4 inputs as one
+// clip); codes as int32, latents (after quant_conv, [embed][h][w]) as float32; one timing line per
+// encode on stderr.
+//
+// INPUT is FILE.jpg, or FILE.rgb:WxH for a raw packed RGB frame. Outputs hold the frames one after
+// the other, raw (bytes, or little-endian float32); `decode` prints "W H" per frame on stdout.
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "kernels/kernels.h"
+#include "runtime/image/frame_preprocessor.h"
+#include "runtime/model_image.h"
+#include "runtime/vq/vq_encoder.h"
+#include "tools/vision/pool_parallel.h"
+
+namespace svla::tools::vision {
+
+using runtime::image::FrameConfig;
+using runtime::image::FramePreprocessor;
+using runtime::image::JpegBackend;
+using runtime::image::JpegDecoder;
+using runtime::image::JpegScale;
+
+namespace {
+
+struct Args {
+    int argc;
+    char** argv;
+    int i;
+    bool more() const { return i < argc; }
+    const char* peek() const { return argv[i]; }
+    const char* next() { return i < argc ? argv[i++] : ""; }
+};
+
+int fail(const Status& s) {
+    std::fprintf(stderr, "svla-vision: %s\n", s.message());
+    return 1;
+}
+
+Result<std::vector<uint8_t>> read_file(const char* path) {
+    std::FILE* f = std::fopen(path, "rb");
+    if (!f) return Error::make(ErrorCode::kNotFound, "cannot open %s", path);
+    std::vector<uint8_t> bytes;
+    uint8_t buf[1 << 16];
+    size_t n;
+    while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) bytes.insert(bytes.end(), buf, buf + n);
+    std::fclose(f);
+    return bytes;
+}
+
+bool parse_size(const char* s, int* w, int* h) { return std::sscanf(s, "%dx%d", w, h) == 2 && *w > 0 && *h > 0; }
+
+// FILE.jpg, or FILE.rgb:WxH (raw packed RGB).
+Status preprocess_input(FramePreprocessor& pre, const char* input, float* chw, size_t floats) {
+    std::string path = input;
+    int w = 0, h = 0;
+    const size_t colon = path.rfind(':');
+    const bool raw = colon != std::string::npos && parse_size(path.c_str() + colon + 1, &w, &h);
+    if (raw) path.resize(colon);
+    SVLA_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, read_file(path.c_str()));
+    if (!raw) return pre.from_jpeg(bytes.data(), bytes.size(), chw, floats);
+    if (bytes.size() != runtime::image::packed_rgb_bytes(w, h))
+        return Error::make(ErrorCode::kInvalidArgument, "%s holds %zu bytes, not %dx%d RGB", path.c_str(), bytes.size(), w, h);
+    return pre.from_rgb(runtime::image::packed_rgb(bytes.data(), w, h), chw, floats);
+}
+
+int usage() {
+    std::fprintf(stderr,
+                 "usage: svla-vision decode [--scale M] [--backend arena|turbojpeg] OUT.rgb FILE.jpg...\n"
+                 "       svla-vision frames --size WxH [--dct-prescale] [--rotate-180] [--out-rgb OUT.rgb]\n"
+                 "                          [--out-chw OUT.f32] INPUT...\n"
+                 "       svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--int8] [--clip] [--repeat N]\n"
+                 "                          [--out-codes OUT.i32] [--out-latent OUT.f32] INPUT...\n"
+                 "INPUT: FILE.jpg or FILE.rgb:WxH (raw packed RGB)\n");
+    return 2;
+}
+
+int cmd_decode(Args& a) {
+    runtime::image::JpegDecoderConfig jc;
+    JpegScale scale;
+    while (a.more() && a.peek()[0] == '-') {
+        const std::string opt = a.next();
+        if (opt == "--scale") scale.num = std::atoi(a.next());
+        else if (opt == "--backend") jc.backend = std::strcmp(a.next(), "turbojpeg") == 0 ? JpegBackend::kTurboJpeg : JpegBackend::kFixedArena;
+        else return usage();
+    }
+    if (!a.more()) return usage();
+    const char* out_path = a.next();
+    auto dec = JpegDecoder::create(jc);
+    if (!dec.ok()) return fail(dec.status());
+    std::FILE* out = std::fopen(out_path, "wb");
+    if (!out) return fail(Error::make(ErrorCode::kIo, "cannot write %s", out_path));
+    std::vector<uint8_t> pixels(runtime::image::packed_rgb_bytes(jc.max_width, jc.max_height));
+    int status = 0;
+    while (a.more()) {
+        const char* path = a.next();
+        auto bytes = read_file(path);
+        if (!bytes.ok()) { status = fail(bytes.status()); break; }
+        auto f = dec->decode(bytes->data(), bytes->size(), pixels.data(), pixels.size(), scale);
+        if (!f.ok()) { status = fail(f.status().error().with_context("%s", path)); break; }
+        std::fwrite(pixels.data(), 1, runtime::image::packed_rgb_bytes(f->width, f->height), out);
+        std::printf("%d %d\n", f->width, f->height);
+    }
+    std::fclose(out);
+    return status;
+}
+
+int cmd_frames(Args& a) {
+    FrameConfig fc;
+    const char* out_rgb = nullptr;
+    const char* out_chw = nullptr;
+    while (a.more() && a.peek()[0] == '-') {
+        const std::string opt = a.next();
+        if (opt == "--size") { if (!parse_size(a.next(), &fc.width, &fc.height)) return usage(); }
+        else if (opt == "--dct-prescale") fc.dct_prescale = true;
+        else if (opt == "--rotate-180") fc.rotate_180 = true;
+        else if (opt == "--out-rgb") out_rgb = a.next();
+        else if (opt == "--out-chw") out_chw = a.next();
+        else return usage();
+    }
+    auto pre = FramePreprocessor::create(fc);
+    if (!pre.ok()) return fail(pre.status());
+    std::FILE* frgb = out_rgb ? std::fopen(out_rgb, "wb") : nullptr;
+    std::FILE* fchw = out_chw ? std::fopen(out_chw, "wb") : nullptr;
+    std::vector<float> chw(pre->output_floats());
+    int status = 0;
+    while (a.more()) {
+        const char* input = a.next();
+        Status s = preprocess_input(*pre, input, chw.data(), chw.size());
+        if (!s.ok()) { status = fail(s.error().with_context("%s", input)); break; }
+        const auto r = pre->resized();
+        if (frgb) std::fwrite(r.data, 1, runtime::image::packed_rgb_bytes(r.width, r.height), frgb);
+        if (fchw) std::fwrite(chw.data(), sizeof(float), chw.size(), fchw);
+    }
+    if (frgb) std::fclose(frgb);
+    if (fchw) std::fclose(fchw);
+    return status;
+}
+
+int cmd_encode(Args& a) {
+    FrameConfig fc;
+    const char *model = nullptr, *out_codes = nullptr, *out_latent = nullptr, *isa = nullptr;
+    int threads = 1, repeat = 1;
+    bool clip = false, int8 = false;
+    while (a.more() && a.peek()[0] == '-') {
+        const std::string opt = a.next();
+        if (opt == "--size") { if (!parse_size(a.next(), &fc.width, &fc.height)) return usage(); }
+        else if (opt == "--int8") int8 = true;
+        else if (opt == "--model") model = a.next();
+        else if (opt == "--isa") isa = a.next();
+        else if (opt == "--threads") threads = std::atoi(a.next());
+        else if (opt == "--repeat") repeat = std::atoi(a.next());
+        else if (opt == "--clip") clip = true;
+        else if (opt == "--out-codes") out_codes = a.next();
+        else if (opt == "--out-latent") out_latent = a.next();
+        else return usage();
+    }
+    if (!model || !a.more() || repeat < 1) return usage();
+    if (isa) {
+        if (Status s = kernels::select_isa(isa); !s.ok()) return fail(s);
+    }
+    auto image = runtime::ModelImage::open(model);
+    if (!image.ok()) return fail(image.status());
+    auto config = runtime::vq::VqConfig::from_model_image(*image);
+    if (!config.ok()) return fail(config.status());
+    const runtime::vq::ModelImageTensors tensors(*image, "vq.");
+    auto weights = runtime::vq::bind_vq_encoder_weights(*config, tensors);
+    if (!weights.ok()) return fail(weights.status());
+    auto pool = runtime::ThreadPool::create(threads < 1 ? 1 : threads);
+    if (!pool.ok()) return fail(pool.status());
+    runtime::vq::VqEncoderOptions eo;
+    eo.width = fc.width;
+    eo.height = fc.height;
+    eo.parallel = parallel_over(pool->get());
+    eo.int8_convs = int8;
+    auto encoder = runtime::vq::VqEncoder::create(*config, *weights, eo);
+    if (!encoder.ok()) return fail(encoder.status());
+    auto pre = FramePreprocessor::create(fc);
+    if (!pre.ok()) return fail(pre.status());
+    std::fprintf(stderr, "svla-vision: VQ encoder %dx%d -> %dx%d codes, isa %s, %s convolutions, %d thread(s), arena %zu MB, %.1f GFLOP/image\n",
+                 fc.width, fc.height, encoder->code_width(), encoder->code_height(), kernels::isa_name(kernels::active().isa),
+                 int8 ? "int8" : "fp32", threads, encoder->arena_bytes() >> 20, encoder->flops_per_image() / 1e9);
+    std::FILE* fcodes = out_codes ? std::fopen(out_codes, "wb") : nullptr;
+    std::FILE* flat = out_latent ? std::fopen(out_latent, "wb") : nullptr;
+    const int per_encode = clip ? encoder->config().temporal_downsample_factor : 1;
+    std::vector<float> chw(pre->output_floats() * per_encode);
+    std::vector<int32_t> codes(encoder->code_count());
+    int status = 0;
+    while (a.more() && status == 0) {
+        const float* frames[8] = {};
+        for (int f = 0; f < per_encode; f++) {
+            if (!a.more()) { status = fail(Error(ErrorCode::kInvalidArgument, "--clip needs inputs in groups of 4")); break; }
+            const char* input = a.next();
+            Status s = preprocess_input(*pre, input, chw.data() + f * pre->output_floats(), pre->output_floats());
+            if (!s.ok()) { status = fail(s.error().with_context("%s", input)); break; }
+            frames[f] = chw.data() + f * pre->output_floats();
+        }
+        if (status) break;
+        for (int r = 0; r < repeat && status == 0; r++) {
+            Status s = clip ? encoder->encode_clip(frames, per_encode, pre->output_floats(), codes.data(), codes.size())
+                            : encoder->encode(frames[0], pre->output_floats(), codes.data(), codes.size());
+            if (!s.ok()) { status = fail(s); break; }
+            const auto& t = encoder->timing();
+            std::fprintf(stderr, "encode: %.1f ms (2-D stack %.1f, temporal %.2f, codebook %.2f), %.1f GFLOPS\n", t.total_ms,
+                         t.spatial_ms, t.temporal_ms, t.quantize_ms, encoder->flops_per_image() / (t.spatial_ms * 1e6));
+        }
+        if (fcodes) std::fwrite(codes.data(), sizeof(int32_t), codes.size(), fcodes);
+        if (flat) std::fwrite(encoder->latent(), sizeof(float), encoder->latent_floats(), flat);
+    }
+    if (fcodes) std::fclose(fcodes);
+    if (flat) std::fclose(flat);
+    return status;
+}
+
+}  // namespace
+
+int run(int argc, char** argv) {
+    Args a{argc, argv, 1};
+    if (!a.more()) return usage();
+    const std::string cmd = a.next();
+    if (cmd == "decode") return cmd_decode(a);
+    if (cmd == "frames") return cmd_frames(a);
+    if (cmd == "encode") return cmd_encode(a);
+    return usage();
+}
+
+}  // namespace svla::tools::vision
+
+int main(int argc, char** argv) { return svla::tools::vision::run(argc, argv); }
