@@ -41,11 +41,11 @@ if [[ -n $model ]]; then
     backend_args=(--model "$model")
     note="policy: the model image $model through the runtime Policy."
 elif [[ -x $convert ]] && "$run" --features | grep -q '^local-policy: yes' && "$convert" --help 2>&1 | grep -q -- '--synthetic'; then
-    # The converter's policy presets (its usage lists them); the demo has one camera, as Bridge.
-    presets=$("$convert" --help 2>&1 | tr -d '\n' | sed -n 's/.*policy presets \([^ ]*\) with the real.*/\1/p' | tr ',' ' ')
-    preset=""
-    for p in $presets; do [[ $p == *bridge* ]] && { preset=$p; break; }; done
-    [[ -z $preset ]] && preset=${presets%% *}
+    # The converter's synthetic policy presets (its usage lists them): the small Bridge one, as the
+    # demo has one camera like the Bridge setting.
+    usage=$("$convert" --help 2>&1 || true)
+    preset=$(grep -o 'bridge-tiny' <<< "$usage" | head -1)
+    [[ -z $preset ]] && preset=$(grep -oE '[a-z0-9]+-tiny' <<< "$usage" | head -1)
     model=$out/synthetic-structvla.svm
     if [[ -n $preset ]]; then
         echo "run-demo.sh: making a small synthetic StructVLA-architecture model: svla-convert --synthetic $preset -o $model"
