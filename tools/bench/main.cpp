@@ -3,13 +3,16 @@
 //
 //   svla-bench [--quick] [--json FILE] [--threads N] [--isa best|all|NAME,...] [--no-peers]
 //              [--no-huge] [--benchmark_filter=REGEX ...]
+//              [--policy MODEL.svm] [--policy-layers MODEL.svm] [--policy-only] [--data DIR]
 //
 // First the limits (read bandwidth, int8 and fp32 peaks, for 1..N threads), then every kernel as a
 // Google Benchmark (manual time: one kernel call per iteration; the figure kept is the fastest
 // iteration, as for the limits — load from other processes only ever slows a run down), then the
 // limits once more (the best of both is used), a table with each result as a share of its limit,
 // and the JSON file. Decode GEMVs rotate through weight copies totalling ≥ 1 GiB so that the weights
-// come from DRAM, as they do in a decode step.
+// come from DRAM, as they do in a decode step. --policy / --policy-layers add the policy section
+// (tools/bench/policy_bench.h): a policy step's stage timings, per-layer prefill/decode figures
+// against their rooflines; --policy-only skips the kernel benchmarks.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -30,6 +33,7 @@
 #include "runtime/thread_pool.h"
 #include "tools/bench/limits.h"
 #include "tools/bench/peers.h"
+#include "tools/bench/policy_bench.h"
 
 namespace svla::bench {
 namespace {
@@ -41,6 +45,8 @@ struct Options {
     int max_threads = 2;
     std::string json_path;
     std::string isa = "best";
+    PolicyBenchOptions policy;
+    bool policy_only = false;
 };
 
 // One measured kernel configuration.
@@ -372,7 +378,12 @@ void print_limits(const char* title, const Limits& L) {
 int usage() {
     std::fprintf(stderr,
                  "usage: svla-bench [--quick] [--json FILE] [--threads N] [--isa best|all|NAME[,NAME]] [--no-peers]\n"
-                 "                  [--no-huge] [Google Benchmark flags]\n");
+                 "                  [--no-huge] [Google Benchmark flags]\n"
+                 "                  [--policy MODEL.svm] [--policy-layers MODEL.svm] [--policy-only] [--data DIR]\n"
+                 "  --policy MODEL         stage timings of policy steps on a policy image (svla-convert --synthetic libero-tiny)\n"
+                 "  --policy-layers MODEL  per-layer prefill/decode figures and rooflines (e.g. --synthetic libero-8b)\n"
+                 "  --policy-only          skip the kernel benchmarks\n"
+                 "  --data DIR             the camera frames of tests/data (default: ./tests/data)\n");
     return 2;
 }
 
@@ -398,6 +409,10 @@ int main(int argc, char** argv) {
         else if (a == "--isa") opt.isa = value("--isa");
         else if (a == "--no-peers") opt.peers = false;
         else if (a == "--no-huge") opt.huge = false;
+        else if (a == "--policy") opt.policy.policy_model = value("--policy");
+        else if (a == "--policy-layers") opt.policy.layers_model = value("--policy-layers");
+        else if (a == "--policy-only") opt.policy_only = true;
+        else if (a == "--data") opt.policy.data_dir = value("--data");
         else if (a == "--help" || a == "-h") return usage();
         else if (a.rfind("--benchmark_", 0) == 0) rest.push_back(argv[i]);
         else {
@@ -425,9 +440,11 @@ int main(int argc, char** argv) {
     print_limits("machine limits (measured now):", start);
     std::fflush(stdout);
 
-    register_kernels(opt);
-    benchmark::RunSpecifiedBenchmarks();
-    g_fixture.reset();
+    if (!opt.policy_only) {
+        register_kernels(opt);
+        benchmark::RunSpecifiedBenchmarks();
+        g_fixture.reset();
+    }
 
     const Limits end = measure_limits(opt.max_threads, true, opt.huge);
     g_limits = start;
@@ -455,8 +472,15 @@ int main(int argc, char** argv) {
                             {"limit", r.limit},   {"bytes", r.bytes}, {"ops", r.ops},     {"weights_cold", r.cold_weights}};
         results.push_back(j);
     }
+    nlohmann::json policy = nlohmann::json::object();
+    if (!opt.policy.policy_model.empty() || !opt.policy.layers_model.empty()) {
+        if (opt.policy.data_dir.empty()) opt.policy.data_dir = "tests/data";
+        opt.policy.threads = opt.max_threads;
+        policy = run_policy_bench(opt.policy, g_limits, g_pools[opt.max_threads]);
+    }
     if (!opt.json_path.empty()) {
         nlohmann::json out = {{"limits", limits_json(g_limits)},
+                              {"policy", policy},
                               {"limits_start", limits_json(start)},
                               {"limits_end", limits_json(end)},
                               {"machine", {{"threads", opt.max_threads}, {"load_average_start", load_start}, {"load_average_end", load_end},

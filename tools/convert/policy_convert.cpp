@@ -189,14 +189,16 @@ const PolicyPreset* find_preset(std::string_view name) {
 }
 
 // The small LM of the tiny presets: the Emu3 architecture and vocabulary (184 622 ids), 2 layers of
-// width 64 — small enough to build in seconds and step well under a second.
+// width 64, two query heads of 16 sharing one KV head — small enough to build in seconds and step
+// well under a second. (With 5 000-token LIBERO prompts the attention is most of a step's work, so
+// the heads are few.)
 LlamaConfig tiny_policy_lm() {
     LlamaConfig c;
     c.dim = 64;
     c.hidden_dim = 176;
     c.n_layers = 2;
-    c.n_heads = 4;
-    c.n_kv_heads = 2;
+    c.n_heads = 2;
+    c.n_kv_heads = 1;
     c.head_dim = 16;
     c.vocab_size = static_cast<int>(text::emu3::kVocabSize);
     c.max_seq_len = 8192;
