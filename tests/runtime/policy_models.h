@@ -1,5 +1,6 @@
 // svla tests — synthetic policy images for the policy tests: the real vocabulary, tokenizers and norm
-// stats, random weights, and (for speed) small views unless a test asks for a preset's own.
+// stats, random weights (int8 or f32 matrices), and (for speed) small views unless a test asks for a
+// preset's own.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -20,9 +21,10 @@ namespace svla::test {
 // A policy image with the profile's tokenizer, norm stats, history, K and gripper rule, the views
 // resized to `side`×`side` pixels (0: the profile's own sizes), a 2-layer LM of width 64 and the
 // small VQ encoder. Written once per (profile, side, seed) per test binary.
-inline std::string policy_image(const std::string& profile_name, int side = 32, uint64_t seed = 7) {
-    const std::string path =
-        testing::TempDir() + "/policy_" + profile_name + "_" + std::to_string(side) + "_" + std::to_string(seed) + ".svm";
+inline std::string policy_image(const std::string& profile_name, int side = 32, uint64_t seed = 7,
+                                quant::Scheme scheme = quant::Scheme::kInt8) {
+    const std::string path = testing::TempDir() + "/policy_" + profile_name + "_" + std::to_string(side) + "_" + std::to_string(seed) +
+                             "_" + quant::scheme_name(scheme) + ".svm";
     if (std::ifstream(path).good()) return path;
     auto profile = tools::policy_profile(profile_name);
     EXPECT_TRUE(profile.ok()) << profile.message();
@@ -39,6 +41,7 @@ inline std::string policy_image(const std::string& profile_name, int side = 32, 
     m.config.max_seq_len = 8192;
     m.config.rope_theta = 1e6f;
     m.seed = seed;
+    m.scheme = scheme;
     runtime::vq::VqConfig vq;
     vq.ch = 32;
     vq.ch_mult[0] = vq.ch_mult[1] = 1;

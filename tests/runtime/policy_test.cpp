@@ -149,8 +149,11 @@ TEST(Policy, PromptIsTheStructVlaWindow) {
     }
 }
 
-TEST(Policy, KvCacheReuseGivesWhatAFullPrefillGives) {
-    const std::string image = test::policy_image("libero");
+class PolicyKvReuse : public testing::TestWithParam<quant::Scheme> {};
+
+TEST_P(PolicyKvReuse, GivesWhatAFullPrefillGives) {
+    // int8 matrices (GEMV in decode, GEMM in prefill) and fp32 ones.
+    const std::string image = test::policy_image("libero", 32, 7, GetParam());
     PolicyOptions full = grammar();
     full.reuse_kv_cache = false;
     auto a = make(image, grammar());
@@ -174,6 +177,9 @@ TEST(Policy, KvCacheReuseGivesWhatAFullPrefillGives) {
     }
     EXPECT_GT(reused, 7 * static_cast<int>(a->instruction_ids().size()));  // and more while the window filled
 }
+
+INSTANTIATE_TEST_SUITE_P(Weights, PolicyKvReuse, testing::Values(quant::Scheme::kInt8, quant::Scheme::kF32),
+                         [](const testing::TestParamInfo<quant::Scheme>& i) { return std::string(quant::scheme_name(i.param)) == "int8" ? "int8" : "f32"; });
 
 TEST(Policy, BridgeTinyGivesFiveBySevenWithTheBridgeGripper) {
     auto p = make(test::policy_image("bridge", 0), grammar());

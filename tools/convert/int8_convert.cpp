@@ -116,7 +116,9 @@ Status requantize_image(const ModelImage& src, int group, ModelImageWriter* out)
     for (const BlobView& b : src.blobs()) SVLA_TRY(out->add_blob(std::string(b.name), b.data, b.size));
     for (const TensorView& t : src.tensors()) {
         const std::string name(t.name);
-        if (t.spec.shape.n_dims == 2) {
+        // The VQ encoder's tensors ("vq.*", f32 by design: runtime/vq) are copied, not quantised.
+        const bool vq_tensor = name.rfind("vq.", 0) == 0;
+        if (t.spec.shape.n_dims == 2 && !vq_tensor) {
             if (!can_dequantize(t.spec))
                 return Error::make(ErrorCode::kUnsupported, "tensor '%s' (%s) cannot be read to quantise it", name.c_str(), dtype_name(t.spec.dtype));
             SVLA_TRY(add_int8_tensor(*out, name, t, group));

@@ -28,7 +28,7 @@ Status add_int8_tensor_from(runtime::ModelImageWriter& w, const std::string& nam
                             PanelMaker make_panel);
 
 // An image's contents re-written into `out` with every 2-D tensor as packed int8 of this group (0: per
-// channel) and everything else (metadata, blobs, norm weights) copied: svla-convert --image, and the
+// channel) and everything else (metadata, blobs, norm weights, the VQ encoder's "vq.*" tensors) copied: svla-convert --image, and the
 // accuracy report's int8 twins of an fp32 model. `src` must outlive the write.
 Status requantize_image(const runtime::ModelImage& src, int group, runtime::ModelImageWriter* out);
 
