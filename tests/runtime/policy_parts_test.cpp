@@ -2,6 +2,7 @@
 // layout and refusals, the policy.* keys, and the FAST grammar on all three UniVLA tokenizers.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <optional>
 #include <random>
 #include <string>
@@ -185,6 +186,36 @@ TEST(PolicyConfig, RoundTripsAndRefusesWhatThePolicyCannotRun) {
     bad.history = 0;
     EXPECT_FALSE(bad.validate().ok());
     EXPECT_FALSE(parse_gripper_rule("sticky").ok());
+}
+
+// The seed of tests/fuzz/policy_image_fuzz.cpp: the keys of a LIBERO policy image (no blobs or
+// tensors). The committed file must be what the writers make now; SVLA_WRITE_FUZZ_SEEDS=1 rewrites it.
+TEST(PolicyConfig, FuzzSeedIsWhatTheWritersWrite) {
+    ModelImageWriter w;
+    w.set_u32("arch.vocab_size", 184622);
+    VocabLayout::emu3(2048).write_to(w);
+    PolicyConfig c;
+    c.profile = "libero";
+    c.n_views = 2;
+    c.view_names[0] = "agentview";
+    c.view_names[1] = "wrist";
+    c.view_width[0] = c.view_height[0] = c.view_width[1] = c.view_height[1] = 200;
+    c.horizon = 10;
+    c.max_new_tokens = 80;
+    c.gripper = fast::GripperRule::kBridgeLateClose;
+    c.norm_stats_key = "libero";
+    c.write_to(w);
+    auto bytes = w.write_to_memory();
+    ASSERT_TRUE(bytes.ok());
+    auto img = ModelImage::from_memory(bytes->data(), bytes->size());
+    ASSERT_TRUE(img.ok());
+    ASSERT_TRUE(VocabLayout::from_image(*img).ok());
+    ASSERT_TRUE(PolicyConfig::from_image(*img).ok());
+    const std::string path = test::repo_root() + "/tests/fuzz/corpus/policy_image/libero_keys.svm";
+    if (std::getenv("SVLA_WRITE_FUZZ_SEEDS")) {
+        ASSERT_TRUE(w.write(path).ok());
+    }
+    EXPECT_EQ(test::read_bytes(path), *bytes) << "rerun with SVLA_WRITE_FUZZ_SEEDS=1";
 }
 
 struct TokenizerCase {

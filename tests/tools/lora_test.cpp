@@ -3,9 +3,11 @@
 // same bytes. The merge's numbers are checked against PyTorch in tests/peers/lora_torch.py.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <string>
@@ -14,6 +16,7 @@
 #include "runtime/model_image.h"
 #include "tools/convert/convert.h"
 #include "tools/convert/int8_convert.h"
+#include "tests/support/test_paths.h"
 #include "tools/convert/lora.h"
 
 namespace svla::tools {
@@ -139,6 +142,26 @@ std::string make_folders(const std::string& root) {
     ac["lora_alpha"] = 16;
     std::ofstream(root + "/lora/adapter_config.json") << ac.dump();
     return root;
+}
+
+// The seed of tests/fuzz/lora_adapter_fuzz.cpp: StructVLA's adapter_config.json, a NUL, and a
+// safetensors file with one A/B pair. SVLA_WRITE_FUZZ_SEEDS=1 rewrites it.
+TEST(LoraConfig, FuzzSeedIsAStructVlaAdapter) {
+    json c = structvla_config();
+    c["r"] = 2;
+    std::string bytes = c.dump();
+    bytes.push_back('\0');
+    std::mt19937 rng(2);
+    const std::string st = testing::TempDir() + "/seed.safetensors";
+    write_safetensors(st, {random_tensor("base_model.model.model.layers.0.self_attn.q_proj.lora_A.weight", {2, 4}, rng, 0.1f),
+                           random_tensor("base_model.model.model.layers.0.self_attn.q_proj.lora_B.weight", {4, 2}, rng, 0.1f)});
+    std::ifstream in(st, std::ios::binary);
+    bytes.append((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::string path = test::repo_root() + "/tests/fuzz/corpus/lora_adapter/structvla_r2.bin";
+    if (std::getenv("SVLA_WRITE_FUZZ_SEEDS")) std::ofstream(path, std::ios::binary) << bytes;
+    std::ifstream committed(path, std::ios::binary);
+    EXPECT_EQ(std::string((std::istreambuf_iterator<char>(committed)), std::istreambuf_iterator<char>()), bytes)
+        << "rerun with SVLA_WRITE_FUZZ_SEEDS=1";
 }
 
 TEST(LoraMerge, Int8MergeIsTheF32MergeQuantised) {
