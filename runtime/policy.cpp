@@ -113,6 +113,10 @@ struct Policy::Impl {
     }
 
     Status load(const std::string& path, std::string_view instruction_text);
+    Status load_text(const ModelImage& image);
+    Status load_fast(const ModelImage& image);
+    Status load_vision(const ModelImage& image);
+    Status load_decoder(const ModelImage& image);
     Status plan_buffers();
     Status tokenize_instruction(std::string_view text);
     Result<PolicyStep> step(const PolicyObservation& obs);
@@ -143,7 +147,16 @@ Status Policy::Impl::load(const std::string& path, std::string_view instruction_
     dim = config.action_dim;
     shape = {static_cast<uint32_t>(horizon), static_cast<uint32_t>(dim)};
 
-    // Text tokenizer (the instruction and the "1*H*W" texts).
+    SVLA_TRY(load_text(image));
+    SVLA_TRY(load_fast(image));
+    SVLA_TRY(load_vision(image));
+    SVLA_TRY(load_decoder(image));
+    SVLA_TRY(plan_buffers());
+    return tokenize_instruction(instruction_text);
+}
+
+// The text tokenizer (the instruction and the "1*H*W" texts).
+Status Policy::Impl::load_text(const ModelImage& image) {
     SVLA_ASSIGN_OR_RETURN(std::string_view kind, image.get_string(keys::kTokenizerKind));
     if (kind != kTokenizerEmu3Tiktoken)
         return Error::make(ErrorCode::kUnsupported, "%s is '%.*s'; the policy reads '%s'", keys::kTokenizerKind,
@@ -154,8 +167,11 @@ Status Policy::Impl::load(const std::string& path, std::string_view instruction_
         return Error::make(ErrorCode::kCorrupt, "the text tokenizer has %u ranks and %u ids; the vocabulary layout says %u and %d",
                            qwen.rank_count(), qwen.vocab_size(), vocab.text_rank_count, vocab.vocab_size);
     text.emplace(std::move(qwen));
+    return {};
+}
 
-    // FAST: tokenizer, decoder, the LM id map, un-normalisation and gripper.
+// FAST: tokenizer, decoder, the LM id map, un-normalisation and gripper; the grammar when asked for.
+Status Policy::Impl::load_fast(const ModelImage& image) {
     SVLA_ASSIGN_OR_RETURN(BlobView tok_json, image.blob(kFastTokenizerBlob));
     SVLA_ASSIGN_OR_RETURN(BlobView proc_json, image.blob(kFastProcessorBlob));
     SVLA_ASSIGN_OR_RETURN(fast::FastTokenizer ft, fast::FastTokenizer::load(blob_text(tok_json), blob_text(proc_json)));
@@ -181,8 +197,12 @@ Status Policy::Impl::load(const std::string& path, std::string_view instruction_
             return Error::make(ErrorCode::kInvalidArgument,
                                "grammar decoding needs up to %u tokens plus eoa; max_new_tokens is %d", shape.values(), max_new);
     }
+    return {};
+}
 
-    // Vision: the VQ encoder (one plan per distinct view size) and each view's frame pipeline.
+// Vision: the VQ encoder (one plan per distinct view size), each view's frame pipeline, and the
+// prompt builder with each view's image block.
+Status Policy::Impl::load_vision(const ModelImage& image) {
     SVLA_ASSIGN_OR_RETURN(vq::VqConfig vq_config, vq::VqConfig::from_model_image(image));
     if (static_cast<uint32_t>(vq_config.codebook_size) != vocab.visual_count)
         return Error::make(ErrorCode::kCorrupt, "the VQ codebook has %d entries; %s says %u", vq_config.codebook_size,
@@ -227,9 +247,12 @@ Status Policy::Impl::load(const std::string& path, std::string_view instruction_
     }
     SVLA_ASSIGN_OR_RETURN(PromptBuilder pb, PromptBuilder::create(vocab, blocks));
     prompt.emplace(std::move(pb));
+    return {};
+}
 
-    // The decoder, its KV cache planned for the longest prompt this configuration can build, and the
-    // logits rows it computes: the FAST ids and eoa.
+// The decoder, its KV cache planned for the longest prompt this configuration can build, and the
+// logits rows it computes: the FAST ids and eoa.
+Status Policy::Impl::load_decoder(const ModelImage& image) {
     const int64_t longest = 1 + int64_t{options.max_instruction_tokens} + int64_t{history} * prompt->observation_length() +
                             int64_t{history - 1} * max_new + max_new;
     if (longest > kMaxSeqLen) return Error::make(ErrorCode::kInvalidArgument, "a prompt of %lld positions is too long", static_cast<long long>(longest));
@@ -247,9 +270,7 @@ Status Policy::Impl::load(const std::string& path, std::string_view instruction_
     SVLA_TRY(output_mask.allow_range(vocab.action_lm_first(), vocab.action_lm_last() + 1));
     SVLA_TRY(output_mask.allow(vocab.eoa));
     SVLA_TRY(decoder->set_output_mask(&output_mask));
-
-    SVLA_TRY(plan_buffers());
-    return tokenize_instruction(instruction_text);
+    return {};
 }
 
 Status Policy::Impl::plan_buffers() {

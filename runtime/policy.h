@@ -112,7 +112,7 @@ struct PolicyTimings {
 };
 
 // What a step produced. The spans point into the Policy and stay valid until its next step(),
-// reset() or set_instruction().
+// decode_tokens(), reset() or set_instruction().
 struct PolicyStep {
     uint64_t step_index = 0;             // 0 for the first step of an episode
     int horizon = 0;                     // K
