@@ -323,6 +323,7 @@ Status Decoder::forward(const int32_t* tokens, int m, bool want_logits) {
         for (int t = 0; t < m; t++)
             k.rmsnorm_f32(a.attn_in + static_cast<size_t>(t) * dim, a.x + static_cast<size_t>(t) * dim, L.attn_norm->f32(), dim,
                           c.norm_eps);
+        observe(l, ProductInput::kAttnIn, a.attn_in, m, dim);
         LinearInput attn_in{a.attn_in, m, q8(&q8_.attn_in)};  // quantised once for q, k and v
         linear(a.q, qd, attn_in, *L.wq, 0, qd, linear_);
         linear(k_rows, kvd, attn_in, *L.wk, 0, kvd, linear_);
@@ -333,6 +334,7 @@ Status Decoder::forward(const int32_t* tokens, int m, bool want_logits) {
             k.rope_f32(k_rows + static_cast<size_t>(t) * kvd, c.n_kv_heads, hd, cs, cs + half, c.rope_layout);
         }
         attention(l, m);
+        observe(l, ProductInput::kAttnOut, a.attn_out, m, qd);
         LinearInput attn_out{a.attn_out, m, q8(&q8_.attn_out)};
         linear(a.attn_proj, dim, attn_out, *L.wo, 0, dim, linear_);
         for (size_t i = 0; i < static_cast<size_t>(m) * dim; i++) a.x[i] += a.attn_proj[i];
@@ -340,10 +342,12 @@ Status Decoder::forward(const int32_t* tokens, int m, bool want_logits) {
         for (int t = 0; t < m; t++)
             k.rmsnorm_f32(a.ffn_in + static_cast<size_t>(t) * dim, a.x + static_cast<size_t>(t) * dim, L.ffn_norm->f32(), dim,
                           c.norm_eps);
+        observe(l, ProductInput::kFfnIn, a.ffn_in, m, dim);
         LinearInput ffn_in{a.ffn_in, m, q8(&q8_.ffn_in)};  // quantised once for gate and up
         linear(a.gate, hidden, ffn_in, *L.gate, 0, hidden, linear_);
         linear(a.up, hidden, ffn_in, *L.up, 0, hidden, linear_);
         k.silu_mul_f32(a.gate, a.gate, a.up, m * hidden);
+        observe(l, ProductInput::kGated, a.gate, m, hidden);
         LinearInput gated{a.gate, m, q8(&q8_.gate)};
         linear(a.ffn_out, dim, gated, *L.down, 0, dim, linear_);
         for (size_t i = 0; i < static_cast<size_t>(m) * dim; i++) a.x[i] += a.ffn_out[i];
@@ -395,6 +399,7 @@ void Decoder::attention(int layer, int m) {
 
 void Decoder::output_head() {
     const int vocab = config_.vocab_size;
+    observe(config_.n_layers, ProductInput::kHeadIn, act_.final_in, 1, config_.dim);
     LinearInput in{act_.final_in, 1, q8(&q8_.attn_in)};  // attn_in's rows are free after the layers
     if (!output_mask_) {
         linear(act_.logits, vocab, in, *output_, 0, vocab, linear_);

@@ -26,11 +26,26 @@
 
 namespace svla::runtime {
 
+// The inputs of the decoder's products, as a calibration observer sees them (quant/smooth.h).
+enum class ProductInput : uint8_t {
+    kAttnIn = 0,   // normalised residual: q, k, v read it        [m][dim]
+    kAttnOut = 1,  // attention output: o reads it                [m][n_heads·head_dim]
+    kFfnIn = 2,    // normalised residual: gate and up read it    [m][dim]
+    kGated = 3,    // silu(gate) · up: down reads it              [m][hidden_dim]
+    kHeadIn = 4,   // final norm of the last token: the head      [1][dim]  (layer = n_layers)
+    kCount
+};
+struct ActivationObserver {
+    void (*fn)(void* ctx, int layer, ProductInput which, const float* x, int m, int k) = nullptr;
+    void* ctx = nullptr;
+};
+
 struct DecoderOptions {
     int max_context = 0;          // positions the KV cache holds; 0: the model's arch.max_seq_len
     int max_batch = 32;           // prompt tokens per prefill step (the m of the prefill GEMMs)
     uint64_t memory_budget = 0;   // arena bytes; 0: exactly what the plan needs. Too small: an error.
     ParallelFor parallel;         // default: everything on the caller's thread
+    ActivationObserver observer;  // calibration only: sees every product input (default: none)
 };
 
 // What the decoder needs, by region, for given options (svla-inspect prints it).
@@ -97,6 +112,9 @@ private:
     void attention(int layer, int m);
     void output_head();
     kernels::Int8Rows* q8(kernels::Int8Rows* rows) { return int8_ ? rows : nullptr; }
+    void observe(int layer, ProductInput which, const float* x, int m, int k) const {
+        if (options_.observer.fn) options_.observer.fn(options_.observer.ctx, layer, which, x, m, k);
+    }
 
     LlamaConfig config_;
     DecoderOptions options_;

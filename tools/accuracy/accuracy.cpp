@@ -2,9 +2,15 @@
 #include "tools/accuracy/accuracy.h"
 
 #include <algorithm>
+#include <climits>
+#include <cstdlib>
 #include <cstring>
+#include <fstream>
+#include <memory>
 
 #include "runtime/decoder.h"
+#include "runtime/llama2c_tokenizer.h"
+#include "runtime/llama_config.h"
 #include "tools/convert/int8_convert.h"
 
 namespace svla::tools {
@@ -44,7 +50,51 @@ Status greedy(Decoder& d, const std::vector<int32_t>& prompt, int steps, std::ve
     return {};
 }
 
+Result<std::vector<int32_t>> parse_ids(const std::string& s, const std::string& where) {
+    std::vector<int32_t> ids;
+    size_t at = 0;
+    while (at <= s.size()) {
+        const size_t comma = s.find(',', at);
+        const std::string item = s.substr(at, comma == std::string::npos ? std::string::npos : comma - at);
+        char* end = nullptr;
+        const long v = std::strtol(item.c_str(), &end, 10);
+        if (end == item.c_str() || v < 0 || v > INT32_MAX)
+            return Error::make(ErrorCode::kInvalidArgument, "%s: '%s' is not a token id", where.c_str(), item.c_str());
+        ids.push_back(static_cast<int32_t>(v));
+        if (comma == std::string::npos) break;
+        at = comma + 1;
+    }
+    return ids;
+}
+
 }  // namespace
+
+Result<std::vector<std::vector<int32_t>>> read_prompts(const std::string& path, const ModelImage& image, std::vector<std::string>* lines) {
+    std::ifstream in(path);
+    if (!in) return Error::make(ErrorCode::kNotFound, "cannot read prompt file %s", path.c_str());
+    std::unique_ptr<Llama2cTokenizer> tok;
+    if (image.find_meta(keys::kTokenizerKind)) {
+        auto t = Llama2cTokenizer::from_image(image);
+        if (t.ok()) tok = std::make_unique<Llama2cTokenizer>(std::move(*t));
+    }
+    std::vector<std::vector<int32_t>> prompts;
+    int number = 0;
+    for (std::string line; std::getline(in, line);) {
+        number++;
+        if (!line.empty() && line[0] == '#') continue;
+        const std::string where = path + ":" + std::to_string(number);
+        std::vector<int32_t> ids;
+        if (line.rfind("ids:", 0) == 0 || !tok) {
+            SVLA_ASSIGN_OR_RETURN(ids, parse_ids(line.rfind("ids:", 0) == 0 ? line.substr(4) : line, where));
+        } else {
+            SVLA_TRY(tok->encode(line, true, false, &ids));
+        }
+        if (lines) lines->push_back(line);
+        prompts.push_back(std::move(ids));
+    }
+    if (prompts.empty()) return Error::make(ErrorCode::kInvalidArgument, "prompt file %s has no prompts", path.c_str());
+    return prompts;
+}
 
 Result<AccuracyReport> measure_accuracy(const ModelImage& reference, const std::vector<std::vector<int32_t>>& prompts,
                                         const AccuracyOptions& options) {
@@ -64,7 +114,7 @@ Result<AccuracyReport> measure_accuracy(const ModelImage& reference, const std::
         const int group = quant::scheme_group(scheme);
         if (group < 0) return Error::make(ErrorCode::kInvalidArgument, "accuracy: compare int8 schemes, not %s", quant::scheme_name(scheme));
         ModelImageWriter w;
-        SVLA_TRY(requantize_image(reference, group, &w));
+        SVLA_TRY(requantize_image(options.quantize_from ? *options.quantize_from : reference, group, &w));
         SVLA_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, w.write_to_memory());
         SVLA_ASSIGN_OR_RETURN(ModelImage img, ModelImage::from_memory(bytes.data(), bytes.size()));
         SVLA_ASSIGN_OR_RETURN(Decoder d, make_decoder(img, context, options.parallel));

@@ -12,6 +12,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "kernels/base/status.h"
@@ -27,6 +28,9 @@ struct AccuracyOptions {
                                        quant::Scheme::kInt8G128};
     int steps = 64;                  // greedy tokens per prompt
     runtime::ParallelFor parallel;   // for the decoders
+    // The image the int8 twins are quantised from (a SmoothQuant-ed copy of the reference, say);
+    // null: the reference itself.
+    const runtime::ModelImage* quantize_from = nullptr;
 };
 
 struct SchemeAccuracy {
@@ -42,6 +46,12 @@ struct AccuracyReport {
     std::vector<std::vector<int32_t>> reference;   // per prompt, the reference's greedy tokens
     std::vector<SchemeAccuracy> schemes;
 };
+
+// A prompt file: one prompt per line; '#' starts a comment line. With a llama2.c tokenizer in the
+// image a line is text, encoded with BOS as run.c does (an empty line: BOS alone); a line
+// "ids:1,2,3" — or any line when the image has no such tokenizer — is token ids.
+Result<std::vector<std::vector<int32_t>>> read_prompts(const std::string& path, const runtime::ModelImage& image,
+                                                       std::vector<std::string>* lines = nullptr);
 
 Result<AccuracyReport> measure_accuracy(const runtime::ModelImage& reference, const std::vector<std::vector<int32_t>>& prompts,
                                         const AccuracyOptions& options);

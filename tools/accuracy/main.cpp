@@ -21,34 +21,23 @@
 #include "runtime/llama_config.h"
 #include "runtime/thread_pool.h"
 #include "tools/accuracy/accuracy.h"
+#include "tools/convert/smooth.h"
 
 namespace {
 
 int usage() {
     std::fprintf(stderr,
                  "usage: svla-accuracy --model FILE.svm --prompts FILE [--steps N] [--schemes int8,int8-g32,int8-g64,int8-g128]\n"
-                 "                     [--threads N] [--isa NAME] [--json OUT] [--show-text]\n");
+                 "                     [--threads N] [--isa NAME] [--json OUT] [--show-text] [--smooth CALIBRATION_PROMPTS [--alpha A]]\n");
     return 2;
-}
-
-svla::Result<std::vector<int32_t>> parse_ids(const std::string& s) {
-    std::vector<int32_t> ids;
-    std::stringstream in(s);
-    std::string item;
-    while (std::getline(in, item, ',')) {
-        char* end = nullptr;
-        const long v = std::strtol(item.c_str(), &end, 10);
-        if (end == item.c_str()) return svla::Error::make(svla::ErrorCode::kInvalidArgument, "'%s' is not a token id", item.c_str());
-        ids.push_back(static_cast<int32_t>(v));
-    }
-    return ids;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
     using namespace svla;
-    std::string model, prompts_path, json_path, schemes = "int8,int8-g32,int8-g64,int8-g128", isa;
+    std::string model, prompts_path, json_path, schemes = "int8,int8-g32,int8-g64,int8-g128", isa, smooth_path;
+    float alpha = tools::kDefaultSmoothAlpha;
     int threads = 1;
     bool show_text = false;
     tools::AccuracyOptions options;
@@ -66,6 +55,8 @@ int main(int argc, char** argv) {
         else if (a == "--isa") isa = value();
         else if (a == "--json") json_path = value();
         else if (a == "--show-text") show_text = true;
+        else if (a == "--smooth") smooth_path = value();
+        else if (a == "--alpha") alpha = std::strtof(value().c_str(), nullptr);
         else return usage();
     }
     if (model.empty() || prompts_path.empty() || options.steps < 1) return usage();
@@ -93,34 +84,16 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "svla-accuracy: %s\n", image.message());
         return 1;
     }
+    std::vector<std::string> texts;
+    auto prompts = tools::read_prompts(prompts_path, *image, &texts);
+    if (!prompts.ok()) {
+        std::fprintf(stderr, "svla-accuracy: %s\n", prompts.message());
+        return 1;
+    }
     std::unique_ptr<runtime::Llama2cTokenizer> tok;
     if (image->find_meta(runtime::keys::kTokenizerKind)) {
         auto t = runtime::Llama2cTokenizer::from_image(*image);
         if (t.ok()) tok = std::make_unique<runtime::Llama2cTokenizer>(std::move(*t));
-    }
-    std::ifstream pf(prompts_path);
-    if (!pf) {
-        std::fprintf(stderr, "svla-accuracy: cannot read %s\n", prompts_path.c_str());
-        return 1;
-    }
-    std::vector<std::string> texts;
-    std::vector<std::vector<int32_t>> prompts;
-    for (std::string line; std::getline(pf, line);) {
-        if (!line.empty() && line[0] == '#') continue;
-        std::vector<int32_t> ids;
-        if (line.rfind("ids:", 0) == 0 || !tok) {
-            auto p = parse_ids(line.rfind("ids:", 0) == 0 ? line.substr(4) : line);
-            if (!p.ok()) {
-                std::fprintf(stderr, "svla-accuracy: %s: %s\n", prompts_path.c_str(), p.message());
-                return 1;
-            }
-            ids = *p;
-        } else if (Status s = tok->encode(line, true, false, &ids); !s.ok()) {
-            std::fprintf(stderr, "svla-accuracy: %s\n", s.message());
-            return 1;
-        }
-        texts.push_back(line);
-        prompts.push_back(ids);
     }
     auto pool = runtime::ThreadPool::create(threads);
     if (!pool.ok()) {
@@ -128,7 +101,36 @@ int main(int argc, char** argv) {
         return 2;
     }
     options.parallel = (*pool)->as_parallel_for();
-    auto report = tools::measure_accuracy(*image, prompts, options);
+    // --smooth: the int8 twins are quantised from a SmoothQuant-ed copy calibrated on other prompts.
+    std::vector<uint8_t> smoothed_bytes;
+    std::unique_ptr<runtime::ModelImage> smoothed;
+    if (!smooth_path.empty()) {
+        auto calib = tools::read_prompts(smooth_path, *image);
+        if (!calib.ok()) {
+            std::fprintf(stderr, "svla-accuracy: %s\n", calib.message());
+            return 1;
+        }
+        auto ranges = tools::calibrate(*image, *calib, options.steps, options.parallel);
+        runtime::ModelImageWriter w;
+        svla::Status s = ranges.ok() ? tools::smooth_image(*image, *ranges, alpha, &w) : ranges.status();
+        if (s.ok()) {
+            auto bytes = w.write_to_memory();
+            if (bytes.ok()) smoothed_bytes = std::move(*bytes);
+            else s = bytes.status();
+        }
+        if (s.ok()) {
+            auto img = runtime::ModelImage::from_memory(smoothed_bytes.data(), smoothed_bytes.size());
+            if (img.ok()) smoothed = std::make_unique<runtime::ModelImage>(std::move(*img));
+            else s = img.status();
+        }
+        if (!s.ok()) {
+            std::fprintf(stderr, "svla-accuracy: smoothing: %s\n", s.message());
+            return 1;
+        }
+        options.quantize_from = smoothed.get();
+        std::printf("SmoothQuant: alpha %.2f, calibrated on %d rows of %s\n", static_cast<double>(alpha), ranges->rows_seen(), smooth_path.c_str());
+    }
+    auto report = tools::measure_accuracy(*image, *prompts, options);
     if (!report.ok()) {
         std::fprintf(stderr, "svla-accuracy: %s\n", report.message());
         return 1;
@@ -142,11 +144,12 @@ int main(int argc, char** argv) {
         }
         return s;
     };
-    std::printf("%s: %zu prompts × %d greedy steps, kernels %s\n", model.c_str(), prompts.size(), options.steps,
+    std::printf("%s: %zu prompts × %d greedy steps, kernels %s\n", model.c_str(), prompts->size(), options.steps,
                 kernels::isa_name(kernels::active().isa));
     std::printf("%-10s %10s %8s %12s %12s %12s %12s %14s %10s\n", "scheme", "bytes", "top-1", "max|dlogit|", "mean|dlogit|",
                 "mean KL", "max KL", "free-run same", "min prefix");
-    nlohmann::json out = {{"model", model}, {"prompts", prompts.size()}, {"steps", options.steps},
+    nlohmann::json out = {{"model", model}, {"prompts", prompts->size()}, {"steps", options.steps}, {"smooth", smooth_path},
+                          {"smooth_alpha", smooth_path.empty() ? 0.0 : static_cast<double>(alpha)},
                           {"isa", kernels::isa_name(kernels::active().isa)}, {"schemes", nlohmann::json::array()}};
     for (const tools::SchemeAccuracy& s : report->schemes) {
         const double same = static_cast<double>(s.free_identical) / static_cast<double>(s.free_tokens);
@@ -161,8 +164,8 @@ int main(int argc, char** argv) {
         out["schemes"].push_back(j);
     }
     if (show_text)
-        for (size_t i = 0; i < prompts.size(); i++) {
-            const int last = prompts[i].back();
+        for (size_t i = 0; i < prompts->size(); i++) {
+            const int last = (*prompts)[i].back();
             std::printf("\n[%zu] %s\n  f32      : %s\n", i, texts[i].c_str(), detok(report->reference[i], last).c_str());
             for (const tools::SchemeAccuracy& s : report->schemes)
                 std::printf("  %-9s: %s\n", quant::scheme_name(s.scheme), detok(s.generated[i], last).c_str());

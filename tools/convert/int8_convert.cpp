@@ -109,11 +109,16 @@ Status copy_meta(const MetaEntry& e, ModelImageWriter* w) {
 
 }  // namespace
 
-Status requantize_image(const ModelImage& src, int group, ModelImageWriter* out) {
+Status copy_metadata_and_blobs(const ModelImage& src, ModelImageWriter* out) {
     for (const MetaEntry& e : src.metadata()) SVLA_TRY(copy_meta(e, out));
+    for (const BlobView& b : src.blobs()) SVLA_TRY(out->add_blob(std::string(b.name), b.data, b.size));
+    return {};
+}
+
+Status requantize_image(const ModelImage& src, int group, ModelImageWriter* out) {
+    SVLA_TRY(copy_metadata_and_blobs(src, out));
     SVLA_ASSIGN_OR_RETURN(const quant::Scheme scheme, quant::scheme_for_group(group));
     out->set_string("quant.scheme", quant::scheme_name(scheme));
-    for (const BlobView& b : src.blobs()) SVLA_TRY(out->add_blob(std::string(b.name), b.data, b.size));
     for (const TensorView& t : src.tensors()) {
         const std::string name(t.name);
         if (t.spec.shape.n_dims == 2) {

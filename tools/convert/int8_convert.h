@@ -27,6 +27,9 @@ using PanelMaker = std::function<Status(int panel, int8_t* q_panel, float* scale
 Status add_int8_tensor_from(runtime::ModelImageWriter& w, const std::string& name, int64_t n, int64_t k, int group,
                             PanelMaker make_panel);
 
+// Every metadata entry and blob of src, into out.
+Status copy_metadata_and_blobs(const runtime::ModelImage& src, runtime::ModelImageWriter* out);
+
 // An image's contents re-written into `out` with every 2-D tensor as packed int8 of this group (0: per
 // channel) and everything else (metadata, blobs, norm weights) copied: svla-convert --image, and the
 // accuracy report's int8 twins of an fp32 model. `src` must outlive the write.

@@ -9,14 +9,31 @@
 #include "tools/convert/convert.h"
 #include "tools/convert/int8_convert.h"
 #include "tools/convert/synthetic.h"
+#include "tools/convert/smooth.h"
+#include "tools/accuracy/accuracy.h"
 
 namespace {
+// SmoothQuant (tools/convert/smooth.h) calibrated on a prompt file, then int8.
+svla::Status smooth_then_quantize(const svla::runtime::ModelImage& src, const std::string& prompts, float alpha, int group,
+                                  const std::string& path) {
+    SVLA_ASSIGN_OR_RETURN(auto calib, svla::tools::read_prompts(prompts, src));
+    SVLA_ASSIGN_OR_RETURN(auto ranges, svla::tools::calibrate(src, calib, 64, {}));
+    svla::runtime::ModelImageWriter smoothed;
+    SVLA_TRY(svla::tools::smooth_image(src, ranges, alpha, &smoothed));
+    SVLA_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, smoothed.write_to_memory());
+    SVLA_ASSIGN_OR_RETURN(auto img, svla::runtime::ModelImage::from_memory(bytes.data(), bytes.size()));
+    svla::runtime::ModelImageWriter out;
+    SVLA_TRY(svla::tools::requantize_image(img, group, &out));
+    return out.write(path);  // while the smoothed bytes the writer reads from are alive
+}
+
 void usage() {
     std::fprintf(stderr,
                  "usage: svla-convert --llama2c FILE.bin --tokenizer TOK.bin -o OUT.svm\n"
                  "       svla-convert --gguf FILE.gguf -o OUT.svm\n"
                  "       svla-convert --hf DIR -o OUT.svm\n"
-                 "       svla-convert --image IN.svm --quant SCHEME -o OUT.svm     (re-quantise an image)\n"
+                 "       svla-convert --image IN.svm --quant SCHEME [--smooth PROMPTS [--alpha A]] -o OUT.svm\n"
+                 "                   re-quantise an image; --smooth: SmoothQuant first, calibrated on PROMPTS\n"
                  "       svla-convert --synthetic PRESET [--seed N] -o OUT.svm   (random weights; presets: %s)\n"
                  "  options: --f32   widen every weight matrix to f32 (default: keep f32/f16/bf16/q8_0 as stored)\n"
                  "           --quant f32|int8|int8-g32|int8-g64|int8-g128\n"
@@ -28,7 +45,8 @@ void usage() {
 }  // namespace
 
 int main(int argc, char** argv) {
-    std::string llama2c, tokenizer, gguf, hf, synthetic, image, out, quant;
+    std::string llama2c, tokenizer, gguf, hf, synthetic, image, out, quant, smooth;
+    float alpha = svla::tools::kDefaultSmoothAlpha;
     uint64_t seed = 1;
     svla::tools::ConvertOptions options;
     for (int i = 1; i < argc; i++) {
@@ -49,6 +67,8 @@ int main(int argc, char** argv) {
         else if (a == "--quant") quant = value();
         else if (a == "--synthetic") synthetic = value();
         else if (a == "--image") image = value();
+        else if (a == "--smooth") smooth = value();
+        else if (a == "--alpha") alpha = std::strtof(value().c_str(), nullptr);
         else if (a == "--seed") seed = std::strtoull(value().c_str(), nullptr, 10);
         else if (a == "-h" || a == "--help") { usage(); return 0; }
         else {
@@ -84,9 +104,13 @@ int main(int argc, char** argv) {
             std::fprintf(stderr, "svla-convert: %s\n", src.message());
             return 1;
         }
-        svla::runtime::ModelImageWriter w;
-        s = svla::tools::requantize_image(*src, options.int8_group, &w);
-        if (s.ok()) s = w.write(out);
+        if (smooth.empty()) {
+            svla::runtime::ModelImageWriter w;
+            s = svla::tools::requantize_image(*src, options.int8_group, &w);
+            if (s.ok()) s = w.write(out);
+        } else {
+            s = smooth_then_quantize(*src, smooth, alpha, options.int8_group, out);
+        }
     } else if (!synthetic.empty()) {
         auto config = svla::tools::synthetic_preset(synthetic);
         if (!config.ok()) {
