@@ -25,7 +25,7 @@ inline void cpu_relax() {
 
 // How long a thread spins before it sleeps: long enough to catch the next kernel of a decode step
 // (they follow each other within microseconds), short enough not to burn a shared core.
-constexpr int kSpins = 1 << 14;
+constexpr int kSpins = 2000;
 
 // Sleeping on a futex, directly (std::atomic::wait would do, but this keeps the spin-then-sleep
 // policy and the wake-up cost visible in one place). Protocol, with seq_cst on both sides: the
