@@ -2,7 +2,8 @@
 // same run, beside oneDNN and OpenBLAS.
 //
 //   svla-bench [--quick] [--json FILE] [--threads N] [--isa best|all|NAME,...] [--no-peers]
-//              [--no-huge] [--benchmark_filter=REGEX ...]
+//              [--no-huge] [--decode MODEL.svm [--decode-tokens N] [--decode-context N]]
+//              [--benchmark_filter=REGEX ...]
 //
 // First the limits (read bandwidth, int8 and fp32 peaks, for 1..N threads), then every kernel as a
 // Google Benchmark (manual time: one kernel call per iteration; the figure kept is the fastest
@@ -28,6 +29,7 @@
 #include "kernels/kernels.h"
 #include "quant/int8.h"
 #include "runtime/thread_pool.h"
+#include "tools/bench/decode.h"
 #include "tools/bench/limits.h"
 #include "tools/bench/peers.h"
 
@@ -41,6 +43,8 @@ struct Options {
     int max_threads = 2;
     std::string json_path;
     std::string isa = "best";
+    std::string decode_model;
+    int decode_tokens = 8, decode_context = 64;
 };
 
 // One measured kernel configuration.
@@ -372,7 +376,8 @@ void print_limits(const char* title, const Limits& L) {
 int usage() {
     std::fprintf(stderr,
                  "usage: svla-bench [--quick] [--json FILE] [--threads N] [--isa best|all|NAME[,NAME]] [--no-peers]\n"
-                 "                  [--no-huge] [Google Benchmark flags]\n");
+                 "                  [--no-huge] [--decode MODEL.svm [--decode-tokens N] [--decode-context N]]\n"
+                 "                  [Google Benchmark flags]\n");
     return 2;
 }
 
@@ -398,6 +403,9 @@ int main(int argc, char** argv) {
         else if (a == "--isa") opt.isa = value("--isa");
         else if (a == "--no-peers") opt.peers = false;
         else if (a == "--no-huge") opt.huge = false;
+        else if (a == "--decode") opt.decode_model = value("--decode");
+        else if (a == "--decode-tokens") opt.decode_tokens = std::atoi(value("--decode-tokens").c_str());
+        else if (a == "--decode-context") opt.decode_context = std::atoi(value("--decode-context").c_str());
         else if (a == "--help" || a == "-h") return usage();
         else if (a.rfind("--benchmark_", 0) == 0) rest.push_back(argv[i]);
         else {
@@ -428,6 +436,17 @@ int main(int argc, char** argv) {
     register_kernels(opt);
     benchmark::RunSpecifiedBenchmarks();
     g_fixture.reset();
+    DecodeReport decode;
+    if (!opt.decode_model.empty()) {
+        std::printf("decode step of %s on %d threads ...\n", opt.decode_model.c_str(), opt.max_threads);
+        std::fflush(stdout);
+        auto d = run_decode(opt.decode_model, std::max(1, opt.decode_tokens), std::max(0, opt.decode_context), g_pools[opt.max_threads]);
+        if (!d.ok()) {
+            std::fprintf(stderr, "svla-bench: decode: %s\n", d.message());
+            return 1;
+        }
+        decode = *d;
+    }
 
     const Limits end = measure_limits(opt.max_threads, true, opt.huge);
     g_limits = start;
@@ -454,6 +473,23 @@ int main(int argc, char** argv) {
                             {"iterations", r.times.size()}, {"gbs", gbs}, {"gops", gops}, {"share_of_limit", share},
                             {"limit", r.limit},   {"bytes", r.bytes}, {"ops", r.ops},     {"weights_cold", r.cold_weights}};
         results.push_back(j);
+    }
+    if (decode.tokens > 0) {
+        const double bw = g_limits.read_gbs[decode.threads];
+        const double roofline = decode.streamed_bytes / (bw * 1e9);
+        std::printf("\ndecode step, %s (%s weights, %.2f GB streamed per token of %.2f GB), %d threads, KV cache at %d positions:\n"
+                    "  %.1f ms per token (best of %d; median %.1f ms) = %.2f tokens/s\n"
+                    "  roofline %.1f ms (%.2f GB / %.1f GB/s measured): %.1f%% of the bandwidth limit\n",
+                    opt.decode_model.c_str(), decode.weights.c_str(), decode.streamed_bytes / 1e9, decode.image_bytes / 1e9,
+                    decode.threads, decode.context, decode.best_seconds * 1e3, decode.tokens, decode.median_seconds * 1e3,
+                    1.0 / decode.best_seconds, roofline * 1e3, decode.streamed_bytes / 1e9, bw, 100 * roofline / decode.best_seconds);
+        results.push_back({{"kernel", "decode_step"}, {"isa", svla::kernels::isa_name(svla::kernels::active().isa)},
+                           {"model", opt.decode_model}, {"weights", decode.weights}, {"m", 1}, {"threads", decode.threads},
+                           {"context", decode.context}, {"seconds", decode.best_seconds}, {"median_seconds", decode.median_seconds},
+                           {"iterations", decode.tokens}, {"bytes", decode.streamed_bytes}, {"image_bytes", decode.image_bytes},
+                           {"gbs", decode.streamed_bytes / decode.best_seconds / 1e9}, {"roofline_seconds", roofline},
+                           {"share_of_limit", roofline / decode.best_seconds}, {"limit", "read_gbs"},
+                           {"load_seconds", decode.load_seconds}});
     }
     if (!opt.json_path.empty()) {
         nlohmann::json out = {{"limits", limits_json(g_limits)},
