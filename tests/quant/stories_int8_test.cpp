@@ -8,6 +8,8 @@
 //    docs/kernels.md), so the assertion guards the measured level, not the target.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cstdio>
 #include <fstream>
 #include <iterator>
@@ -29,7 +31,8 @@ using namespace svla::runtime;
 
 const std::string& fp32_image() {
     static const std::string path = [] {
-        const std::string out = testing::TempDir() + "/stories260K_f32_for_int8.svm";
+        // Per process: tests/run.sh runs the aarch64 binaries under two CPU models at once.
+        const std::string out = testing::TempDir() + "/stories260K_f32_for_int8." + std::to_string(getpid()) + ".svm";
         ConvertOptions o;
         o.weights_to_f32 = true;
         Status s = convert_llama2c(test::data_path("stories260K/stories260K.bin"), test::data_path("stories260K/tok512.bin"), out, o);

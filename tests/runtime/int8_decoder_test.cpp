@@ -4,6 +4,8 @@
 // allocation after start-up.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cstring>
 #include <limits>
 #include <vector>
@@ -23,7 +25,7 @@ const std::string& int8_image(int group) {
     static std::string paths[2];
     std::string& p = paths[group == 0 ? 0 : 1];
     if (p.empty()) {
-        p = testing::TempDir() + "/stories260K_int8_g" + std::to_string(group) + ".svm";
+        p = testing::TempDir() + "/stories260K_int8_g" + std::to_string(group) + "." + std::to_string(getpid()) + ".svm";  // per process
         tools::ConvertOptions o;
         o.int8_group = group;
         Status s = tools::convert_llama2c(test::data_path("stories260K/stories260K.bin"), test::data_path("stories260K/tok512.bin"), p, o);

@@ -3,6 +3,8 @@
 // SmoothQuant leaving the fp32 function unchanged.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -26,7 +28,8 @@ namespace {
 
 using namespace svla::runtime;
 
-std::string tmp(const std::string& name) { return testing::TempDir() + "/" + name; }
+// Per process: tests/run.sh runs the aarch64 binaries under two CPU models at once.
+std::string tmp(const std::string& name) { return testing::TempDir() + "/" + std::to_string(getpid()) + "_" + name; }
 
 std::vector<uint8_t> read_bytes(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
