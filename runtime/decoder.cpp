@@ -58,10 +58,15 @@ ActivationLayout activation_requests(const LlamaConfig& c, int m) {
 
 uint64_t align64(uint64_t v) { return (v + kArenaAlignment - 1) / kArenaAlignment * kArenaAlignment; }
 
+// Attention scores of one KV head's query heads (attention_gqa_f32) over `positions`.
+uint64_t score_floats(const LlamaConfig& c, int positions) {
+    return static_cast<uint64_t>(c.n_heads / c.n_kv_heads) * static_cast<uint64_t>(positions);
+}
+
 // Scratch per worker: attention scores over the whole context, and dequantised weight rows when any
 // weight is not fp32.
-uint64_t scratch_floats_per_worker(int max_context, int64_t dequant_floats) {
-    return align64(static_cast<uint64_t>(max_context) * sizeof(float)) / sizeof(float) +
+uint64_t scratch_floats_per_worker(const LlamaConfig& c, int max_context, int64_t dequant_floats) {
+    return align64(score_floats(c, max_context) * sizeof(float)) / sizeof(float) +
            align64(static_cast<uint64_t>(dequant_floats) * sizeof(float)) / sizeof(float);
 }
 
@@ -90,7 +95,7 @@ static Result<MemoryPlan> make_plan(const LlamaConfig& c, const DecoderOptions& 
     const ActivationLayout layout = activation_requests(c, p.max_batch);
     p.activation_bytes = plan_buffers(layout.requests, &p.activations);
     for (const BufferRequest& r : layout.requests) p.activation_unshared_bytes += r.bytes;
-    p.scratch_bytes = scratch_floats_per_worker(p.max_context, dequant_floats) * sizeof(float) * p.workers;
+    p.scratch_bytes = scratch_floats_per_worker(c, p.max_context, dequant_floats) * sizeof(float) * p.workers;
     p.int8_activation_bytes = int8 ? int8_input_bytes(c, p.max_batch) : 0;
     p.arena_bytes = align64(p.kv_cache_bytes) + align64(p.activation_bytes) + align64(p.scratch_bytes) + p.int8_activation_bytes;
     return p;
@@ -230,9 +235,9 @@ Status Decoder::reserve_memory() {
     for (size_t i = 0; i < plan_.activations.size(); i++)
         *slots[i] = reinterpret_cast<float*>(act.ptr + plan_.activations[i].offset);
     // Scratch: for each worker, scores then dequantised rows.
-    const uint64_t per_worker = scratch_floats_per_worker(plan_.max_context, dequant_floats_needed_);
+    const uint64_t per_worker = scratch_floats_per_worker(config_, plan_.max_context, dequant_floats_needed_);
     scores_ = scratch.as<float>();
-    linear_.scratch = scores_ + align64(static_cast<uint64_t>(plan_.max_context) * sizeof(float)) / sizeof(float);
+    linear_.scratch = scores_ + align64(score_floats(config_, plan_.max_context) * sizeof(float)) / sizeof(float);
     linear_.scratch_floats_per_worker = static_cast<int64_t>(per_worker);
     return {};
 }
@@ -373,8 +378,9 @@ struct AttentionTask {
     int pos0;                        // position of the batch's first token
 };
 
-// Items [begin, end) are (token, head) pairs: token = item / n_heads. Query head h reads KV head
-// h / (n_heads / n_kv_heads) (grouped-query attention) over positions 0 .. its own.
+// Items [begin, end) are (token, KV head) pairs: token = item / n_kv_heads. KV head j serves query
+// heads j·group .. j·group + group − 1 (grouped-query attention; they are contiguous in q), over
+// positions 0 .. the token's own; attention_gqa_f32 reads each cached k and v row once for all of them.
 void attend(void* arg, int begin, int end, int worker) {
     const AttentionTask& t = *static_cast<const AttentionTask*>(arg);
     const LlamaConfig& c = *t.c;
@@ -382,10 +388,10 @@ void attend(void* arg, int begin, int end, int worker) {
     const float scale = 1.0f / std::sqrt(static_cast<float>(hd));
     float* scores = t.scores + worker * t.scores_stride;
     for (int item = begin; item < end; item++) {
-        const int tok = item / c.n_heads, h = item % c.n_heads, kvh = h / group;
-        const size_t q_at = static_cast<size_t>(tok) * c.q_dim() + static_cast<size_t>(h) * hd;
-        t.k->attention_f32(t.out + q_at, t.q + q_at, t.keys + static_cast<size_t>(kvh) * hd,
-                           t.values + static_cast<size_t>(kvh) * hd, t.pos0 + tok + 1, hd, kvd, scale, scores);
+        const int tok = item / c.n_kv_heads, kvh = item % c.n_kv_heads;
+        const size_t q_at = static_cast<size_t>(tok) * c.q_dim() + static_cast<size_t>(kvh) * group * hd;
+        t.k->attention_gqa_f32(t.out + q_at, t.q + q_at, group, t.keys + static_cast<size_t>(kvh) * hd,
+                               t.values + static_cast<size_t>(kvh) * hd, t.pos0 + tok + 1, hd, kvd, scale, scores);
     }
 }
 }  // namespace
@@ -394,7 +400,7 @@ void Decoder::attention(int layer, int m) {
     const size_t layer_at = static_cast<size_t>(layer) * plan_.max_context * config_.kv_dim();
     AttentionTask task{linear_.kernels, &config_, act_.q, key_cache_ + layer_at, value_cache_ + layer_at, act_.attn_out,
                        scores_, linear_.scratch_floats_per_worker, pos_};
-    linear_.parallel(m * config_.n_heads, 1, attend, &task);
+    linear_.parallel(m * config_.n_kv_heads, 1, attend, &task);
 }
 
 void Decoder::output_head() {
@@ -418,9 +424,9 @@ std::string Decoder::memory_report() const {
         used[static_cast<size_t>(act_region_)].used = plan_buffers(activation_requests(config_, largest_batch_).requests, &planned);
     }
     // Scratch: scores for the positions reached, dequant rows if any weight needed them, per worker in use.
-    const uint64_t scores = align64(static_cast<uint64_t>(pos_) * sizeof(float));
+    const uint64_t scores = align64(score_floats(config_, pos_) * sizeof(float));
     const uint64_t rows = static_cast<uint64_t>(linear_.scratch_floats_per_worker) * sizeof(float) -
-                          align64(static_cast<uint64_t>(plan_.max_context) * sizeof(float));
+                          align64(score_floats(config_, plan_.max_context) * sizeof(float));
     used[static_cast<size_t>(scratch_region_)].used = pos_ > 0 ? (scores + rows) * static_cast<uint64_t>(linear_.parallel.workers) : 0;
     if (int8_region_ >= 0) used[static_cast<size_t>(int8_region_)].used = largest_batch_ > 0 ? int8_input_bytes(config_, largest_batch_) : 0;
     return plan_.describe(&used);

@@ -122,7 +122,9 @@ void linear(float* y, int ldy, LinearInput& in, const TensorView& w, int n0, int
     const int cols = static_cast<int>(w.cols());
     if (!in.quantized) {
         QuantizeTask q{ctx.kernels, in.x, cols, in.int8};
-        ctx.parallel(in.m, 1, quantize_rows_task, &q);
+        // A decode row takes about a microsecond: not worth waking the pool for.
+        if (in.m <= 2) quantize_rows_task(&q, 0, in.m, 0);
+        else ctx.parallel(in.m, 1, quantize_rows_task, &q);
         in.int8->m = in.m;
         in.int8->k = cols;
         in.int8->k_pad = kernels::int8_rows_k_pad(cols);
