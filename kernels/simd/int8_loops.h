@@ -227,6 +227,12 @@ void gemm_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int 
     const int kc = w.group != 0 ? group_steps : (a.m <= T::kMR ? steps : T::kKcSteps);
     TileArgs t{};
     t.lda = a.k_pad;
+    // Per-channel: each row's offset term once per call, not once per strip and tile.
+    constexpr int kOffsetRows = 4096;
+    int32_t row_offset[T::kBiased ? kOffsetRows : 1];
+    const bool offsets_ready = T::kBiased && w.group == 0 && a.m <= kOffsetRows;
+    if (offsets_ready)
+        for (int i = 0; i < a.m; i++) row_offset[i] = offset_term<T>(a, i, 0, group_blocks);
     t.panel_bytes = static_cast<size_t>(w.k_pad) * kInt8PanelCols;
     for (int j0 = n0; j0 < n1; j0 += T::kNP * kInt8PanelCols) {
         const int panels = (n1 - j0 + kInt8PanelCols - 1) / kInt8PanelCols;
@@ -247,7 +253,7 @@ void gemm_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int 
                 // The offset is needed where the accumulation ends: per-channel, after the last block.
                 if (t.last || w.group != 0)
                     for (int r = 0; r < mr; r++)
-                        t.offset[r] = offset_term<T>(a, i0 + r, t.group * group_blocks, group_blocks);
+                        t.offset[r] = offsets_ready ? row_offset[i0 + r] : offset_term<T>(a, i0 + r, t.group * group_blocks, group_blocks);
                 kTiles[(mr - 1) * T::kNP + np - 1](dst, a, w, t);
             }
         }
