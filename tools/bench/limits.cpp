@@ -99,20 +99,21 @@ PeakLoop fp32_loop() {
     return {"", "", nullptr, 0};
 }
 
-// Best rate (ops/s) of a register-resident loop on `threads` threads.
+// Best rate (ops/s) of a register-resident loop on `threads` threads: many short bursts (~20 ms,
+// about as long as one kernel call), so that a loaded machine is judged like the kernels are: by the
+// best stretch it gave.
 double loop_rate(const PeakLoop& l, int threads, int repeats) {
-    // Calibrate to ~0.2 s per run.
-    int64_t iters = 1 << 16;
+    int64_t iters = 1 << 12;
     for (;;) {
         const double t = timed_parallel(1, [&](int) { l.loop(iters); });
-        if (t > 0.05) {
-            iters = static_cast<int64_t>(iters * 0.2 / t) + 1;
+        if (t > 0.005) {
+            iters = static_cast<int64_t>(iters * 0.02 / t) + 1;
             break;
         }
         iters *= 4;
     }
     double best = 0;
-    for (int r = 0; r < repeats; r++) {
+    for (int r = 0; r < repeats * 8; r++) {
         const double t = timed_parallel(threads, [&](int) { l.loop(iters); });
         best = std::max(best, threads * iters * l.ops_per_iter / t);
     }
@@ -146,12 +147,21 @@ uint64_t read_sum(const uint8_t* p, size_t bytes) {
 
 std::atomic<uint64_t> g_sink{0};
 
+// Best read rate over sweeps of kReadChunk bytes per thread, the chunks rotating through the whole
+// buffer (far larger than any cache, so no chunk is cached when it is read again): each sweep lasts
+// about as long as a decode GEMV, which is timed the same way (best call).
+constexpr size_t kReadChunk = size_t{64} << 20;
+
 double read_rate(const Buffer& buf, int threads, int repeats) {
-    const size_t per = buf.size() / threads / 4096 * 4096;
+    const size_t chunks = buf.size() / kReadChunk;
     double best = 0;
-    for (int r = 0; r < repeats; r++) {
-        const double t = timed_parallel(threads, [&](int i) { g_sink += read_sum(buf.data() + per * i, per); });
-        best = std::max(best, per * threads / t);
+    size_t next = 0;
+    for (int r = 0; r < repeats * 8; r++) {
+        const double t = timed_parallel(threads, [&](int i) {
+            g_sink += read_sum(buf.data() + ((next + static_cast<size_t>(i)) % chunks) * kReadChunk, kReadChunk);
+        });
+        next = (next + static_cast<size_t>(threads)) % chunks;
+        best = std::max(best, static_cast<double>(kReadChunk) * threads / t);
     }
     return best;
 }

@@ -1,10 +1,12 @@
 // svla-bench — this machine's limits, measured in the same run as the kernels they judge.
 //
-//   read bandwidth   sum of a large buffer (default 2 GiB, huge pages when allowed), per thread count;
+//   read bandwidth   sums of 64 MiB per thread, rotating through a large buffer (default 2 GiB, huge
+//                    pages when allowed) so nothing is cached, per thread count;
 //   int8 peak        register-resident vpdpbusd zmm (AVX-512 VNNI) / ymm (AVX-VNNI) / the AVX2
 //                    maddubs sequence / sdot, ≥ 14 independent accumulators, per thread count;
 //   fp32 peak        register-resident FMA at the widest width.
-// Each is the best of a few runs: a shared machine only ever makes a limit look lower.
+// Each is the best of many short runs (each about as long as one kernel call, which svla-bench also
+// times best-of): a shared machine only ever makes a limit look lower.
 #pragma once
 
 #include <cstddef>

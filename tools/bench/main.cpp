@@ -15,6 +15,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -53,7 +54,8 @@ struct Result {
     int m = 0, k = 0, n = 0, threads = 1;
     double bytes = 0, ops = 0;       // per call
     bool cold_weights = false;       // rotated through copies: weights come from DRAM
-    std::vector<double> times;       // seconds per call
+    std::vector<double> times;       // seconds per call (wall clock)
+    std::vector<double> cpu_times;   // the calling thread's CPU seconds per call (1-thread runs only)
     std::string note;
 };
 
@@ -219,6 +221,11 @@ struct OpenblasFixture : Fixture {
 };
 
 double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+double thread_cpu_now() {
+    timespec t;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
 
 // Registers one Google Benchmark that times fixture->run() and records into g_results[index].
 void add_benchmark(const Options& opt, Result r, std::function<std::unique_ptr<Fixture>()> make,
@@ -234,17 +241,19 @@ void add_benchmark(const Options& opt, Result r, std::function<std::unique_ptr<F
         Fixture* f = fixture(key, make);
         Result& res = g_results[index];
         for (auto _ : st) {
-            const double t0 = now();
+            const double c0 = thread_cpu_now(), t0 = now();
             f->run(threads);
-            const double dt = now() - t0;
+            const double dt = now() - t0, dc = thread_cpu_now() - c0;
             st.SetIterationTime(dt);
             res.times.push_back(dt);
+            if (threads == 1) res.cpu_times.push_back(dc);
         }
         const double best = *std::min_element(res.times.begin(), res.times.end());
         if (res.bytes > 0) st.counters["GB/s"] = res.bytes / best / 1e9;
         if (res.ops > 0) st.counters["GOPS"] = res.ops / best / 1e9;
     });
-    b->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(opt.quick ? 0.2 : 0.5);
+    // At least three timed calls (repetitions) for the slow shapes; the figure kept is the best call.
+    b->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(opt.quick ? 0.2 : 0.5)->Repetitions(3)->ReportAggregatesOnly(true);
 }
 
 struct Shape {
@@ -455,7 +464,8 @@ int main(int argc, char** argv) {
     print_limits("machine limits (best of start and end; these judge the results):", g_limits);
     std::printf("load average at end: %s\n\n", load_end.c_str());
 
-    std::printf("%-16s %-11s %5s %6s %7s %3s %11s %9s %9s %7s\n", "kernel", "isa", "m", "k", "n", "thr", "ms (best)", "GB/s", "GOPS", "share");
+    std::printf("%-16s %-11s %5s %6s %7s %3s %11s %9s %9s %7s  %s\n", "kernel", "isa", "m", "k", "n", "thr", "ms (best)", "GB/s", "GOPS",
+                "share", "| 1 thread, per CPU-second: GB/s GOPS share");
     nlohmann::json results = nlohmann::json::array();
     for (const Result& r : g_results) {
         if (r.times.empty()) continue;  // filtered out
@@ -466,12 +476,24 @@ int main(int argc, char** argv) {
         const double limit = limit_of(r);
         const double achieved = r.limit == "read_gbs" ? gbs : gops;
         const double share = limit > 0 ? achieved / limit : 0.0;
-        std::printf("%-16s %-11s %5d %6d %7d %3d %11.3f %9.1f %9.1f %6.1f%%\n", r.kernel.c_str(), r.isa.c_str(), r.m, r.k, r.n, r.threads,
+        std::printf("%-16s %-11s %5d %6d %7d %3d %11.3f %9.1f %9.1f %6.1f%%", r.kernel.c_str(), r.isa.c_str(), r.m, r.k, r.n, r.threads,
                     best * 1e3, gbs, gops, share * 100);
+        double cpu_best = 0;
+        if (!r.cpu_times.empty()) {
+            cpu_best = *std::min_element(r.cpu_times.begin(), r.cpu_times.end());
+            const double cg = r.bytes / cpu_best / 1e9, co = r.ops / cpu_best / 1e9;
+            std::printf("  | %8.1f %8.1f %6.1f%%", cg, co, 100 * (r.limit == "read_gbs" ? cg : co) / (limit > 0 ? limit : 1));
+        }
+        std::printf("\n");
         nlohmann::json j = {{"kernel", r.kernel}, {"isa", r.isa},   {"m", r.m},          {"k", r.k},
                             {"n", r.n},           {"threads", r.threads}, {"seconds", best}, {"median_seconds", median},
                             {"iterations", r.times.size()}, {"gbs", gbs}, {"gops", gops}, {"share_of_limit", share},
                             {"limit", r.limit},   {"bytes", r.bytes}, {"ops", r.ops},     {"weights_cold", r.cold_weights}};
+        if (cpu_best > 0) {
+            // Load-robust diagnostic: the calling thread's CPU time (descheduled time excluded).
+            j["cpu_seconds"] = cpu_best;
+            j["cpu_share_of_limit"] = (r.limit == "read_gbs" ? r.bytes : r.ops) / cpu_best / 1e9 / (limit > 0 ? limit : 1);
+        }
         results.push_back(j);
     }
     if (decode.tokens > 0) {
