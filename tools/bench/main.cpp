@@ -2,8 +2,9 @@
 // same run, beside oneDNN and OpenBLAS.
 //
 //   svla-bench [--quick] [--json FILE] [--threads N] [--isa best|all|NAME,...] [--no-peers]
-//              [--no-huge] [--benchmark_filter=REGEX ...]
+//              [--no-huge] [--decode MODEL.svm [--decode-tokens N] [--decode-context N]]
 //              [--policy MODEL.svm] [--policy-layers MODEL.svm] [--policy-only] [--data DIR]
+//              [--benchmark_filter=REGEX ...]
 //
 // First the limits (read bandwidth, int8 and fp32 peaks, for 1..N threads), then every kernel as a
 // Google Benchmark (manual time: one kernel call per iteration; the figure kept is the fastest
@@ -17,6 +18,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -31,6 +33,7 @@
 #include "kernels/kernels.h"
 #include "quant/int8.h"
 #include "runtime/thread_pool.h"
+#include "tools/bench/decode.h"
 #include "tools/bench/limits.h"
 #include "tools/bench/peers.h"
 #include "tools/bench/policy_bench.h"
@@ -47,6 +50,8 @@ struct Options {
     std::string isa = "best";
     PolicyBenchOptions policy;
     bool policy_only = false;
+    std::string decode_model;
+    int decode_tokens = 8, decode_context = 64;
 };
 
 // One measured kernel configuration.
@@ -55,7 +60,8 @@ struct Result {
     int m = 0, k = 0, n = 0, threads = 1;
     double bytes = 0, ops = 0;       // per call
     bool cold_weights = false;       // rotated through copies: weights come from DRAM
-    std::vector<double> times;       // seconds per call
+    std::vector<double> times;       // seconds per call (wall clock)
+    std::vector<double> cpu_times;   // the calling thread's CPU seconds per call (1-thread runs only)
     std::string note;
 };
 
@@ -221,6 +227,11 @@ struct OpenblasFixture : Fixture {
 };
 
 double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+double thread_cpu_now() {
+    timespec t;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
 
 // Registers one Google Benchmark that times fixture->run() and records into g_results[index].
 void add_benchmark(const Options& opt, Result r, std::function<std::unique_ptr<Fixture>()> make,
@@ -236,17 +247,19 @@ void add_benchmark(const Options& opt, Result r, std::function<std::unique_ptr<F
         Fixture* f = fixture(key, make);
         Result& res = g_results[index];
         for (auto _ : st) {
-            const double t0 = now();
+            const double c0 = thread_cpu_now(), t0 = now();
             f->run(threads);
-            const double dt = now() - t0;
+            const double dt = now() - t0, dc = thread_cpu_now() - c0;
             st.SetIterationTime(dt);
             res.times.push_back(dt);
+            if (threads == 1) res.cpu_times.push_back(dc);
         }
         const double best = *std::min_element(res.times.begin(), res.times.end());
         if (res.bytes > 0) st.counters["GB/s"] = res.bytes / best / 1e9;
         if (res.ops > 0) st.counters["GOPS"] = res.ops / best / 1e9;
     });
-    b->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(opt.quick ? 0.2 : 0.5);
+    // At least three timed calls (repetitions) for the slow shapes; the figure kept is the best call.
+    b->UseManualTime()->Unit(benchmark::kMillisecond)->MinTime(opt.quick ? 0.2 : 0.5)->Repetitions(3)->ReportAggregatesOnly(true);
 }
 
 struct Shape {
@@ -378,8 +391,10 @@ void print_limits(const char* title, const Limits& L) {
 int usage() {
     std::fprintf(stderr,
                  "usage: svla-bench [--quick] [--json FILE] [--threads N] [--isa best|all|NAME[,NAME]] [--no-peers]\n"
-                 "                  [--no-huge] [Google Benchmark flags]\n"
+                 "                  [--no-huge] [--decode MODEL.svm [--decode-tokens N] [--decode-context N]]\n"
                  "                  [--policy MODEL.svm] [--policy-layers MODEL.svm] [--policy-only] [--data DIR]\n"
+                 "                  [Google Benchmark flags]\n"
+                 "  --decode MODEL         a whole model's decode step beside its bandwidth roofline\n"
                  "  --policy MODEL         stage timings of policy steps on a policy image (svla-convert --synthetic libero-tiny)\n"
                  "  --policy-layers MODEL  per-layer prefill/decode figures and rooflines (e.g. --synthetic libero-8b)\n"
                  "  --policy-only          skip the kernel benchmarks\n"
@@ -413,6 +428,9 @@ int main(int argc, char** argv) {
         else if (a == "--policy-layers") opt.policy.layers_model = value("--policy-layers");
         else if (a == "--policy-only") opt.policy_only = true;
         else if (a == "--data") opt.policy.data_dir = value("--data");
+        else if (a == "--decode") opt.decode_model = value("--decode");
+        else if (a == "--decode-tokens") opt.decode_tokens = std::atoi(value("--decode-tokens").c_str());
+        else if (a == "--decode-context") opt.decode_context = std::atoi(value("--decode-context").c_str());
         else if (a == "--help" || a == "-h") return usage();
         else if (a.rfind("--benchmark_", 0) == 0) rest.push_back(argv[i]);
         else {
@@ -445,6 +463,17 @@ int main(int argc, char** argv) {
         benchmark::RunSpecifiedBenchmarks();
         g_fixture.reset();
     }
+    DecodeReport decode;
+    if (!opt.decode_model.empty()) {
+        std::printf("decode step of %s on %d threads ...\n", opt.decode_model.c_str(), opt.max_threads);
+        std::fflush(stdout);
+        auto d = run_decode(opt.decode_model, std::max(1, opt.decode_tokens), std::max(0, opt.decode_context), g_pools[opt.max_threads]);
+        if (!d.ok()) {
+            std::fprintf(stderr, "svla-bench: decode: %s\n", d.message());
+            return 1;
+        }
+        decode = *d;
+    }
 
     const Limits end = measure_limits(opt.max_threads, true, opt.huge);
     g_limits = start;
@@ -453,7 +482,8 @@ int main(int argc, char** argv) {
     print_limits("machine limits (best of start and end; these judge the results):", g_limits);
     std::printf("load average at end: %s\n\n", load_end.c_str());
 
-    std::printf("%-16s %-11s %5s %6s %7s %3s %11s %9s %9s %7s\n", "kernel", "isa", "m", "k", "n", "thr", "ms (best)", "GB/s", "GOPS", "share");
+    std::printf("%-16s %-11s %5s %6s %7s %3s %11s %9s %9s %7s  %s\n", "kernel", "isa", "m", "k", "n", "thr", "ms (best)", "GB/s", "GOPS",
+                "share", "| 1 thread, per CPU-second: GB/s GOPS share");
     nlohmann::json results = nlohmann::json::array();
     for (const Result& r : g_results) {
         if (r.times.empty()) continue;  // filtered out
@@ -464,13 +494,42 @@ int main(int argc, char** argv) {
         const double limit = limit_of(r);
         const double achieved = r.limit == "read_gbs" ? gbs : gops;
         const double share = limit > 0 ? achieved / limit : 0.0;
-        std::printf("%-16s %-11s %5d %6d %7d %3d %11.3f %9.1f %9.1f %6.1f%%\n", r.kernel.c_str(), r.isa.c_str(), r.m, r.k, r.n, r.threads,
+        std::printf("%-16s %-11s %5d %6d %7d %3d %11.3f %9.1f %9.1f %6.1f%%", r.kernel.c_str(), r.isa.c_str(), r.m, r.k, r.n, r.threads,
                     best * 1e3, gbs, gops, share * 100);
+        double cpu_best = 0;
+        if (!r.cpu_times.empty()) {
+            cpu_best = *std::min_element(r.cpu_times.begin(), r.cpu_times.end());
+            const double cg = r.bytes / cpu_best / 1e9, co = r.ops / cpu_best / 1e9;
+            std::printf("  | %8.1f %8.1f %6.1f%%", cg, co, 100 * (r.limit == "read_gbs" ? cg : co) / (limit > 0 ? limit : 1));
+        }
+        std::printf("\n");
         nlohmann::json j = {{"kernel", r.kernel}, {"isa", r.isa},   {"m", r.m},          {"k", r.k},
                             {"n", r.n},           {"threads", r.threads}, {"seconds", best}, {"median_seconds", median},
                             {"iterations", r.times.size()}, {"gbs", gbs}, {"gops", gops}, {"share_of_limit", share},
                             {"limit", r.limit},   {"bytes", r.bytes}, {"ops", r.ops},     {"weights_cold", r.cold_weights}};
+        if (cpu_best > 0) {
+            // Load-robust diagnostic: the calling thread's CPU time (descheduled time excluded).
+            j["cpu_seconds"] = cpu_best;
+            j["cpu_share_of_limit"] = (r.limit == "read_gbs" ? r.bytes : r.ops) / cpu_best / 1e9 / (limit > 0 ? limit : 1);
+        }
         results.push_back(j);
+    }
+    if (decode.tokens > 0) {
+        const double bw = g_limits.read_gbs[decode.threads];
+        const double roofline = decode.streamed_bytes / (bw * 1e9);
+        std::printf("\ndecode step, %s (%s weights, %.2f GB streamed per token of %.2f GB), %d threads, KV cache at %d positions:\n"
+                    "  %.1f ms per token (best of %d; median %.1f ms) = %.2f tokens/s\n"
+                    "  roofline %.1f ms (%.2f GB / %.1f GB/s measured): %.1f%% of the bandwidth limit\n",
+                    opt.decode_model.c_str(), decode.weights.c_str(), decode.streamed_bytes / 1e9, decode.image_bytes / 1e9,
+                    decode.threads, decode.context, decode.best_seconds * 1e3, decode.tokens, decode.median_seconds * 1e3,
+                    1.0 / decode.best_seconds, roofline * 1e3, decode.streamed_bytes / 1e9, bw, 100 * roofline / decode.best_seconds);
+        results.push_back({{"kernel", "decode_step"}, {"isa", svla::kernels::isa_name(svla::kernels::active().isa)},
+                           {"model", opt.decode_model}, {"weights", decode.weights}, {"m", 1}, {"threads", decode.threads},
+                           {"context", decode.context}, {"seconds", decode.best_seconds}, {"median_seconds", decode.median_seconds},
+                           {"iterations", decode.tokens}, {"bytes", decode.streamed_bytes}, {"image_bytes", decode.image_bytes},
+                           {"gbs", decode.streamed_bytes / decode.best_seconds / 1e9}, {"roofline_seconds", roofline},
+                           {"share_of_limit", roofline / decode.best_seconds}, {"limit", "read_gbs"},
+                           {"load_seconds", decode.load_seconds}});
     }
     nlohmann::json policy = nlohmann::json::object();
     if (!opt.policy.policy_model.empty() || !opt.policy.layers_model.empty()) {

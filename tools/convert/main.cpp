@@ -12,8 +12,24 @@
 #include "tools/convert/policy_convert.h"
 #include "tools/convert/synthetic.h"
 #include "tools/convert/vq_convert.h"
+#include "tools/convert/smooth.h"
+#include "tools/accuracy/accuracy.h"
 
 namespace {
+// SmoothQuant (tools/convert/smooth.h) calibrated on a prompt file, then int8.
+svla::Status smooth_then_quantize(const svla::runtime::ModelImage& src, const std::string& prompts, float alpha, int group,
+                                  const std::string& path) {
+    SVLA_ASSIGN_OR_RETURN(auto calib, svla::tools::read_prompts(prompts, src));
+    SVLA_ASSIGN_OR_RETURN(auto ranges, svla::tools::calibrate(src, calib, 64, {}));
+    svla::runtime::ModelImageWriter smoothed;
+    SVLA_TRY(svla::tools::smooth_image(src, ranges, alpha, &smoothed));
+    SVLA_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, smoothed.write_to_memory());
+    SVLA_ASSIGN_OR_RETURN(auto img, svla::runtime::ModelImage::from_memory(bytes.data(), bytes.size()));
+    svla::runtime::ModelImageWriter out;
+    SVLA_TRY(svla::tools::requantize_image(img, group, &out));
+    return out.write(path);  // while the smoothed bytes the writer reads from are alive
+}
+
 void usage() {
     std::fprintf(stderr,
                  "usage: svla-convert --llama2c FILE.bin --tokenizer TOK.bin -o OUT.svm\n"
@@ -23,7 +39,8 @@ void usage() {
                  "                    [--tiktoken FILE] [--fast DIR] -o OUT.svm   (a StructVLA policy; profiles: %s;\n"
                  "                    tokenizers default to the bundled copies under --data)\n"
                  "       svla-convert --vq DIR -o OUT.svm     (Emu3-VisionTokenizer: VQ encoder, quant_conv, codebook)\n"
-                 "       svla-convert --image IN.svm --quant SCHEME -o OUT.svm     (re-quantise an image)\n"
+                 "       svla-convert --image IN.svm --quant SCHEME [--smooth PROMPTS [--alpha A]] -o OUT.svm\n"
+                 "                   re-quantise an image; --smooth: SmoothQuant first, calibrated on PROMPTS\n"
                  "       svla-convert --synthetic PRESET [--seed N] [--data DIR] -o OUT.svm   (random weights; presets: %s,\n"
                  "                   and policy presets %s with the real vocabulary, tokenizers from DIR (tests/data))\n"
                  "  options: --f32   widen every weight matrix to f32 (default: keep f32/f16/bf16/q8_0 as stored)\n"
@@ -43,6 +60,8 @@ std::string default_data_dir() {
 int main(int argc, char** argv) {
     std::string llama2c, tokenizer, gguf, hf, vq, synthetic, image, out, quant, data_dir = default_data_dir();
     std::string policy, tiktoken, fast_dir, norm_stats;
+    std::string smooth;
+    float alpha = svla::tools::kDefaultSmoothAlpha;
     uint64_t seed = 1;
     svla::tools::ConvertOptions options;
     for (int i = 1; i < argc; i++) {
@@ -64,6 +83,8 @@ int main(int argc, char** argv) {
         else if (a == "--quant") quant = value();
         else if (a == "--synthetic") synthetic = value();
         else if (a == "--image") image = value();
+        else if (a == "--smooth") smooth = value();
+        else if (a == "--alpha") alpha = std::strtof(value().c_str(), nullptr);
         else if (a == "--seed") seed = std::strtoull(value().c_str(), nullptr, 10);
         else if (a == "--data") data_dir = value();
         else if (a == "--lora") options.lora_dir = value();
@@ -136,9 +157,13 @@ int main(int argc, char** argv) {
             std::fprintf(stderr, "svla-convert: %s\n", src.message());
             return 1;
         }
-        svla::runtime::ModelImageWriter w;
-        s = svla::tools::requantize_image(*src, options.int8_group, &w);
-        if (s.ok()) s = w.write(out);
+        if (smooth.empty()) {
+            svla::runtime::ModelImageWriter w;
+            s = svla::tools::requantize_image(*src, options.int8_group, &w);
+            if (s.ok()) s = w.write(out);
+        } else {
+            s = smooth_then_quantize(*src, smooth, alpha, options.int8_group, out);
+        }
     } else if (svla::tools::is_policy_preset(synthetic)) {
         s = svla::tools::write_policy_synthetic(synthetic, scheme, seed, data_dir, out);
     } else if (!synthetic.empty()) {
