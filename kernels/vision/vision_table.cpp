@@ -12,6 +12,10 @@ void add_vision_kernels(Table* t);
 namespace avx512 {
 void add_vision_kernels(Table* t);
 }
+#elif defined(__aarch64__)
+namespace neon {
+void add_vision_kernels(Table* t);
+}
 #endif
 
 void add_vision_ref(Table* t) {
@@ -33,6 +37,16 @@ bool add_vision_variants(Isa isa, Table* t) {
         case Isa::kAvx512Vnni:
             avx2::add_vision_kernels(t);
             avx512::add_vision_kernels(t);
+            return true;
+        default:
+            return false;
+    }
+#elif defined(__aarch64__)
+    switch (isa) {
+        case Isa::kNeon:
+        case Isa::kDotprod:
+        case Isa::kI8mm:
+            neon::add_vision_kernels(t);
             return true;
         default:
             return false;
