@@ -6,6 +6,8 @@
 //   svla-vision frames --size WxH [--dct-prescale] [--rotate-180] [--out-rgb OUT.rgb] [--out-chw OUT.f32] INPUT...
 //   svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--int8] [--clip] [--repeat N]
 //                      [--out-codes OUT.i32] [--out-latent OUT.f32] INPUT...
+//   svla-vision bench  [--threads N] [--size S] [--quick] [--model M.svm] [--jpeg FILE] [--json FILE]
+//                      (tools/vision/bench.h)
 //
 // encode: each INPUT through the frame path and the VQ encoder (or, with --clip, every 4 inputs as one
 // clip); codes as int32, latents (after quant_conv, [embed][h][w]) as float32; one timing line per
@@ -23,6 +25,7 @@
 #include "runtime/image/frame_preprocessor.h"
 #include "runtime/model_image.h"
 #include "runtime/vq/vq_encoder.h"
+#include "tools/vision/bench.h"
 #include "tools/vision/pool_parallel.h"
 
 namespace svla::tools::vision {
@@ -83,6 +86,7 @@ int usage() {
                  "                          [--out-chw OUT.f32] INPUT...\n"
                  "       svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--int8] [--clip] [--repeat N]\n"
                  "                          [--out-codes OUT.i32] [--out-latent OUT.f32] INPUT...\n"
+                 "       svla-vision bench [--threads N] [--size S] [--quick] [--model M.svm] [--jpeg FILE] [--json FILE]\n"
                  "INPUT: FILE.jpg or FILE.rgb:WxH (raw packed RGB)\n");
     return 2;
 }
@@ -233,6 +237,7 @@ int run(int argc, char** argv) {
     if (cmd == "decode") return cmd_decode(a);
     if (cmd == "frames") return cmd_frames(a);
     if (cmd == "encode") return cmd_encode(a);
+    if (cmd == "bench") return run_bench(argc, argv, 2);
     return usage();
 }
 
