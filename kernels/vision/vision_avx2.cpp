@@ -14,6 +14,7 @@ namespace {
 constexpr int kNr = 16;
 constexpr int kMr = 6;
 constexpr int kBlockTaps = 288;
+constexpr int kChunkRows = 32 * kMr;  // 192 output channels: 192 × 288 × 4 bytes = 221 KB of weights
 
 struct Tail {
     __m256i m[2];
@@ -101,13 +102,18 @@ void conv_taps_f32(const ConvTaps& c, int co0, int co1, int p0, int p1) {
     const Tail full = tail_of(kNr);
     for (int ci0 = 0; ci0 < c.c_in; ci0 += block) {
         const int ci1 = ci0 + block < c.c_in ? ci0 + block : c.c_in;
-        for (int p = p0; p < p1; p += kNr) {
-            const bool ragged = p1 - p < kNr;
-            const Tail tail = ragged ? tail_of(p1 - p) : full;
-            for (int co = co0; co < co1; co += kMr) {
-                const int rows = co1 - co < kMr ? co1 - co : kMr;
-                if (ragged) conv_rows<true>(c, co, rows, p, tail, ci0, ci1);
-                else conv_rows<false>(c, co, rows, p, tail, ci0, ci1);
+        // Output channels in chunks whose weights for this block stay in L2 while every position
+        // tile passes over them (1024 channels × 288 taps would not).
+        for (int cc0 = co0; cc0 < co1; cc0 += kChunkRows) {
+            const int cc1 = cc0 + kChunkRows < co1 ? cc0 + kChunkRows : co1;
+            for (int p = p0; p < p1; p += kNr) {
+                const bool ragged = p1 - p < kNr;
+                const Tail tail = ragged ? tail_of(p1 - p) : full;
+                for (int co = cc0; co < cc1; co += kMr) {
+                    const int rows = cc1 - co < kMr ? cc1 - co : kMr;
+                    if (ragged) conv_rows<true>(c, co, rows, p, tail, ci0, ci1);
+                    else conv_rows<false>(c, co, rows, p, tail, ci0, ci1);
+                }
             }
         }
     }

@@ -24,7 +24,8 @@ namespace {
 
 constexpr int kNr = 64;  // positions per tile (4 × 16 lanes)
 constexpr int kMr = 6;   // output channels per tile
-constexpr int kBlockTaps = 288;  // channel·taps per block: 32 channels of a 3×3 kernel
+constexpr int kBlockTaps = 288;       // channel·taps per block: 32 channels of a 3×3 kernel
+constexpr int kChunkRows = 32 * kMr;  // 192 output channels: 192 × 288 × 4 bytes = 221 KB of weights
 
 struct Tail {
     __mmask16 m[4];
@@ -116,13 +117,18 @@ void conv_taps_f32(const ConvTaps& c, int co0, int co1, int p0, int p1) {
     const Tail full = tail_of(kNr);
     for (int ci0 = 0; ci0 < c.c_in; ci0 += block) {
         const int ci1 = ci0 + block < c.c_in ? ci0 + block : c.c_in;
-        for (int p = p0; p < p1; p += kNr) {
-            const bool ragged = p1 - p < kNr;
-            const Tail tail = ragged ? tail_of(p1 - p) : full;
-            for (int co = co0; co < co1; co += kMr) {
-                const int rows = co1 - co < kMr ? co1 - co : kMr;
-                if (ragged) conv_rows<true>(c, co, rows, p, tail, ci0, ci1);
-                else conv_rows<false>(c, co, rows, p, tail, ci0, ci1);
+        // Output channels in chunks whose weights for this block stay in L2 while every position
+        // tile passes over them (1024 channels × 288 taps would not).
+        for (int cc0 = co0; cc0 < co1; cc0 += kChunkRows) {
+            const int cc1 = cc0 + kChunkRows < co1 ? cc0 + kChunkRows : co1;
+            for (int p = p0; p < p1; p += kNr) {
+                const bool ragged = p1 - p < kNr;
+                const Tail tail = ragged ? tail_of(p1 - p) : full;
+                for (int co = cc0; co < cc1; co += kMr) {
+                    const int rows = cc1 - co < kMr ? cc1 - co : kMr;
+                    if (ragged) conv_rows<true>(c, co, rows, p, tail, ci0, ci1);
+                    else conv_rows<false>(c, co, rows, p, tail, ci0, ci1);
+                }
             }
         }
     }
