@@ -88,10 +88,12 @@ void conv_tile(const ConvTaps& c, int co, int p, const Tail& tail, int ci0, int 
     for (int r = 0; r < MR; r++) {
         if (last && c.bias) {
             const __m512 b = _mm512_set1_ps(c.bias[co + r]);
+#pragma GCC unroll 4
             for (int j = 0; j < 4; j++) acc[r][j] = _mm512_add_ps(acc[r][j], b);
         }
         if (last && c.residual) {
             const float* res = c.residual + (co + r) * c.out_cstride + p;
+#pragma GCC unroll 4
             for (int j = 0; j < 4; j++) acc[r][j] = _mm512_add_ps(acc[r][j], load<kMasked>(res + 16 * j, tail.m[j]));
         }
 #pragma GCC unroll 4
@@ -268,6 +270,7 @@ void conv_tile_u8(const ConvTapsU8S8& c, int co, int p, const Tail& tail) {
     __m512i acc[MR][4];
 #pragma GCC unroll 6
     for (int r = 0; r < MR; r++)
+#pragma GCC unroll 4
         for (int j = 0; j < 4; j++) acc[r][j] = _mm512_setzero_si512();
     const int8_t* w0 = c.w + co * c.w_stride;
     const ptrdiff_t ws = c.w_stride;
@@ -277,6 +280,7 @@ void conv_tile_u8(const ConvTapsU8S8& c, int co, int p, const Tail& tail) {
         for (int t = 0; t < n_taps; t++) {
             const uint8_t* s = src + 4 * c.taps[t];
             __m512i b[4];
+#pragma GCC unroll 4
             for (int j = 0; j < 4; j++)
                 b[j] = kMasked ? _mm512_maskz_loadu_epi32(tail.m[j], s + 64 * j) : _mm512_loadu_si512(s + 64 * j);
 #pragma GCC unroll 6
@@ -284,6 +288,7 @@ void conv_tile_u8(const ConvTapsU8S8& c, int co, int p, const Tail& tail) {
                 int32_t w4;
                 __builtin_memcpy(&w4, w + r * ws + 4 * t, 4);
                 const __m512i a = _mm512_set1_epi32(w4);
+#pragma GCC unroll 4
                 for (int j = 0; j < 4; j++) acc[r][j] = _mm512_dpbusd_epi32(acc[r][j], b[j], a);
             }
         }
@@ -295,6 +300,7 @@ void conv_tile_u8(const ConvTapsU8S8& c, int co, int p, const Tail& tail) {
         const __m512 scale = _mm512_set1_ps(c.scale[o]);
         float* out = c.out + o * c.out_cstride + p;
         const float* res = c.residual ? c.residual + o * c.out_cstride + p : nullptr;
+#pragma GCC unroll 4
         for (int j = 0; j < 4; j++) {
             __m512 v = _mm512_mul_ps(_mm512_cvtepi32_ps(_mm512_sub_epi32(acc[r][j], corr)), scale);
             if (c.bias) v = _mm512_add_ps(v, _mm512_set1_ps(c.bias[o]));

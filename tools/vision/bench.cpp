@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <fstream>
 #include <functional>
 #include <nlohmann/json.hpp>
@@ -37,13 +38,28 @@ struct Options {
     std::string model, jpeg, json_path;
 };
 
+double process_cpu_seconds() {
+    timespec t;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+    return t.tv_sec + 1e-9 * t.tv_nsec;
+}
+
+// The CPU time of the fastest of the repeats: on a shared machine wall time also counts the time
+// other processes held the cores; CPU time does not (see docs/vision.md for how both are reported).
+double g_last_cpu_seconds = 0;
+
 double best_seconds(int repeats, const std::function<void()>& f) {
     f();  // warm-up: caches, page faults, thread wake-up
     double best = 1e30;
     for (int r = 0; r < repeats; r++) {
         const auto t0 = std::chrono::steady_clock::now();
+        const double c0 = process_cpu_seconds();
         f();
-        best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+        const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        if (wall < best) {
+            best = wall;
+            g_last_cpu_seconds = process_cpu_seconds() - c0;
+        }
     }
     return best;
 }
@@ -190,17 +206,20 @@ int run_bench(int argc, char** argv, int first) {
         pools.push_back(std::move(*p));
     }
 
-    std::printf("\n%-34s %3s %9s %7s %9s %9s\n", "convolution (GFLOPS)", "thr", "svla", "% peak", "oneDNN", "OpenBLAS");
+    std::printf("\n%-34s %3s %9s %7s %9s %9s   %s\n", "convolution (GFLOPS, wall)", "thr", "svla", "% peak", "oneDNN",
+                "OpenBLAS", "svla per CPU-second");
     for (const ConvCase& c : encoder_cases(opt.size)) {
         for (int t = 1; t <= opt.threads; t++) {
-            const double svla = c.flops() / time_svla(c, pools[t - 1].get(), repeats) / 1e9;
+            const double svla_s = time_svla(c, pools[t - 1].get(), repeats);
+            const double svla = c.flops() / svla_s / 1e9, svla_cpu = c.flops() / g_last_cpu_seconds / 1e9 * t;
             const double dnn_s = time_onednn(c, t, repeats), blas_s = time_openblas(c, t, repeats);
             const double dnn = dnn_s > 0 ? c.flops() / dnn_s / 1e9 : 0, blas = c.flops() / blas_s / 1e9;
             const double peak = limits.fp32_gflops.count(t) ? limits.fp32_gflops.at(t) : 0;
-            std::printf("%-34s %3d %9.1f %6.0f%% %9.1f %9.1f\n", c.name.c_str(), t, svla, peak > 0 ? 100 * svla / peak : 0.0,
-                        dnn, blas);
+            std::printf("%-34s %3d %9.1f %6.0f%% %9.1f %9.1f   %.1f\n", c.name.c_str(), t, svla,
+                        peak > 0 ? 100 * svla / peak : 0.0, dnn, blas, svla_cpu);
             out["convolutions"].push_back({{"case", c.name}, {"threads", t}, {"gflop", c.flops() / 1e9}, {"svla_gflops", svla},
-                                           {"onednn_gflops", dnn}, {"openblas_gflops", blas}, {"fp32_peak_gflops", peak}});
+                                           {"svla_gflops_per_cpu_second_times_threads", svla_cpu}, {"onednn_gflops", dnn},
+                                           {"openblas_gflops", blas}, {"fp32_peak_gflops", peak}});
         }
     }
     bench::merge_best(&limits, bench::measure_limits(opt.threads, true, false));
@@ -218,7 +237,7 @@ int run_bench(int argc, char** argv, int first) {
         auto weights = runtime::vq::bind_vq_encoder_weights(*config, tensors);
         if (!weights.ok()) return std::fprintf(stderr, "svla-vision: %s\n", weights.message()), 1;
         const auto img = random_floats(static_cast<size_t>(3) * opt.size * opt.size, 9);
-        std::printf("\n%-34s %3s %9s %9s %7s\n", "VQ encoder, one image", "thr", "ms", "GFLOPS", "% peak");
+        std::printf("\n%-34s %3s %9s %9s %7s\n", "VQ encoder, one image (wall)", "thr", "ms", "GFLOPS", "% peak");
         for (bool int8 : {false, true}) {
             for (int t = 1; t <= opt.threads; t++) {
                 runtime::vq::VqEncoderOptions eo;
@@ -234,9 +253,12 @@ int run_bench(int argc, char** argv, int first) {
                 const double gflops = enc->flops_per_image() / s / 1e9;
                 const double peak = limits.fp32_gflops.count(t) ? limits.fp32_gflops.at(t) : 0;
                 const std::string name = std::string(int8 ? "int8" : "fp32") + " convolutions, ch " + std::to_string(config->ch);
-                std::printf("%-34s %3d %9.1f %9.1f %6.0f%%\n", name.c_str(), t, 1000 * s, gflops, peak > 0 ? 100 * gflops / peak : 0.0);
+                std::printf("%-34s %3d %9.1f %9.1f %6.0f%%   CPU %.1f s (%.1f GFLOP per CPU-second)\n", name.c_str(), t,
+                            1000 * s, gflops, peak > 0 ? 100 * gflops / peak : 0.0, g_last_cpu_seconds,
+                            enc->flops_per_image() / g_last_cpu_seconds / 1e9);
                 out["encoder"].push_back({{"convolutions", int8 ? "int8" : "fp32"}, {"threads", t}, {"ms", 1000 * s},
-                                          {"gflop", enc->flops_per_image() / 1e9}, {"arena_mb", enc->arena_bytes() >> 20}});
+                                          {"cpu_seconds", g_last_cpu_seconds}, {"gflop", enc->flops_per_image() / 1e9},
+                                          {"arena_mb", enc->arena_bytes() >> 20}});
             }
         }
     }
