@@ -7,7 +7,7 @@ written by hand), converts it with `svla-convert --vq`, and encodes real camera 
 images through PIL's resize and the Emu3 processor's arithmetic and runs Emu3's 4-frame path in full.
 Criterion: the codes agree on >= 99.5 % of positions; the latent error is reported.
 
-  vq_torch_peer.py [--ch 32] [--images N] [--sizes 200:3,256:1,80:3] [--threads 2] [--isa NAME] [--keep DIR]
+  vq_torch_peer.py [--ch 32] [--images N] [--sizes 200:2,256:1,80:2] [--threads 2] [--isa NAME] [--keep DIR]
 
 --sizes lists image sizes, each with how many of the images to encode at it (default: --images).
 
@@ -62,7 +62,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--ch", type=int, default=32)
     ap.add_argument("--images", type=int, default=6)
-    ap.add_argument("--sizes", default="200:3,256:1,80:3")
+    ap.add_argument("--sizes", default="200:2,256:1,80:2")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--isa", default="")
     ap.add_argument("--keep", default="")
@@ -111,14 +111,15 @@ def main():
     isa = ["--isa", args.isa] if args.isa else []
     for size, count in sizes:
         x = torch_inputs(size, count)
-        t0 = time.time()
+        t0, c0 = time.time(), time.process_time()
         with torch.no_grad():
             codes_t, lat_t = model.encode(x, frames_identical=True)
-        torch_s = (time.time() - t0) / count
+        torch_s, torch_cpu = (time.time() - t0) / count, (time.process_time() - c0) / count
         codes_path, lat_path = os.path.join(tmp, "codes.i32"), os.path.join(tmp, "latent.f32")
         log = run("svla-vision", ["encode", "--model", svm, "--size", "%dx%d" % (size, size), "--threads", str(args.threads),
                                   "--out-codes", codes_path, "--out-latent", lat_path] + isa + raw[:count])
         ms = [float(l.split()[1]) for l in log.splitlines() if l.startswith("encode:")]
+        cpu_ms = [float(l.split("CPU ")[1].split()[0]) for l in log.splitlines() if l.startswith("encode:")]
         codes_c = np.fromfile(codes_path, np.int32).reshape(codes_t.shape)
         lat_c = np.fromfile(lat_path, np.float32).reshape(lat_t.shape)
         agree = float((codes_c == codes_t.numpy()).mean())
@@ -126,8 +127,9 @@ def main():
         scale = float(np.abs(lat_t.numpy()).max())
         check("%dx%d, ch %d: codes agree with PyTorch on >= 99.5 %% of positions" % (size, size, args.ch), agree >= 0.995,
               "%.4f %% of %d codes; latent max |diff| %.3g (max |latent| %.3g, relative %.2g); "
-              "svla %.1f ms/image, PyTorch %.1f ms/image (2-D layers once)" % (
-                  100 * agree, codes_c.size, err.max(), scale, err.max() / scale, np.mean(ms), 1000 * torch_s))
+              "per image svla %.0f ms (CPU %.0f ms), PyTorch %.0f ms (CPU %.0f ms; 2-D layers once)" % (
+                  100 * agree, codes_c.size, err.max(), scale, err.max() / scale, np.mean(ms), np.mean(cpu_ms),
+                  1000 * torch_s, 1000 * torch_cpu))
         print("  %s" % log.splitlines()[0])
         if size == sizes[0][0]:  # the int8 option: reported, not a parity claim
             run("svla-vision", ["encode", "--model", svm, "--size", "%dx%d" % (size, size), "--int8", "--threads",

@@ -18,6 +18,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <string>
 #include <vector>
 
@@ -61,6 +62,13 @@ Result<std::vector<uint8_t>> read_file(const char* path) {
     while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) bytes.insert(bytes.end(), buf, buf + n);
     std::fclose(f);
     return bytes;
+}
+
+// CPU time of the process (all threads): on a shared machine, wall time also counts other processes.
+double process_cpu_seconds() {
+    timespec t;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+    return t.tv_sec + 1e-9 * t.tv_nsec;
 }
 
 bool parse_size(const char* s, int* w, int* h) { return std::sscanf(s, "%dx%d", w, h) == 2 && *w > 0 && *h > 0; }
@@ -213,12 +221,17 @@ int cmd_encode(Args& a) {
         }
         if (status) break;
         for (int r = 0; r < repeat && status == 0; r++) {
+            const double cpu0 = process_cpu_seconds();
             Status s = clip ? encoder->encode_clip(frames, per_encode, pre->output_floats(), codes.data(), codes.size())
                             : encoder->encode(frames[0], pre->output_floats(), codes.data(), codes.size());
             if (!s.ok()) { status = fail(s); break; }
+            const double cpu = process_cpu_seconds() - cpu0;
             const auto& t = encoder->timing();
-            std::fprintf(stderr, "encode: %.1f ms (2-D stack %.1f, temporal %.2f, codebook %.2f), %.1f GFLOPS\n", t.total_ms,
-                         t.spatial_ms, t.temporal_ms, t.quantize_ms, encoder->flops_per_image() / (t.spatial_ms * 1e6));
+            std::fprintf(stderr,
+                         "encode: %.1f ms (2-D stack %.1f, temporal %.2f, codebook %.2f), %.1f GFLOPS; CPU %.1f ms "
+                         "(%.1f GFLOP per CPU-second)\n",
+                         t.total_ms, t.spatial_ms, t.temporal_ms, t.quantize_ms,
+                         encoder->flops_per_image() / (t.spatial_ms * 1e6), 1000 * cpu, encoder->flops_per_image() / cpu / 1e9);
         }
         if (fcodes) std::fwrite(codes.data(), sizeof(int32_t), codes.size(), fcodes);
         if (flat) std::fwrite(encoder->latent(), sizeof(float), encoder->latent_floats(), flat);
