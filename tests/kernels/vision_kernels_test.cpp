@@ -94,7 +94,10 @@ TEST(VisionKernels, ReferenceIsAPaddedThreeByThreeConvolution) {
     const ptrdiff_t plane = (h + 2) * row;
     std::vector<float> img(static_cast<size_t>(c_in) * h * w);
     for (float& v : img) v = std::uniform_real_distribution<float>(-1, 1)(rng);
-    std::vector<float> bordered(static_cast<size_t>(c_in) * plane, 0.0f);
+    // One float of margin on each side: the border columns are computed too, and their taps reach
+    // one position past the planes (conv_taps' contract: the reads must lie inside the allocation).
+    std::vector<float> storage(static_cast<size_t>(c_in) * plane + 2, 0.0f);
+    float* bordered = storage.data() + 1;
     for (int c = 0; c < c_in; c++)
         for (int y = 0; y < h; y++)
             for (int x = 0; x < w; x++) bordered[c * plane + (y + 1) * row + x + 1] = img[(c * h + y) * w + x];
@@ -103,7 +106,7 @@ TEST(VisionKernels, ReferenceIsAPaddedThreeByThreeConvolution) {
     for (int dy = -1; dy <= 1; dy++)
         for (int dx = -1; dx <= 1; dx++) taps.push_back(dy * row + dx);
     std::vector<float> out(static_cast<size_t>(c_out) * plane, 0.0f);
-    const ConvTaps c{out.data(), plane, bordered.data(), plane, weights.data(), c_in * 9, nullptr, nullptr, c_in, 9, taps.data()};
+    const ConvTaps c{out.data(), plane, bordered, plane, weights.data(), c_in * 9, nullptr, nullptr, c_in, 9, taps.data()};
     ref::conv_taps_f32(c, 0, c_out, row, (h + 1) * row);
     for (int co = 0; co < c_out; co++)
         for (int y = 0; y < h; y++)
