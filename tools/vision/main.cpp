@@ -6,6 +6,8 @@
 //   svla-vision frames --size WxH [--dct-prescale] [--rotate-180] [--out-rgb OUT.rgb] [--out-chw OUT.f32] INPUT...
 //   svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--int8] [--clip] [--repeat N]
 //                      [--out-codes OUT.i32] [--out-latent OUT.f32] INPUT...
+//   svla-vision bench  [--threads N] [--size S] [--quick] [--model M.svm] [--jpeg FILE] [--json FILE]
+//                      (tools/vision/bench.h)
 //
 // encode: each INPUT through the frame path and the VQ encoder (or, with --clip, every 4 inputs as one
 // clip); codes as int32, latents (after quant_conv, [embed][h][w]) as float32; one timing line per
@@ -16,6 +18,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <string>
 #include <vector>
 
@@ -23,6 +26,7 @@
 #include "runtime/image/frame_preprocessor.h"
 #include "runtime/model_image.h"
 #include "runtime/vq/vq_encoder.h"
+#include "tools/vision/bench.h"
 #include "tools/vision/pool_parallel.h"
 
 namespace svla::tools::vision {
@@ -60,6 +64,13 @@ Result<std::vector<uint8_t>> read_file(const char* path) {
     return bytes;
 }
 
+// CPU time of the process (all threads): on a shared machine, wall time also counts other processes.
+double process_cpu_seconds() {
+    timespec t;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+    return t.tv_sec + 1e-9 * t.tv_nsec;
+}
+
 bool parse_size(const char* s, int* w, int* h) { return std::sscanf(s, "%dx%d", w, h) == 2 && *w > 0 && *h > 0; }
 
 // FILE.jpg, or FILE.rgb:WxH (raw packed RGB).
@@ -83,6 +94,7 @@ int usage() {
                  "                          [--out-chw OUT.f32] INPUT...\n"
                  "       svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--int8] [--clip] [--repeat N]\n"
                  "                          [--out-codes OUT.i32] [--out-latent OUT.f32] INPUT...\n"
+                 "       svla-vision bench [--threads N] [--size S] [--quick] [--model M.svm] [--jpeg FILE] [--json FILE]\n"
                  "INPUT: FILE.jpg or FILE.rgb:WxH (raw packed RGB)\n");
     return 2;
 }
@@ -209,12 +221,17 @@ int cmd_encode(Args& a) {
         }
         if (status) break;
         for (int r = 0; r < repeat && status == 0; r++) {
+            const double cpu0 = process_cpu_seconds();
             Status s = clip ? encoder->encode_clip(frames, per_encode, pre->output_floats(), codes.data(), codes.size())
                             : encoder->encode(frames[0], pre->output_floats(), codes.data(), codes.size());
             if (!s.ok()) { status = fail(s); break; }
+            const double cpu = process_cpu_seconds() - cpu0;
             const auto& t = encoder->timing();
-            std::fprintf(stderr, "encode: %.1f ms (2-D stack %.1f, temporal %.2f, codebook %.2f), %.1f GFLOPS\n", t.total_ms,
-                         t.spatial_ms, t.temporal_ms, t.quantize_ms, encoder->flops_per_image() / (t.spatial_ms * 1e6));
+            std::fprintf(stderr,
+                         "encode: %.1f ms (2-D stack %.1f, temporal %.2f, codebook %.2f), %.1f GFLOPS; CPU %.1f ms "
+                         "(%.1f GFLOP per CPU-second)\n",
+                         t.total_ms, t.spatial_ms, t.temporal_ms, t.quantize_ms,
+                         encoder->flops_per_image() / (t.spatial_ms * 1e6), 1000 * cpu, encoder->flops_per_image() / cpu / 1e9);
         }
         if (fcodes) std::fwrite(codes.data(), sizeof(int32_t), codes.size(), fcodes);
         if (flat) std::fwrite(encoder->latent(), sizeof(float), encoder->latent_floats(), flat);
@@ -233,6 +250,7 @@ int run(int argc, char** argv) {
     if (cmd == "decode") return cmd_decode(a);
     if (cmd == "frames") return cmd_frames(a);
     if (cmd == "encode") return cmd_encode(a);
+    if (cmd == "bench") return run_bench(argc, argv, 2);
     return usage();
 }
 
