@@ -153,7 +153,7 @@ TEST(ExecutiveDds, CycloneCamerasInExecutiveTopicsOutAndTheEstop) {
     bool saw_running = false;
     std::uint64_t max_chunk_id = 0;
     const auto until = std::chrono::steady_clock::now() + 25s;
-    while (std::chrono::steady_clock::now() < until && !(n_executed >= 4 && saw_running && n_joints >= 20)) {
+    while (std::chrono::steady_clock::now() < until && !(n_executed >= 4 && n_chunks >= 2 && saw_running && n_joints >= 20)) {
         n_joints += take_all<sensor_msgs_msg_dds__JointState_>(joints, &sensor_msgs_msg_dds__JointState__desc, [&](const auto& m) {
             good_joints += m.name_._length == 7 && m.position_._length == 7 && std::strcmp(m.name_._buffer[0], "panda_joint1") == 0 &&
                            std::strcmp(m.header_.frame_id_, "panda_link0") == 0;
