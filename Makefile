@@ -262,8 +262,9 @@ test-aarch64:
 test-vm: all $(TEST_DEPS_STAMP)
 	@tests/run.sh $(BUILD) --only vm
 
+# The whole bench (limits, kernels, peers, full-size decode step, policy step): tools/bench/run-bench.sh.
 bench: all
-	$(BIN)/svla-bench $(BENCH_ARGS)
+	@SVLA_BUILD=$(abspath $(BUILD)) tools/bench/run-bench.sh $(BENCH_ARGS)
 
 # Every fuzz target for FUZZ_SECONDS (default 60) on its seed corpus; crashes land in build/fuzz/crashes/.
 FUZZ_SECONDS ?= 60

@@ -10,7 +10,8 @@
 #    (0 pass, 77 skip, anything else fail).
 # For a cross build (BUILD_DIR/.arch names a foreign architecture) the GoogleTest binaries run
 # under qemu-user once per CPU model in QEMU_CPUS, and scripts run only if they are marked
-# "# svla-test: cross" in their first lines.
+# "# svla-test: cross" in their first lines; a GoogleTest source marked "svla-test: cross-first-cpu"
+# runs on the first CPU model only.
 # Full logs go to BUILD_DIR/test-logs/; the tail of each failing log is printed.
 set -uo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -47,7 +48,11 @@ if [[ -d $build/tests ]]; then
         name=${bin#"$build/tests/"}
         selected "$name" || continue
         if [[ $cross == 1 ]]; then
-            for cpu in $qemu_cpus; do
+            # A test whose source says "svla-test: cross-first-cpu" in its first lines (a long
+            # integration run whose per-CPU kernels other tests cover) runs on the first CPU only.
+            cpus=$qemu_cpus
+            if head -12 "tests/$name.cpp" 2>/dev/null | grep -q 'svla-test: cross-first-cpu'; then cpus=${qemu_cpus%% *}; fi
+            for cpu in $cpus; do
                 echo "gtest $name@$cpu qemu-$arch-static -cpu $cpu $bin" >> "$jobfile"
             done
         else
@@ -78,6 +83,7 @@ run_job() {  # kind name cmd...
             export QEMU_LD_PREFIX=/usr/$arch-linux-gnu
             export LD_LIBRARY_PATH=$root/build/sysroot-$arch/usr/lib/$arch-linux-gnu
             export SVLA_TOOL_PREFIX="qemu-$arch-static -cpu ${name##*@}"
+            export FASTRTPS_DEFAULT_PROFILES_FILE=$root/tests/support/fastdds-udp-only.xml
         fi
         SVLA_BUILD=$build SVLA_ROOT=$root "$@" --gtest_color=no > "$log" 2>&1
     else

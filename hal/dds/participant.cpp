@@ -79,10 +79,16 @@ Status dds_status(const ReturnCode_t& rc, const char* what, const std::string& t
 }
 
 Result<std::unique_ptr<Participant>> Participant::create(const ParticipantOptions& options) {
-    fdds::DomainParticipantQos qos = fdds::PARTICIPANT_QOS_DEFAULT;
+    // Start from the factory's default, which honours a Fast DDS XML profile named by
+    // FASTRTPS_DEFAULT_PROFILES_FILE (transports, discovery): the deployment's knob, not ours.
+    auto* factory = fdds::DomainParticipantFactory::get_instance();
+    (void)factory->load_profiles();
+    fdds::DomainParticipantQos qos;
+    (void)factory->get_default_participant_qos(qos);
     qos.name(options.name.c_str());
     if (options.udp_only || options.loopback_only) {
         qos.transport().use_builtin_transports = false;
+        qos.transport().user_transports.clear();  // what a default XML profile had set
         auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
         if (options.loopback_only) udp->interfaceWhiteList.emplace_back("127.0.0.1");
         qos.transport().user_transports.push_back(udp);
@@ -92,7 +98,7 @@ Result<std::unique_ptr<Participant>> Participant::create(const ParticipantOption
     }
     std::unique_ptr<Participant> p(new Participant());
     p->options_ = options;
-    p->participant_ = fdds::DomainParticipantFactory::get_instance()->create_participant(options.domain_id, qos);
+    p->participant_ = factory->create_participant(options.domain_id, qos);
     if (!p->participant_) {
         return Error::make(ErrorCode::kIo, "DDS: Fast DDS could not create a participant on domain %d", options.domain_id);
     }

@@ -1,3 +1,4 @@
+// svla-test: cross-first-cpu (long under qemu; the kernels it runs are covered per CPU elsewhere)
 // The executive with the local runtime Policy: a small synthetic StructVLA-architecture model made by
 // `svla-convert --synthetic bridge-tiny` (random weights: its actions carry no skill), camera frames
 // replayed from real BridgeData, the simulated robot, in simulated time. Checks that chunks come from

@@ -1,3 +1,4 @@
+// svla-test: cross-first-cpu (long under qemu; the kernels it runs are covered per CPU elsewhere)
 // The executive driven by random and adversarial chunks for ≥ 100,000 control cycles per arm, in
 // simulated time on the simulated robot: huge values, NaN and inf, discontinuities, rotations of
 // ±π, pushes into the workspace walls, garbage gripper commands, bad shapes, duplicate ids, stale

@@ -151,10 +151,16 @@ TEST(LoraConfig, FuzzSeedIsAStructVlaAdapter) {
     c["r"] = 2;
     std::string bytes = c.dump();
     bytes.push_back('\0');
-    std::mt19937 rng(2);
+    // Values that are exact in binary (not std::normal_distribution, whose libm calls differ in the
+    // last bit between x86 and aarch64), so the seed is the same bytes on every target.
+    auto exact_tensor = [](const std::string& name, std::vector<int64_t> shape, float first) {
+        F32Tensor t{name, shape, std::vector<float>(static_cast<size_t>(shape[0] * shape[1]))};
+        for (size_t i = 0; i < t.values.size(); i++) t.values[i] = first + static_cast<float>(i) / 64.0f;
+        return t;
+    };
     const std::string st = testing::TempDir() + "/seed.safetensors";
-    write_safetensors(st, {random_tensor("base_model.model.model.layers.0.self_attn.q_proj.lora_A.weight", {2, 4}, rng, 0.1f),
-                           random_tensor("base_model.model.model.layers.0.self_attn.q_proj.lora_B.weight", {4, 2}, rng, 0.1f)});
+    write_safetensors(st, {exact_tensor("base_model.model.model.layers.0.self_attn.q_proj.lora_A.weight", {2, 4}, -0.0625f),
+                           exact_tensor("base_model.model.model.layers.0.self_attn.q_proj.lora_B.weight", {4, 2}, 0.03125f)});
     std::ifstream in(st, std::ios::binary);
     bytes.append((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     const std::string path = test::repo_root() + "/tests/fuzz/corpus/lora_adapter/structvla_r2.bin";
