@@ -157,10 +157,11 @@ ModelImage::ModelImage(ModelImage&& o) noexcept { *this = std::move(o); }
 
 ModelImage& ModelImage::operator=(ModelImage&& o) noexcept {
     if (this == &o) return *this;
-    if (mapped_ && base_) munmap(const_cast<uint8_t*>(base_), size_);
+    if (mapped_ && base_) munmap(const_cast<uint8_t*>(base_), map_size_);
     base_ = o.base_;
     size_ = o.size_;
     mapped_ = o.mapped_;
+    map_size_ = o.map_size_;
     metadata_offset_ = o.metadata_offset_; metadata_size_ = o.metadata_size_;
     metadata_count_ = o.metadata_count_; blob_count_ = o.blob_count_; tensor_count_ = o.tensor_count_;
     blob_table_offset_ = o.blob_table_offset_; blob_table_size_ = o.blob_table_size_;
@@ -178,8 +179,55 @@ ModelImage& ModelImage::operator=(ModelImage&& o) noexcept {
 }
 
 ModelImage::~ModelImage() {
-    if (mapped_ && base_) munmap(const_cast<uint8_t*>(base_), size_);
+    if (mapped_ && base_) munmap(const_cast<uint8_t*>(base_), map_size_);
 }
+
+Result<Residency> parse_residency(std::string_view name) {
+    if (name == "mapped") return Residency::kMapped;
+    if (name == "huge-pages") return Residency::kHugePages;
+    return Error::make(ErrorCode::kInvalidArgument, "model residency '%.*s': mapped or huge-pages", static_cast<int>(name.size()),
+                       name.data());
+}
+
+namespace {
+
+// The whole file read into anonymous memory advised for transparent huge pages, made read-only.
+Result<void*> read_into_huge_pages(int fd, const std::string& path, size_t size, size_t* map_size) {
+    constexpr size_t kHugePage = size_t{2} << 20;
+    *map_size = (size + kHugePage - 1) / kHugePage * kHugePage;
+    // One huge page more than needed, so the start can be aligned to 2 MiB.
+    const size_t reserve = *map_size + kHugePage;
+    void* raw = mmap(nullptr, reserve, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
+    if (raw == MAP_FAILED)
+        return Error::make(ErrorCode::kIo, "model image %s: cannot reserve %zu bytes: %s", path.c_str(), reserve, std::strerror(errno));
+    const uintptr_t start = (reinterpret_cast<uintptr_t>(raw) + kHugePage - 1) & ~(kHugePage - 1);
+    const size_t head = start - reinterpret_cast<uintptr_t>(raw);
+    if (head > 0) munmap(raw, head);
+    if (reserve - head > *map_size) munmap(reinterpret_cast<void*>(start + *map_size), reserve - head - *map_size);
+    void* p = reinterpret_cast<void*>(start);
+    (void)madvise(p, *map_size, MADV_HUGEPAGE);  // advice: without THP the pages are 4 KiB
+    size_t done = 0;
+    while (done < size) {
+        const ssize_t n = ::pread(fd, static_cast<uint8_t*>(p) + done, std::min<size_t>(size - done, size_t{1} << 30),
+                                  static_cast<off_t>(done));
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) {
+            const int e = n < 0 ? errno : EIO;
+            munmap(p, *map_size);
+            return Error::make(ErrorCode::kIo, "model image %s: read failed at byte %zu of %zu: %s", path.c_str(), done, size,
+                               std::strerror(e));
+        }
+        done += static_cast<size_t>(n);
+    }
+    if (mprotect(p, *map_size, PROT_READ) != 0) {
+        const int e = errno;
+        munmap(p, *map_size);
+        return Error::make(ErrorCode::kIo, "model image %s: mprotect failed: %s", path.c_str(), std::strerror(e));
+    }
+    return p;
+}
+
+}  // namespace
 
 Result<ModelImage> ModelImage::open(const std::string& path, const OpenOptions& options) {
     const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
@@ -201,13 +249,24 @@ Result<ModelImage> ModelImage::open(const std::string& path, const OpenOptions& 
         return Error::make(ErrorCode::kCorrupt, "model image %s: file is %lld bytes, shorter than the %u-byte header",
                            path.c_str(), static_cast<long long>(st.st_size), kImageHeaderSize);
     }
-    void* p = mmap(nullptr, static_cast<size_t>(st.st_size), PROT_READ, MAP_PRIVATE, fd, 0);
-    const int e = errno;
-    ::close(fd);
-    if (p == MAP_FAILED) return Error::make(ErrorCode::kIo, "model image %s: mmap failed: %s", path.c_str(), std::strerror(e));
+    const size_t size = static_cast<size_t>(st.st_size);
+    void* p = nullptr;
+    size_t map_size = size;
+    if (options.residency == Residency::kHugePages) {
+        auto copied = read_into_huge_pages(fd, path, size, &map_size);
+        ::close(fd);
+        if (!copied.ok()) return copied.error();
+        p = *copied;
+    } else {
+        p = mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd, 0);
+        const int e = errno;
+        ::close(fd);
+        if (p == MAP_FAILED) return Error::make(ErrorCode::kIo, "model image %s: mmap failed: %s", path.c_str(), std::strerror(e));
+    }
     ModelImage img;
     img.base_ = static_cast<const uint8_t*>(p);
-    img.size_ = static_cast<uint64_t>(st.st_size);
+    img.size_ = static_cast<uint64_t>(size);
+    img.map_size_ = map_size;
     img.mapped_ = true;
     if (Status s = img.parse(options); !s.ok()) return s.error().with_context("model image %s", path.c_str());
     return img;

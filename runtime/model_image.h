@@ -67,11 +67,26 @@ struct BlobView {
     uint64_t size = 0;
 };
 
+// Where the image's bytes live once opened.
+enum class Residency {
+    // mmap of the file: no copy, pages shared with the page cache, 4 KiB pages.
+    kMapped,
+    // One read into anonymous memory advised for transparent huge pages (2 MiB), then read-only.
+    // Costs the file's size in RAM and a read at start-up; decode streams the weights about twice
+    // as fast on machines where 4 KiB TLB misses are expensive (measured in docs/kernels.md §8).
+    // Falls back to 4 KiB pages where the kernel gives no huge pages; the data is the same.
+    kHugePages,
+};
+
 struct OpenOptions {
     // Verify both SHA-256 sums (the index and the data). Off only for fuzzing and for tools that
     // want to show a damaged file's tables.
     bool verify_checksums = true;
+    Residency residency = Residency::kMapped;
 };
+
+// "mapped" / "huge-pages" (command lines and configs).
+Result<Residency> parse_residency(std::string_view name);
 
 class ModelImage {
 public:
@@ -131,6 +146,7 @@ private:
     const uint8_t* base_ = nullptr;
     uint64_t size_ = 0;
     bool mapped_ = false;
+    uint64_t map_size_ = 0;  // bytes of the mapping (>= size_: huge-page copies are rounded up)
 
     uint64_t metadata_offset_ = 0, metadata_size_ = 0;
     uint32_t metadata_count_ = 0, blob_count_ = 0, tensor_count_ = 0;

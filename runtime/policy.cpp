@@ -132,7 +132,9 @@ struct Policy::Impl {
 };
 
 Status Policy::Impl::load(const std::string& path, std::string_view instruction_text) {
-    SVLA_ASSIGN_OR_RETURN(ModelImage opened, ModelImage::open(path));
+    OpenOptions open_options;
+    open_options.residency = options.residency;
+    SVLA_ASSIGN_OR_RETURN(ModelImage opened, ModelImage::open(path, open_options));
     model.emplace(std::move(opened));
     const ModelImage& image = *model;
     SVLA_ASSIGN_OR_RETURN(config, PolicyConfig::from_image(image));

@@ -48,6 +48,7 @@
 #include "kernels/base/status.h"
 #include "runtime/fast/fast_decoder.h"
 #include "runtime/image/rgb_image.h"
+#include "runtime/model_image.h"
 #include "runtime/parallel.h"
 #include "runtime/policy_config.h"
 
@@ -80,6 +81,9 @@ struct PolicyOptions {
     int max_frame_width = 1920;      // largest camera frame accepted, per view
     int max_frame_height = 1200;
     ParallelFor parallel;            // decoder and VQ work split (runtime/thread_pool.h); default: inline
+    // The image copied once into huge pages (decode streams the weights ~2x faster than from a
+    // 4 KiB-page mmap on the development VM); Residency::kMapped keeps the mmap.
+    Residency residency = Residency::kHugePages;
 };
 
 // One view's camera frame: JPEG bytes, or a packed RGB image. Borrowed for the duration of step().

@@ -252,6 +252,40 @@ struct Damage {
     const char* expected;  // a piece of the error message
 };
 
+// Residency::kHugePages reads the file into its own 2 MiB-aligned memory: the same bytes, the same
+// validation (a damaged file is refused the same way), views that survive a move.
+TEST(ModelImage, HugePageCopyHoldsTheSameBytesAndIsValidatedTheSame) {
+    const std::vector<uint8_t> a = sample_bytes();
+    const std::string path = testing::TempDir() + "/sample-huge.svm";
+    ASSERT_TRUE(sample_writer().write(path).ok());
+    OpenOptions o;
+    o.residency = Residency::kHugePages;
+    auto img = ModelImage::open(path, o);
+    ASSERT_TRUE(img.ok()) << img.message();
+    EXPECT_EQ(img->file_size(), a.size());
+    EXPECT_EQ(0, std::memcmp(img->bytes(), a.data(), a.size()));
+    EXPECT_EQ(reinterpret_cast<uintptr_t>(img->bytes()) % (2u << 20), 0u);
+    ModelImage moved = std::move(img).value();
+    EXPECT_EQ(*moved.get_string("rope.layout"), "half_split");
+    std::vector<uint8_t> damaged = a;
+    damaged.back() ^= 1;  // in the data section: the data checksum
+    const std::string bad = testing::TempDir() + "/sample-huge-bad.svm";
+    {
+        std::FILE* f = std::fopen(bad.c_str(), "wb");
+        ASSERT_NE(f, nullptr);
+        ASSERT_EQ(std::fwrite(damaged.data(), 1, damaged.size(), f), damaged.size());
+        std::fclose(f);
+    }
+    auto mapped_err = ModelImage::open(bad), huge_err = ModelImage::open(bad, o);
+    ASSERT_FALSE(huge_err.ok());
+    EXPECT_STREQ(huge_err.message(), mapped_err.message());
+    EXPECT_EQ(*parse_residency("huge-pages"), Residency::kHugePages);
+    EXPECT_EQ(*parse_residency("mapped"), Residency::kMapped);
+    EXPECT_FALSE(parse_residency("ram").ok());
+    std::remove(path.c_str());
+    std::remove(bad.c_str());
+}
+
 TEST(ModelImage, RefusesEveryKindOfDamageWithItsOwnError) {
     const std::vector<Damage> cases = {
         {"cut to 100 bytes", [](auto& b) { b.resize(100); }, "shorter than the 192-byte header"},

@@ -17,11 +17,13 @@ namespace {
 double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 }  // namespace
 
-Result<DecodeReport> run_decode(const std::string& model, int tokens, int context, ThreadPool* pool) {
+Result<DecodeReport> run_decode(const std::string& model, int tokens, int context, Residency residency, ThreadPool* pool) {
     DecodeReport r;
     const double t0 = now();
     OpenOptions oo;
     oo.verify_checksums = false;  // 8.5 GB of SHA-256 is not what this measures; svla-inspect verifies
+    oo.residency = residency;
+    r.residency = residency == Residency::kHugePages ? "huge-pages" : "mapped";
     SVLA_ASSIGN_OR_RETURN(ModelImage img, ModelImage::open(model, oo));
     SVLA_ASSIGN_OR_RETURN(LlamaConfig c, LlamaConfig::from_image(img));
     DecoderOptions o;

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "kernels/base/status.h"
+#include "runtime/model_image.h"
 #include "runtime/thread_pool.h"
 
 namespace svla::bench {
@@ -15,6 +16,7 @@ namespace svla::bench {
 struct DecodeReport {
     int tokens = 0, threads = 0, context = 0;
     double best_seconds = 0, median_seconds = 0, load_seconds = 0;
+    std::string residency;  // "mapped" or "huge-pages"
     double streamed_bytes = 0;   // weights a decode step reads
     double image_bytes = 0;      // all tensor bytes of the image
     std::string weights;         // "int8", "int8-g32", … as the image says
@@ -22,6 +24,7 @@ struct DecodeReport {
 
 // Warms up (one step touches every weight, so the page cache holds the file), then times `tokens`
 // decode steps at positions `context` onwards.
-Result<DecodeReport> run_decode(const std::string& model, int tokens, int context, runtime::ThreadPool* pool);
+Result<DecodeReport> run_decode(const std::string& model, int tokens, int context, runtime::Residency residency,
+                                runtime::ThreadPool* pool);
 
 }  // namespace svla::bench

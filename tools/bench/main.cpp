@@ -52,6 +52,7 @@ struct Options {
     bool policy_only = false;
     std::string decode_model;
     int decode_tokens = 8, decode_context = 64;
+    svla::runtime::Residency residency = svla::runtime::Residency::kHugePages;
 };
 
 // One measured kernel configuration.
@@ -393,8 +394,9 @@ int usage() {
                  "usage: svla-bench [--quick] [--json FILE] [--threads N] [--isa best|all|NAME[,NAME]] [--no-peers]\n"
                  "                  [--no-huge] [--decode MODEL.svm [--decode-tokens N] [--decode-context N]]\n"
                  "                  [--policy MODEL.svm] [--policy-layers MODEL.svm] [--policy-only] [--data DIR]\n"
-                 "                  [Google Benchmark flags]\n"
+                 "                  [--residency huge-pages|mapped] [Google Benchmark flags]\n"
                  "  --decode MODEL         a whole model's decode step beside its bandwidth roofline\n"
+                 "  --residency R          how --decode/--policy/--policy-layers hold the image: huge-pages (default) or mapped\n"
                  "  --policy MODEL         stage timings of policy steps on a policy image (svla-convert --synthetic libero-tiny)\n"
                  "  --policy-layers MODEL  per-layer prefill/decode figures and rooflines (e.g. --synthetic libero-8b)\n"
                  "  --policy-only          skip the kernel benchmarks\n"
@@ -429,6 +431,14 @@ int main(int argc, char** argv) {
         else if (a == "--policy-only") opt.policy_only = true;
         else if (a == "--data") opt.policy.data_dir = value("--data");
         else if (a == "--decode") opt.decode_model = value("--decode");
+        else if (a == "--residency") {
+            auto r = svla::runtime::parse_residency(value("--residency"));
+            if (!r.ok()) {
+                std::fprintf(stderr, "svla-bench: %s\n", r.message());
+                return usage();
+            }
+            opt.residency = *r;
+        }
         else if (a == "--decode-tokens") opt.decode_tokens = std::atoi(value("--decode-tokens").c_str());
         else if (a == "--decode-context") opt.decode_context = std::atoi(value("--decode-context").c_str());
         else if (a == "--help" || a == "-h") return usage();
@@ -467,7 +477,8 @@ int main(int argc, char** argv) {
     if (!opt.decode_model.empty()) {
         std::printf("decode step of %s on %d threads ...\n", opt.decode_model.c_str(), opt.max_threads);
         std::fflush(stdout);
-        auto d = run_decode(opt.decode_model, std::max(1, opt.decode_tokens), std::max(0, opt.decode_context), g_pools[opt.max_threads]);
+        auto d = run_decode(opt.decode_model, std::max(1, opt.decode_tokens), std::max(0, opt.decode_context), opt.residency,
+                            g_pools[opt.max_threads]);
         if (!d.ok()) {
             std::fprintf(stderr, "svla-bench: decode: %s\n", d.message());
             return 1;
@@ -517,10 +528,10 @@ int main(int argc, char** argv) {
     if (decode.tokens > 0) {
         const double bw = g_limits.read_gbs[decode.threads];
         const double roofline = decode.streamed_bytes / (bw * 1e9);
-        std::printf("\ndecode step, %s (%s weights, %.2f GB streamed per token of %.2f GB), %d threads, KV cache at %d positions:\n"
+        std::printf("\ndecode step, %s (%s weights, %.2f GB streamed per token of %.2f GB, image %s), %d threads, KV cache at %d positions:\n"
                     "  %.1f ms per token (best of %d; median %.1f ms) = %.2f tokens/s\n"
                     "  roofline %.1f ms (%.2f GB / %.1f GB/s measured): %.1f%% of the bandwidth limit\n",
-                    opt.decode_model.c_str(), decode.weights.c_str(), decode.streamed_bytes / 1e9, decode.image_bytes / 1e9,
+                    opt.decode_model.c_str(), decode.weights.c_str(), decode.streamed_bytes / 1e9, decode.image_bytes / 1e9, decode.residency.c_str(),
                     decode.threads, decode.context, decode.best_seconds * 1e3, decode.tokens, decode.median_seconds * 1e3,
                     1.0 / decode.best_seconds, roofline * 1e3, decode.streamed_bytes / 1e9, bw, 100 * roofline / decode.best_seconds);
         results.push_back({{"kernel", "decode_step"}, {"isa", svla::kernels::isa_name(svla::kernels::active().isa)},
@@ -529,12 +540,13 @@ int main(int argc, char** argv) {
                            {"iterations", decode.tokens}, {"bytes", decode.streamed_bytes}, {"image_bytes", decode.image_bytes},
                            {"gbs", decode.streamed_bytes / decode.best_seconds / 1e9}, {"roofline_seconds", roofline},
                            {"share_of_limit", roofline / decode.best_seconds}, {"limit", "read_gbs"},
-                           {"load_seconds", decode.load_seconds}});
+                           {"load_seconds", decode.load_seconds}, {"residency", decode.residency}});
     }
     nlohmann::json policy = nlohmann::json::object();
     if (!opt.policy.policy_model.empty() || !opt.policy.layers_model.empty()) {
         if (opt.policy.data_dir.empty()) opt.policy.data_dir = "tests/data";
         opt.policy.threads = opt.max_threads;
+        opt.policy.residency = opt.residency;
         policy = run_policy_bench(opt.policy, g_limits, g_pools[opt.max_threads]);
     }
     if (!opt.json_path.empty()) {

@@ -59,6 +59,7 @@ double layer_weight_bytes(const ModelImage& image) {
 
 nlohmann::json policy_step_bench(const PolicyBenchOptions& o, const Limits& limits, ParallelFor parallel) {
     PolicyOptions po;
+    po.residency = o.residency;
     po.decoding = PolicyDecoding::kGrammar;  // a synthetic model: every step then decodes
     po.parallel = parallel;
     const double t0 = seconds_now();
@@ -150,7 +151,9 @@ nlohmann::json policy_step_bench(const PolicyBenchOptions& o, const Limits& limi
 }
 
 nlohmann::json layers_bench(const PolicyBenchOptions& o, const Limits& limits, ParallelFor parallel) {
-    auto image = ModelImage::open(o.layers_model);
+    OpenOptions open_options;
+    open_options.residency = o.residency;
+    auto image = ModelImage::open(o.layers_model, open_options);
     if (!image.ok()) {
         std::printf("layers: %s\n", image.message());
         return {{"error", image.message()}};

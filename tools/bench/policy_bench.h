@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "runtime/model_image.h"
 #include "runtime/thread_pool.h"
 #include "tools/bench/limits.h"
 
@@ -27,6 +28,7 @@ struct PolicyBenchOptions {
     int steps = 8;              // policy steps
     int prefill_tokens = 32;    // the prefill batch timed for the per-layer figures
     int threads = 1;
+    runtime::Residency residency = runtime::Residency::kHugePages;  // of both images
 };
 
 // Runs what the options ask for, prints tables, returns the JSON section ({"policy_step": …, "layers": …}).
