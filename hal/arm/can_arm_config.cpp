@@ -10,6 +10,7 @@
 #include <sstream>
 #include <string>
 
+#include "hal/arm/yaml_reader.h"
 #include "hal/canopen/cia402.h"
 
 namespace svla::hal::arm {
@@ -50,104 +51,20 @@ CanArmConfig default_franka_config() {
 
 namespace {
 
-struct Reader {
-    const char* file;
-    Error error;
-    bool failed = false;
+using Reader = YamlReader;
 
-    bool fail(const YAML::Node& at, const char* fmt, const char* a = "", const char* b = "") {
-        if (failed) return false;
-        char msg[200];
-        std::snprintf(msg, sizeof msg, fmt, a, b);
-        const YAML::Mark m = at.Mark();
-        if (m.is_null()) error = Error::make(ErrorCode::kInvalidArgument, "%s: %s", file, msg);
-        else error = Error::make(ErrorCode::kInvalidArgument, "%s:%d: %s", file, m.line + 1, msg);
-        failed = true;
-        return false;
-    }
-
-    bool scalar(const YAML::Node& n, const char* key, std::string& out) {
-        if (!n.IsScalar()) return fail(n, "%s: expected a value", key);
-        out = n.Scalar();
-        return true;
-    }
-    bool number(const YAML::Node& n, const char* key, double& out) {
-        std::string s;
-        if (!scalar(n, key, s)) return false;
-        char* end = nullptr;
-        errno = 0;
-        const double v = std::strtod(s.c_str(), &end);
-        if (s.empty() || *end != '\0' || errno != 0 || !std::isfinite(v))
-            return fail(n, "%s: expected a number, got '%s'", key, s.c_str());
-        out = v;
-        return true;
-    }
-    bool integer(const YAML::Node& n, const char* key, long long lo, long long hi, long long& out) {
-        std::string s;
-        if (!scalar(n, key, s)) return false;
-        char* end = nullptr;
-        errno = 0;
-        const long long v = std::strtoll(s.c_str(), &end, 0);  // 0x… allowed
-        if (s.empty() || *end != '\0' || errno != 0) return fail(n, "%s: expected an integer, got '%s'", key, s.c_str());
-        if (v < lo || v > hi) {
-            char range[64];
-            std::snprintf(range, sizeof range, "%lld..%lld", lo, hi);
-            return fail(n, "%s: out of range %s", key, range);
-        }
-        out = v;
-        return true;
-    }
-    template <class T>
-    bool integer_as(const YAML::Node& n, const char* key, long long lo, long long hi, T& out) {
-        long long v;
-        if (!integer(n, key, lo, hi, v)) return false;
-        out = static_cast<T>(v);
-        return true;
-    }
-    bool boolean(const YAML::Node& n, const char* key, bool& out) {
-        std::string s;
-        if (!scalar(n, key, s)) return false;
-        if (s == "true" || s == "yes" || s == "on") out = true;
-        else if (s == "false" || s == "no" || s == "off") out = false;
-        else return fail(n, "%s: expected true or false, got '%s'", key, s.c_str());
-        return true;
-    }
-    bool text(const YAML::Node& n, const char* key, char* out, size_t cap) {
-        std::string s;
-        if (!scalar(n, key, s)) return false;
-        if (s.empty() || s.size() >= cap) return fail(n, "%s: must be 1..15 characters, got '%s'", key, s.c_str());
-        std::memcpy(out, s.c_str(), s.size() + 1);
-        return true;
-    }
-    // "0x6041:00/16" → entry.
-    bool map_entry(const YAML::Node& n, canopen::PdoMapEntry& e) {
-        std::string s;
-        if (!scalar(n, "map entry", s)) return false;
-        unsigned index = 0, sub = 0, bits = 0;
-        char tail = 0;
-        if (std::sscanf(s.c_str(), "%x:%x/%u%c", &index, &sub, &bits, &tail) != 3 || index > 0xFFFF || sub > 0xFF ||
-            bits > 64)
-            return fail(n, "map entry '%s': expected INDEX:SUB/BITS in hex, e.g. 0x6041:00/16", s.c_str());
-        e = {static_cast<uint16_t>(index), static_cast<uint8_t>(sub), static_cast<uint8_t>(bits)};
-        return true;
-    }
-
-    // Iterates a map, calling fn(key, value) -> bool; refuses unknown keys (fn returns false
-    // without failing: "unknown").
-    template <class Fn>
-    bool each(const YAML::Node& m, const char* what, Fn&& fn) {
-        if (!m.IsMap()) return fail(m, "%s: expected a mapping (key: value)", what);
-        for (auto it = m.begin(); it != m.end(); ++it) {
-            const std::string key = it->first.as<std::string>();
-            if (!fn(key, it->second)) {
-                if (!failed) fail(it->first, "%s: unknown key '%s'", what, key.c_str());
-                return false;
-            }
-            if (failed) return false;
-        }
-        return true;
-    }
-};
+// "0x6041:00/16" → entry.
+bool map_entry(Reader& r, const YAML::Node& n, canopen::PdoMapEntry& e) {
+    std::string s;
+    if (!r.scalar(n, "map entry", s)) return false;
+    unsigned index = 0, sub = 0, bits = 0;
+    char tail = 0;
+    if (std::sscanf(s.c_str(), "%x:%x/%u%c", &index, &sub, &bits, &tail) != 3 || index > 0xFFFF || sub > 0xFF ||
+        bits > 64)
+        return r.fail(n, "map entry '%s': expected INDEX:SUB/BITS in hex, e.g. 0x6041:00/16", s.c_str());
+    e = {static_cast<uint16_t>(index), static_cast<uint8_t>(sub), static_cast<uint8_t>(bits)};
+    return true;
+}
 
 bool read_pdos(Reader& r, const YAML::Node& list, const char* what, PdoConfig* out, int& n) {
     if (!list.IsSequence()) return r.fail(list, "%s: expected a list of PDOs", what);
@@ -158,14 +75,14 @@ bool read_pdos(Reader& r, const YAML::Node& list, const char* what, PdoConfig* o
         p.number = static_cast<uint8_t>(n + 1);
         bool have_map = false;
         if (!r.each(item, what, [&](const std::string& k, const YAML::Node& v) {
-                if (k == "number") return r.integer_as(v, "number", 1, 4, p.number);
-                if (k == "transmission_type") return r.integer_as(v, "transmission_type", 0, 255, p.transmission_type);
+                if (k == "number") return r.integer(v, "number", 1, 4, p.number);
+                if (k == "transmission_type") return r.integer(v, "transmission_type", 0, 255, p.transmission_type);
                 if (k == "map") {
                     if (!v.IsSequence()) return r.fail(v, "%s: map must be a list of INDEX:SUB/BITS", what);
                     have_map = true;
                     for (const YAML::Node& e : v) {
                         canopen::PdoMapEntry entry;
-                        if (!r.map_entry(e, entry)) return false;
+                        if (!map_entry(r, e, entry)) return false;
                         if (!p.mapping.add(entry.index, entry.sub, entry.bits)) return r.fail(e, "%s: at most 8 mapped objects", what);
                     }
                     return true;
@@ -184,8 +101,8 @@ bool read_config(Reader& r, const YAML::Node& root, CanArmConfig& c) {
     return r.each(root, "configuration", [&](const std::string& k, const YAML::Node& v) -> bool {
         if (k == "bus") {
             return r.each(v, "bus", [&](const std::string& bk, const YAML::Node& bv) -> bool {
-                if (bk == "interface") return r.text(bv, "bus.interface", c.interface, sizeof c.interface);
-                if (bk == "bitrate") return r.integer_as(bv, "bus.bitrate", 0, 8'000'000, c.bitrate);
+                if (bk == "interface") return r.fixed_text(bv, "bus.interface", c.interface, sizeof c.interface);
+                if (bk == "bitrate") return r.integer(bv, "bus.bitrate", 0, 8'000'000, c.bitrate);
                 if (bk == "fd") return r.boolean(bv, "bus.fd", c.fd);
                 return false;
             });
@@ -203,14 +120,14 @@ bool read_config(Reader& r, const YAML::Node& root, CanArmConfig& c) {
                     c.feedback_deadline_ns = us * 1000;
                     return true;
                 }
-                if (sk == "max_missed_cycles") return r.integer_as(sv, "sync.max_missed_cycles", 1, 1000, c.max_missed_feedback);
+                if (sk == "max_missed_cycles") return r.integer(sv, "sync.max_missed_cycles", 1, 1000, c.max_missed_feedback);
                 return false;
             });
         }
         if (k == "heartbeat") {
             return r.each(v, "heartbeat", [&](const std::string& hk, const YAML::Node& hv) -> bool {
-                if (hk == "producer_ms") return r.integer_as(hv, "heartbeat.producer_ms", 1, 65535, c.heartbeat_producer_ms);
-                if (hk == "consumer_ms") return r.integer_as(hv, "heartbeat.consumer_ms", 0, 65535, c.heartbeat_consumer_ms);
+                if (hk == "producer_ms") return r.integer(hv, "heartbeat.producer_ms", 1, 65535, c.heartbeat_producer_ms);
+                if (hk == "consumer_ms") return r.integer(hv, "heartbeat.consumer_ms", 0, 65535, c.heartbeat_consumer_ms);
                 return false;
             });
         }
@@ -230,7 +147,7 @@ bool read_config(Reader& r, const YAML::Node& root, CanArmConfig& c) {
             c.enable_timeout_ns = ms * 1'000'000;
             return true;
         }
-        if (k == "quick_stop_option_code") return r.integer_as(v, "quick_stop_option_code", 0, 8, c.quick_stop_option_code);
+        if (k == "quick_stop_option_code") return r.integer(v, "quick_stop_option_code", 0, 8, c.quick_stop_option_code);
         if (k == "pdo") {
             return r.each(v, "pdo", [&](const std::string& pk, const YAML::Node& pv) -> bool {
                 if (pk == "rpdo") return read_pdos(r, pv, "pdo.rpdo", c.rpdo, c.n_rpdo);
@@ -246,8 +163,8 @@ bool read_config(Reader& r, const YAML::Node& root, CanArmConfig& c) {
                 bool have_scale = false, have_vscale = false;
                 double counts_per_rev = 0, gear = 1;
                 if (!r.each(item, "joint", [&](const std::string& jk, const YAML::Node& jv) -> bool {
-                        if (jk == "name") return r.text(jv, "name", d.name, sizeof d.name);
-                        if (jk == "node_id") return r.integer_as(jv, "node_id", 1, 127, d.node_id);
+                        if (jk == "name") return r.fixed_text(jv, "name", d.name, sizeof d.name);
+                        if (jk == "node_id") return r.integer(jv, "node_id", 1, 127, d.node_id);
                         if (jk == "counts_per_rad") return have_scale = r.number(jv, "counts_per_rad", d.counts_per_rad);
                         if (jk == "encoder_counts_per_rev") return have_scale = r.number(jv, "encoder_counts_per_rev", counts_per_rev);
                         if (jk == "gear_ratio") return r.number(jv, "gear_ratio", gear);
@@ -257,7 +174,7 @@ bool read_config(Reader& r, const YAML::Node& root, CanArmConfig& c) {
                         if (jk == "following_error_window_rad")
                             return r.number(jv, "following_error_window_rad", d.following_error_window_rad);
                         if (jk == "following_error_timeout_ms")
-                            return r.integer_as(jv, "following_error_timeout_ms", 0, 65535, d.following_error_timeout_ms);
+                            return r.integer(jv, "following_error_timeout_ms", 0, 65535, d.following_error_timeout_ms);
                         return false;
                     }))
                     return false;
@@ -277,8 +194,8 @@ bool read_config(Reader& r, const YAML::Node& root, CanArmConfig& c) {
             c.gripper.present = true;
             return r.each(v, "gripper", [&](const std::string& gk, const YAML::Node& gv) -> bool {
                 if (gk == "present") return r.boolean(gv, "gripper.present", c.gripper.present);
-                if (gk == "name") return r.text(gv, "gripper.name", c.gripper.name, sizeof c.gripper.name);
-                if (gk == "node_id") return r.integer_as(gv, "gripper.node_id", 1, 127, c.gripper.node_id);
+                if (gk == "name") return r.fixed_text(gv, "gripper.name", c.gripper.name, sizeof c.gripper.name);
+                if (gk == "node_id") return r.integer(gv, "gripper.node_id", 1, 127, c.gripper.node_id);
                 if (gk == "counts_per_m") return r.number(gv, "gripper.counts_per_m", c.gripper.counts_per_m);
                 if (gk == "max_width_m") return r.number(gv, "gripper.max_width_m", c.gripper.max_width_m);
                 if (gk == "max_speed_m_s") return r.number(gv, "gripper.max_speed_m_s", c.gripper.max_speed_m_s);
