@@ -178,14 +178,15 @@ nlohmann::json layers_bench(const PolicyBenchOptions& o, const Limits& limits, P
     std::vector<int32_t> tokens(static_cast<size_t>(o.prefill_tokens));
     for (size_t i = 0; i < tokens.size(); i++) tokens[i] = static_cast<int32_t>((i * 7919) % static_cast<size_t>(c.vocab_size));
     double prefill = 1e30, decode = 1e30;
-    for (int rep = 0; rep < 2; rep++) {
+    // Best of 3 prefills and of 12 decode steps (the first calls after a 9 GB load are not typical).
+    for (int rep = 0; rep < 3; rep++) {
         (void)dec->rewind(0);
         const double t0 = seconds_now();
         Status s = dec->append(tokens.data(), o.prefill_tokens);
         const double t1 = seconds_now();
         if (!s.ok()) return {{"error", s.message()}};
         prefill = std::min(prefill, t1 - t0);
-        for (int k = 0; k < 2; k++) {
+        for (int k = 0; k < 4; k++) {
             const double t2 = seconds_now();
             auto l = dec->decode(tokens[static_cast<size_t>(k)]);
             if (!l.ok()) return {{"error", l.message()}};
