@@ -27,6 +27,10 @@ for model in bin gguf; do
     "$bin/svla-generate" --model "$work/$model.svm" --prompt "Once upon a time" --steps 64 --temperature 0 > "$work/$model.64" 2> /dev/null
     check "$model: 64 steps, prompt 'Once upon a time'" same_text "$data/expected/run_t0_n64_prompt_once_upon_a_time.stdout.txt" "$work/$model.64"
 done
+# The image read into huge pages (Residency::kHugePages) gives the same text; a bad value is refused.
+"$bin/svla-generate" --model "$work/bin.svm" --steps 200 --temperature 0 --residency huge-pages > "$work/huge.200" 2> /dev/null
+check "--residency huge-pages: same 200 steps" same_text "$data/expected/run_t0_n200_noprompt.stdout.txt" "$work/huge.200"
+check "--residency ram: refused" bash -c "! '$bin/svla-generate' --model '$work/bin.svm' --steps 2 --residency ram 2> /dev/null"
 # Sampling: a seed fixes the text; top-p and temperature are accepted as run.c accepts them.
 "$bin/svla-generate" --model "$work/bin.svm" --steps 100 --temperature 1.0 --topp 0.9 --seed 42 > "$work/s1" 2> /dev/null
 "$bin/svla-generate" --model "$work/bin.svm" --steps 100 --temperature 1.0 --topp 0.9 --seed 42 > "$work/s2" 2> /dev/null

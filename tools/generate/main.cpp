@@ -25,6 +25,7 @@ void usage() {
     std::fprintf(stderr,
                  "usage: svla-generate --model FILE.svm [--prompt TEXT] [--steps N] [--temperature T] [--topp P] [--seed S]\n"
                  "                     [--context N] [--batch N] [--isa NAME] [--memory-report] [--prompt-token-by-token]\n"
+                 "                     [--residency mapped|huge-pages]\n"
                  "       svla-generate --model FILE.svm --tokens ID,ID,... --dump-logits OUT.f32 [--mode decode|prefill]\n"
                  "  defaults as llama2.c's run: --steps 256 (0 = context), --temperature 1.0, --topp 0.9, --seed time\n");
 }
@@ -50,7 +51,7 @@ bool parse_tokens(const char* s, std::vector<int32_t>* out) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    std::string model, prompt, tokens_arg, dump_path, mode = "decode", isa;
+    std::string model, prompt, tokens_arg, dump_path, mode = "decode", isa, residency_name;
     float temperature = 1.0f, topp = 0.9f;
     long long seed = 0;
     int steps = 256, context = 0, batch = 32;
@@ -73,6 +74,7 @@ int main(int argc, char** argv) {
         else if (a == "--context") context = std::atoi(value());
         else if (a == "--batch") batch = std::atoi(value());
         else if (a == "--isa") isa = value();
+        else if (a == "--residency") residency_name = value();
         else if (a == "--tokens") tokens_arg = value();
         else if (a == "--dump-logits") dump_path = value();
         else if (a == "--mode") mode = value();
@@ -97,7 +99,13 @@ int main(int argc, char** argv) {
 
     if (!isa.empty())
         if (Status s = kernels::select_isa(isa.c_str()); !s.ok()) return fail("--isa", s.error());
-    auto image = ModelImage::open(model);
+    OpenOptions open_options;
+    if (!residency_name.empty()) {
+        auto r = parse_residency(residency_name);
+        if (!r.ok()) return fail("--residency", r.error());
+        open_options.residency = *r;
+    }
+    auto image = ModelImage::open(model, open_options);
     if (!image.ok()) return fail("loading the model", image.error());
     DecoderOptions opts;
     opts.max_context = context;
