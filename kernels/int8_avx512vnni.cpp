@@ -55,19 +55,6 @@ struct Avx512Vnni {
     }
 };
 
-void gemv(float* y, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
-    gemv_impl<Avx512Vnni, Int8Out::kF32>(Int8Dst{y, 0, nullptr, w.n}, a, w, n0, n1);
-}
-void gemm(float* y, int ldy, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
-    gemm_impl<Avx512Vnni, Int8Out::kF32>(Int8Dst{y, ldy, nullptr, w.n}, a, w, n0, n1);
-}
-void gemv_s32(int32_t* acc, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
-    gemv_impl<Avx512Vnni, Int8Out::kS32>(Int8Dst{nullptr, 0, acc, w.n}, a, w, n0, n1);
-}
-void gemm_s32(int32_t* acc, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
-    gemm_impl<Avx512Vnni, Int8Out::kS32>(Int8Dst{nullptr, 0, acc, w.n}, a, w, n0, n1);
-}
-
 // Per row: amax with max(|x|, amax) (NaN never wins), q = cvt(clamp(x · 127/amax)) with the
 // current rounding mode (nearest-even, as std::nearbyint), sums per 32 k.
 void quantize_rows(Int8Rows* out, const float* x, int ldx, int m, int k) {
@@ -106,12 +93,6 @@ void quantize_rows(Int8Rows* out, const float* x, int ldx, int m, int k) {
 
 }  // namespace
 
-void install_int8_avx512vnni(Table* t) {
-    t->quantize_rows_s8 = quantize_rows;
-    t->gemv_s8 = gemv;
-    t->gemm_s8 = gemm;
-    t->gemv_s8_s32 = gemv_s32;
-    t->gemm_s8_s32 = gemm_s32;
-}
+void install_int8_avx512vnni(Table* t) { install_int8_loops<Avx512Vnni>(t, quantize_rows); }
 
 }  // namespace svla::kernels

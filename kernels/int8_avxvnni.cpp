@@ -30,27 +30,8 @@ struct AvxVnniInt8 : YmmInt8Base {
     }
 };
 
-void gemv(float* y, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
-    gemv_impl<AvxVnniInt8, Int8Out::kF32>(Int8Dst{y, 0, nullptr, w.n}, a, w, n0, n1);
-}
-void gemm(float* y, int ldy, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
-    gemm_impl<AvxVnniInt8, Int8Out::kF32>(Int8Dst{y, ldy, nullptr, w.n}, a, w, n0, n1);
-}
-void gemv_s32(int32_t* acc, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
-    gemv_impl<AvxVnniInt8, Int8Out::kS32>(Int8Dst{nullptr, 0, acc, w.n}, a, w, n0, n1);
-}
-void gemm_s32(int32_t* acc, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
-    gemm_impl<AvxVnniInt8, Int8Out::kS32>(Int8Dst{nullptr, 0, acc, w.n}, a, w, n0, n1);
-}
-
 }  // namespace
 
-void install_int8_avxvnni(Table* t) {
-    t->quantize_rows_s8 = quantize_rows_ymm;
-    t->gemv_s8 = gemv;
-    t->gemm_s8 = gemm;
-    t->gemv_s8_s32 = gemv_s32;
-    t->gemm_s8_s32 = gemm_s32;
-}
+void install_int8_avxvnni(Table* t) { install_int8_loops<AvxVnniInt8>(t, quantize_rows_ymm); }
 
 }  // namespace svla::kernels

@@ -28,6 +28,7 @@
 #include <utility>
 
 #include "kernels/int8.h"
+#include "kernels/kernels.h"
 
 namespace svla::kernels {
 namespace {
@@ -258,6 +259,25 @@ void gemm_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int 
             }
         }
     }
+}
+
+// The int8 entries of one ISA's table: GEMV loops of traits G, GEMM loops of traits M (i8mm
+// multiplies with smmla but keeps sdot's GEMV), the ISA's own row quantiser.
+template <class G, class M = G>
+void install_int8_loops(Table* t, decltype(Table::quantize_rows_s8) quantize_rows) {
+    t->quantize_rows_s8 = quantize_rows;
+    t->gemv_s8 = [](float* y, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
+        gemv_impl<G, Int8Out::kF32>(Int8Dst{y, 0, nullptr, w.n}, a, w, n0, n1);
+    };
+    t->gemm_s8 = [](float* y, int ldy, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
+        gemm_impl<M, Int8Out::kF32>(Int8Dst{y, ldy, nullptr, w.n}, a, w, n0, n1);
+    };
+    t->gemv_s8_s32 = [](int32_t* acc, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
+        gemv_impl<G, Int8Out::kS32>(Int8Dst{nullptr, 0, acc, w.n}, a, w, n0, n1);
+    };
+    t->gemm_s8_s32 = [](int32_t* acc, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
+        gemm_impl<M, Int8Out::kS32>(Int8Dst{nullptr, 0, acc, w.n}, a, w, n0, n1);
+    };
 }
 
 }  // namespace
