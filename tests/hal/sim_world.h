@@ -8,7 +8,6 @@
 
 #include <sys/stat.h>
 
-#include <cstdlib>
 #include <string>
 
 #include "hal/arm/can_arm_config.h"
@@ -28,12 +27,11 @@ inline hal::arm::JointPositions ready_pose() {
     return p;
 }
 
-// A file under hal-logs/ (created) for candump logs the tests write: in the job's own TEST_TMPDIR
-// when tests/run.sh set one (the same binary runs once per emulated CPU, at the same time), else
-// under BUILD/.
+// A file under hal-logs/ (created) in the test's temporary folder, for candump logs the tests write.
+// gtest's TempDir() reads TEST_TMPDIR, which tests/run.sh sets per job: the same binary runs once
+// per emulated CPU at the same time, and each run keeps its own logs.
 inline std::string hal_log_path(const std::string& name) {
-    const char* tmp = std::getenv("TEST_TMPDIR");
-    const std::string dir = (tmp && *tmp ? std::string(tmp) : build_dir()) + "/hal-logs";
+    const std::string dir = ::testing::TempDir() + "hal-logs";
     ::mkdir(dir.c_str(), 0755);
     return dir + "/" + name;
 }
