@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cstring>
 
 #include "runtime/sha256.h"
@@ -169,6 +170,7 @@ ModelImage& ModelImage::operator=(ModelImage&& o) noexcept {
     data_offset_ = o.data_offset_; data_size_ = o.data_size_;
     std::memcpy(index_sha256_, o.index_sha256_, 32);
     std::memcpy(data_sha256_, o.data_sha256_, 32);
+    verify_seconds_ = o.verify_seconds_;
     metadata_ = std::move(o.metadata_);
     blobs_ = std::move(o.blobs_);
     tensors_ = std::move(o.tensors_);
@@ -573,7 +575,8 @@ Status ModelImage::check_regions() {
     return {};
 }
 
-Status ModelImage::check_checksums() const {
+Status ModelImage::check_checksums() {
+    const auto start = std::chrono::steady_clock::now();
     uint8_t digest[32];
     char want[65], got[65];
     Sha256::digest(base_ + kImageHeaderSize, data_offset_ - kImageHeaderSize, digest);
@@ -590,6 +593,7 @@ Status ModelImage::check_checksums() const {
         return Error::make(ErrorCode::kCorrupt, "data checksum mismatch (tensor or blob bytes damaged): header %.16s…, computed %.16s…",
                            want, got);
     }
+    verify_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return {};
 }
 

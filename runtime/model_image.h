@@ -105,6 +105,9 @@ public:
     uint64_t data_size() const { return data_size_; }
     const uint8_t* index_sha256() const { return index_sha256_; }
     const uint8_t* data_sha256() const { return data_sha256_; }
+    // Wall time the SHA-256 verification took at open (0 when it was not asked for): start-up
+    // budgets and svla-inspect report it beside the bytes hashed.
+    double verify_seconds() const { return verify_seconds_; }
 
     // Metadata.
     const std::vector<MetaEntry>& metadata() const { return metadata_; }
@@ -141,7 +144,7 @@ private:
     Status parse_blobs();
     Status parse_tensors();
     Status check_regions();
-    Status check_checksums() const;
+    Status check_checksums();
 
     const uint8_t* base_ = nullptr;
     uint64_t size_ = 0;
@@ -155,6 +158,7 @@ private:
     uint64_t data_offset_ = 0, data_size_ = 0;
     uint8_t index_sha256_[32] = {};
     uint8_t data_sha256_[32] = {};
+    double verify_seconds_ = 0;
 
     std::vector<MetaEntry> metadata_;   // sorted by key for lookup
     std::vector<BlobView> blobs_;

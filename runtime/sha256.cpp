@@ -1,82 +1,42 @@
-// SHA-256 as FIPS 180-4 §6.2 describes it: 64-byte blocks, big-endian words, 64 rounds.
+// SHA-256 through libcrypto's EVP interface (the one OpenSSL 3 keeps; the low-level SHA256_* calls
+// are deprecated). A failure inside libcrypto (out of memory at construction) is not recoverable
+// for a checksum, so it aborts with a message rather than return a digest that is not one.
 #include "runtime/sha256.h"
 
-#include <cstring>
+#include <openssl/evp.h>
+
+#include <cstdio>
+#include <cstdlib>
 
 namespace svla::runtime {
 namespace {
 
-constexpr uint32_t kRoundConstants[64] = {
-    0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4, 0xab1c5ed5,
-    0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe, 0x9bdc06a7, 0xc19bf174,
-    0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f, 0x4a7484aa, 0x5cb0a9dc, 0x76f988da,
-    0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7, 0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967,
-    0x27b70a85, 0x2e1b2138, 0x4d2c6dfc, 0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85,
-    0xa2bfe8a1, 0xa81a664b, 0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070,
-    0x19a4c116, 0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
-    0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7, 0xc67178f2,
-};
-
-inline uint32_t rotr(uint32_t x, int n) { return (x >> n) | (x << (32 - n)); }
+[[noreturn]] void crypto_failed(const char* what) {
+    std::fprintf(stderr, "svla: libcrypto SHA-256 %s failed\n", what);
+    std::abort();
+}
 
 }  // namespace
 
-void Sha256::reset() {
-    static constexpr uint32_t kInitial[8] = {0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a,
-                                             0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19};
-    std::memcpy(state_, kInitial, sizeof state_);
-    total_bytes_ = 0;
-    buffered_ = 0;
+Sha256::Sha256() : ctx_(EVP_MD_CTX_new()) {
+    if (ctx_ == nullptr) crypto_failed("context allocation");
+    reset();
 }
 
-void Sha256::compress(const uint8_t block[64]) {
-    uint32_t w[64];
-    for (int i = 0; i < 16; i++)
-        w[i] = uint32_t(block[4 * i]) << 24 | uint32_t(block[4 * i + 1]) << 16 | uint32_t(block[4 * i + 2]) << 8 |
-               uint32_t(block[4 * i + 3]);
-    for (int i = 16; i < 64; i++) {
-        const uint32_t s0 = rotr(w[i - 15], 7) ^ rotr(w[i - 15], 18) ^ (w[i - 15] >> 3);
-        const uint32_t s1 = rotr(w[i - 2], 17) ^ rotr(w[i - 2], 19) ^ (w[i - 2] >> 10);
-        w[i] = w[i - 16] + s0 + w[i - 7] + s1;
-    }
-    uint32_t a = state_[0], b = state_[1], c = state_[2], d = state_[3];
-    uint32_t e = state_[4], f = state_[5], g = state_[6], h = state_[7];
-    for (int i = 0; i < 64; i++) {
-        const uint32_t t1 = h + (rotr(e, 6) ^ rotr(e, 11) ^ rotr(e, 25)) + ((e & f) ^ (~e & g)) + kRoundConstants[i] + w[i];
-        const uint32_t t2 = (rotr(a, 2) ^ rotr(a, 13) ^ rotr(a, 22)) + ((a & b) ^ (a & c) ^ (b & c));
-        h = g; g = f; f = e; e = d + t1;
-        d = c; c = b; b = a; a = t1 + t2;
-    }
-    state_[0] += a; state_[1] += b; state_[2] += c; state_[3] += d;
-    state_[4] += e; state_[5] += f; state_[6] += g; state_[7] += h;
+Sha256::~Sha256() { EVP_MD_CTX_free(ctx_); }
+
+void Sha256::reset() {
+    if (EVP_DigestInit_ex(ctx_, EVP_sha256(), nullptr) != 1) crypto_failed("init");
 }
 
 void Sha256::update(const void* data, size_t size) {
     if (size == 0) return;  // data may be null then
-    const uint8_t* p = static_cast<const uint8_t*>(data);
-    total_bytes_ += size;
-    if (buffered_ > 0) {
-        const size_t take = size < 64 - buffered_ ? size : 64 - buffered_;
-        std::memcpy(buffer_ + buffered_, p, take);
-        buffered_ += take; p += take; size -= take;
-        if (buffered_ < 64) return;
-        compress(buffer_);
-        buffered_ = 0;
-    }
-    for (; size >= 64; p += 64, size -= 64) compress(p);
-    std::memcpy(buffer_, p, size);
-    buffered_ = size;
+    if (EVP_DigestUpdate(ctx_, data, size) != 1) crypto_failed("update");
 }
 
 void Sha256::finish(uint8_t digest[kDigestSize]) {
-    const uint64_t bits = total_bytes_ * 8;
-    // Padding: 0x80, zeros up to 56 mod 64, then the message length in bits, big-endian.
-    uint8_t pad[72] = {0x80};
-    const size_t pad_len = (buffered_ < 56 ? 56 : 120) - buffered_;
-    for (int i = 0; i < 8; i++) pad[pad_len + i] = uint8_t(bits >> (56 - 8 * i));
-    update(pad, pad_len + 8);
-    for (int i = 0; i < 8; i++)
-        for (int j = 0; j < 4; j++) digest[4 * i + j] = uint8_t(state_[i] >> (24 - 8 * j));
+    unsigned int n = 0;
+    if (EVP_DigestFinal_ex(ctx_, digest, &n) != 1 || n != kDigestSize) crypto_failed("final");
 }
 
 void Sha256::digest(const void* data, size_t size, uint8_t out[kDigestSize]) {

@@ -1,12 +1,16 @@
-// svla runtime — SHA-256 (FIPS 180-4), small and allocation-free, for the model image checksums.
+// svla runtime — SHA-256 for the model image checksums, computed by OpenSSL's libcrypto.
 //
-// Written here rather than taken from libssl so that the runtime links nothing for it on the robot
-// (the aarch64 build is static). tests/runtime/sha256_test.cpp checks it against the FIPS 180-4
-// examples and against the system's sha256sum.
+// libcrypto picks the fastest code the CPU has at run time (SHA-NI on x86, the Armv8 crypto
+// extensions on aarch64, else its tuned SIMD code): a multi-GB image is verified at several GB/s
+// instead of the ~0.3 GB/s of a portable C loop, so start-up never has a reason to skip the check.
+// Fast DDS links libcrypto already, so the robot carries no extra library for it.
+// tests/runtime/sha256_test.cpp checks it against the FIPS 180-4 examples and the system's sha256sum.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
+
+typedef struct evp_md_ctx_st EVP_MD_CTX;
 
 namespace svla::runtime {
 
@@ -14,7 +18,11 @@ class Sha256 {
 public:
     static constexpr size_t kDigestSize = 32;
 
-    Sha256() { reset(); }
+    Sha256();
+    ~Sha256();
+    Sha256(const Sha256&) = delete;
+    Sha256& operator=(const Sha256&) = delete;
+
     void reset();
     void update(const void* data, size_t size);
     // Writes the 32-byte digest; the object must be reset() before it is used again.
@@ -23,11 +31,7 @@ public:
     static void digest(const void* data, size_t size, uint8_t out[kDigestSize]);
 
 private:
-    void compress(const uint8_t block[64]);
-    uint32_t state_[8];
-    uint64_t total_bytes_;
-    uint8_t buffer_[64];
-    size_t buffered_;
+    EVP_MD_CTX* ctx_;
 };
 
 // Lower-case hex of a digest into out[65] (NUL-terminated).

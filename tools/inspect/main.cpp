@@ -104,8 +104,14 @@ int main(int argc, char** argv) {
     char index_hex[65], data_hex[65];
     sha256_hex(img->index_sha256(), index_hex);
     sha256_hex(img->data_sha256(), data_hex);
+    char verified[96] = ", checksums NOT verified";
+    if (open_opts.verify_checksums) {
+        const double s = img->verify_seconds();
+        std::snprintf(verified, sizeof verified, ", checksums verified in %.3f s (%.2f GB/s)", s,
+                      s > 0 ? static_cast<double>(img->file_size()) / s * 1e-9 : 0.0);
+    }
     std::printf("%s: svla model image v%u, %s (%" PRIu64 " bytes)%s\n", path.c_str(), kImageVersion, format_bytes(img->file_size()).c_str(),
-                img->file_size(), open_opts.verify_checksums ? ", checksums verified" : ", checksums NOT verified");
+                img->file_size(), verified);
     std::printf("  data    %s at byte %" PRIu64 ", sha256 %s\n", format_bytes(img->data_size()).c_str(), img->data_offset(), data_hex);
     std::printf("  index   sha256 %s\n", index_hex);
 
