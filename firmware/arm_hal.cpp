@@ -8,9 +8,8 @@
 
 namespace svla::firmware {
 
-Result<std::unique_ptr<ArmHal>> ArmHal::create(const ExecutiveConfig& c, bool simulated_time, std::int64_t tick_ns) {
-    std::unique_ptr<ArmHal> h(new ArmHal());
-    hal::arm::CanArmConfig& a = h->arm_config_;
+Result<hal::arm::CanArmConfig> arm_hal_config(const ExecutiveConfig& c, bool simulated_time) {
+    hal::arm::CanArmConfig a;
     if (!c.arm_config.empty()) {
         SVLA_ASSIGN_OR_RETURN(a, hal::arm::load_can_arm_config(c.arm_config.c_str()));
     } else {
@@ -30,6 +29,9 @@ Result<std::unique_ptr<ArmHal>> ArmHal::create(const ExecutiveConfig& c, bool si
         // configured watchdogs.
         a.max_missed_feedback = std::max(a.max_missed_feedback, 200);
         a.heartbeat_consumer_ms = std::max<std::uint16_t>(a.heartbeat_consumer_ms, 500);
+        a.drive_heartbeat_consumer_ms = std::max<std::uint16_t>(a.drive_heartbeat_consumer_ms, 500);
+        a.max_missed_deadlines = 0;        // a descheduled control thread is the host, not the arm
+        a.min_command_success_rate = 0.0;  // likewise for feedback that a descheduled drive thread sent late
         a.enable_timeout_ns = std::max<std::int64_t>(a.enable_timeout_ns, 5'000'000'000);
         a.sdo_timeout_ns = std::max<std::int64_t>(a.sdo_timeout_ns, 500'000'000);
         a.boot_timeout_ns = std::max<std::int64_t>(a.boot_timeout_ns, 5'000'000'000);
@@ -41,7 +43,19 @@ Result<std::unique_ptr<ArmHal>> ArmHal::create(const ExecutiveConfig& c, bool si
         }
         a.gripper.following_error_window_m = std::max(a.gripper.following_error_window_m, 0.03);
     }
-    SVLA_TRY(hal::arm::validate_can_arm_config(a));
+    if (c.hal == HalKind::kCan && a.bitrate == 0)
+        return Error::make(ErrorCode::kInvalidArgument, "%s: bus.bitrate 0 (a simulated wire) on hal.kind can: give the real "
+                           "bus's bitrate, so that its load can be checked", a.source);
+    Status valid = hal::arm::validate_can_arm_config(a);
+    if (!valid.ok()) return valid.error().with_context("%s at control.rate_hz %g", a.source, c.control_rate_hz);
+    return a;
+}
+
+Result<std::unique_ptr<ArmHal>> ArmHal::create(const ExecutiveConfig& c, bool simulated_time, std::int64_t tick_ns) {
+    std::unique_ptr<ArmHal> h(new ArmHal());
+    SVLA_ASSIGN_OR_RETURN(h->arm_config_, arm_hal_config(c, simulated_time));
+    hal::arm::CanArmConfig& a = h->arm_config_;
+    const bool realtime_sim = c.hal == HalKind::kSim && !simulated_time;
 
     if (c.hal == HalKind::kCan) {
         h->clock_ = &hal::can::monotonic_clock();
@@ -99,7 +113,8 @@ Result<std::unique_ptr<ArmHal>> ArmHal::create(const ExecutiveConfig& c, bool si
                   "simulated robot: %d CiA 402 drives (7 joints%s) on a SimBus, %s time, SYNC %.3f ms, %s limits%s", rc.n_drives,
                   a.gripper.present ? " + hand" : "", simulated_time ? "simulated" : "real", a.sync_period_ns * 1e-6,
                   hal::arm::robot_model_name(c.robot_model),
-                  realtime_sim ? "; watchdogs relaxed for a non-real-time host (feedback 200 cycles, heartbeat 500 ms, following error 0.2 rad / 30 mm)" : "");
+                  realtime_sim ? "; watchdogs relaxed for a non-real-time host (feedback 200 cycles, heartbeats 500 ms, following error 0.2 rad / 30 mm, "
+                                 "no deadline or success-rate stop)" : "");
     return h;
 }
 

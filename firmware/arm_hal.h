@@ -24,6 +24,13 @@
 
 namespace svla::firmware {
 
+// The arm configuration the HAL runs with: hal.arm_config (or the built-in one), its SYNC period from
+// control.rate_hz, its watchdogs from safety.*, relaxed for a real-time simulation on a host that
+// is not real-time; validated, bus load included (svla-run --check-config calls this too, so a
+// configuration the bus cannot carry is refused before anything starts). hal.kind can needs a
+// modelled bus (bus.bitrate > 0); only the simulated wire (hal.kind sim) may leave it 0.
+Result<hal::arm::CanArmConfig> arm_hal_config(const ExecutiveConfig& config, bool simulated_time);
+
 class ArmHal {
 public:
     static constexpr int kMaxDrives = hal::sim::SimRobotConfig::kMaxDrives;

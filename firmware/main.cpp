@@ -14,6 +14,7 @@
 #include <cstring>
 #include <string>
 
+#include "firmware/arm_hal.h"
 #include "firmware/config.h"
 #include "firmware/executive.h"
 #include "firmware/local_backend.h"
@@ -154,9 +155,22 @@ int main(int argc, char** argv) {
             std::fprintf(stderr, "svla-run: %s\n", c.message());
             return 2;
         }
-        std::printf("%s: ok (role %s, backend %s, hal %s, %zu camera(s), %s limits)\n", check_path, role_name(c->role),
+        // The arm configuration as svla-run would start it (SYNC period from control.rate_hz): a
+        // bus the configuration cannot carry fails here, not at start.
+        double load = 0;
+        if (c->role == Role::kRobot) {
+            auto arm = arm_hal_config(*c, /*simulated_time=*/false);
+            if (!arm.ok()) {
+                std::fprintf(stderr, "svla-run: %s: %s\n", check_path, arm.message());
+                return 2;
+            }
+            load = hal::arm::bus_load(*arm);
+        }
+        std::printf("%s: ok (role %s, backend %s, hal %s, %zu camera(s), %s limits", check_path, role_name(c->role),
                     backend_name(c->backend), c->hal == HalKind::kSim ? "sim" : "can", c->cameras.size(),
                     hal::arm::robot_model_name(c->robot_model));
+        if (load > 0) std::printf(", bus load %.0f %% of %.0f %%", load * 100, hal::arm::kMaxBusLoad * 100);
+        std::printf(")\n");
         return 0;
     }
     if (!config_path) {

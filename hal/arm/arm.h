@@ -22,6 +22,7 @@
 #include <cstdint>
 
 #include "hal/arm/franka_types.h"
+#include "hal/canopen/drive_state.h"
 #include "kernels/base/status.h"
 
 namespace svla::hal::arm {
@@ -36,32 +37,9 @@ struct GripperCommand {
     double speed = 0.1;  // franka_ros franka_gripper default_speed [m/s]
 };
 
-// The CiA 402 power state machine as a drive reports it in its statusword (0x6041).
-enum class DriveState : uint8_t {
-    kUnknown = 0,            // nothing heard yet, or the node is gone
-    kNotReadyToSwitchOn,
-    kSwitchOnDisabled,
-    kReadyToSwitchOn,
-    kSwitchedOn,
-    kOperationEnabled,
-    kQuickStopActive,
-    kFaultReactionActive,
-    kFault,
-};
-inline const char* drive_state_name(DriveState s) {
-    switch (s) {
-        case DriveState::kUnknown: return "unknown";
-        case DriveState::kNotReadyToSwitchOn: return "Not ready to switch on";
-        case DriveState::kSwitchOnDisabled: return "Switch on disabled";
-        case DriveState::kReadyToSwitchOn: return "Ready to switch on";
-        case DriveState::kSwitchedOn: return "Switched on";
-        case DriveState::kOperationEnabled: return "Operation enabled";
-        case DriveState::kQuickStopActive: return "Quick stop active";
-        case DriveState::kFaultReactionActive: return "Fault reaction active";
-        case DriveState::kFault: return "Fault";
-    }
-    return "?";
-}
+// The CiA 402 power state machine (hal/canopen/drive_state.h): the arm reports each drive's state.
+using canopen::DriveState;
+using canopen::drive_state_name;
 
 // What the arm as a whole is doing (cf. franka::RobotMode).
 enum class RobotMode : uint8_t {
@@ -98,15 +76,27 @@ struct ArmErrors {
     bool bus_error_passive = false;                    // error counters passed 127 (warning, not a stop)
     bool joint_position_limits_violation = false;      // a command outside the joint limits was refused
     bool send_failed = false;                          // the TX queue stayed full (ENOBUFS/EAGAIN)
+    // A drive left Operation Enabled without being asked (its stop input, STO, undervoltage → Switch
+    // on disabled, Quick stop active, …) while the arm was in move mode. Never walked back: recover().
+    bool drive_left_operation_enabled = false;
+    bool voltage_lost = false;                         // Operation Enabled without bit 4 (voltage enabled)
+    bool internal_limit_active = false;                // bit 11 in move mode: the drive clamped its target
+    bool drive_warning = false;                        // bit 7 (warning): reported, not a stop
+    bool missed_deadlines = false;                     // N cycles in a row started a period late
+    bool low_command_success_rate = false;             // control_command_success_rate under its limit
 
     std::array<uint16_t, kNodes> emcy_code{};          // last EMCY error code per node (0 = none)
     std::array<uint8_t, kNodes> error_register{};      // its error register (0x1001)
     uint8_t lost_nodes = 0;                            // bit i: node of index i lost (heartbeat or PDOs)
+    uint8_t left_enabled_nodes = 0;                    // bit i: node i left Operation Enabled unasked
+    uint8_t warning_nodes = 0;                         // bit i: node i set statusword bit 7
+    uint8_t limit_nodes = 0;                           // bit i: node i set statusword bit 11
 
-    // Errors that stop motion. bus_error_passive alone is only a warning.
+    // Errors that stop motion. bus_error_passive and drive_warning alone are only warnings.
     bool any_stop() const {
         return heartbeat_lost || communication_constraints_violation || drive_fault || emergency ||
-               following_error || bus_off || send_failed;
+               following_error || bus_off || send_failed || drive_left_operation_enabled || voltage_lost ||
+               internal_limit_active || missed_deadlines || low_command_success_rate;
     }
 };
 

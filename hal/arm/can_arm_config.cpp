@@ -121,6 +121,10 @@ bool read_config(Reader& r, const YAML::Node& root, CanArmConfig& c) {
                     return true;
                 }
                 if (sk == "max_missed_cycles") return r.integer(sv, "sync.max_missed_cycles", 1, 1000, c.max_missed_feedback);
+                if (sk == "max_missed_deadlines")
+                    return r.integer(sv, "sync.max_missed_deadlines", 0, 100000, c.max_missed_deadlines);
+                if (sk == "min_command_success_rate")
+                    return r.number(sv, "sync.min_command_success_rate", c.min_command_success_rate);
                 return false;
             });
         }
@@ -128,6 +132,11 @@ bool read_config(Reader& r, const YAML::Node& root, CanArmConfig& c) {
             return r.each(v, "heartbeat", [&](const std::string& hk, const YAML::Node& hv) -> bool {
                 if (hk == "producer_ms") return r.integer(hv, "heartbeat.producer_ms", 1, 65535, c.heartbeat_producer_ms);
                 if (hk == "consumer_ms") return r.integer(hv, "heartbeat.consumer_ms", 0, 65535, c.heartbeat_consumer_ms);
+                if (hk == "master_node_id") return r.integer(hv, "heartbeat.master_node_id", 1, 127, c.master_node_id);
+                if (hk == "master_producer_ms")
+                    return r.integer(hv, "heartbeat.master_producer_ms", 1, 65535, c.master_heartbeat_ms);
+                if (hk == "drive_consumer_ms")
+                    return r.integer(hv, "heartbeat.drive_consumer_ms", 0, 65535, c.drive_heartbeat_consumer_ms);
                 return false;
             });
         }
@@ -148,6 +157,13 @@ bool read_config(Reader& r, const YAML::Node& root, CanArmConfig& c) {
             return true;
         }
         if (k == "quick_stop_option_code") return r.integer(v, "quick_stop_option_code", 0, 8, c.quick_stop_option_code);
+        if (k == "abort_connection_option_code")
+            return r.integer(v, "abort_connection_option_code", 0, 3, c.abort_connection_option_code);
+        if (k == "shutdown_option_code") return r.integer(v, "shutdown_option_code", 0, 1, c.shutdown_option_code);
+        if (k == "disable_operation_option_code")
+            return r.integer(v, "disable_operation_option_code", 0, 1, c.disable_operation_option_code);
+        if (k == "fault_reaction_option_code")
+            return r.integer(v, "fault_reaction_option_code", 0, 4, c.fault_reaction_option_code);
         if (k == "pdo") {
             return r.each(v, "pdo", [&](const std::string& pk, const YAML::Node& pv) -> bool {
                 if (pk == "rpdo") return read_pdos(r, pv, "pdo.rpdo", c.rpdo, c.n_rpdo);
@@ -175,6 +191,11 @@ bool read_config(Reader& r, const YAML::Node& root, CanArmConfig& c) {
                             return r.number(jv, "following_error_window_rad", d.following_error_window_rad);
                         if (jk == "following_error_timeout_ms")
                             return r.integer(jv, "following_error_timeout_ms", 0, 65535, d.following_error_timeout_ms);
+                        if (jk == "zero_offset_rad") return r.number(jv, "zero_offset_rad", d.zero_offset_rad);
+                        if (jk == "direction") return r.integer(jv, "direction", -1, 1, d.direction);
+                        if (jk == "quick_stop_deceleration_rad_s2")
+                            return r.number(jv, "quick_stop_deceleration_rad_s2", d.quick_stop_deceleration_rad_s2);
+                        if (jk == "max_torque_nm") return r.number(jv, "max_torque_nm", d.max_torque_nm);
                         return false;
                     }))
                     return false;
@@ -247,15 +268,77 @@ bool maps(const PdoConfig* pdos, int n, uint16_t index) {
 int frame_bits(int bytes) { return 8 * bytes + 44 + (34 + 8 * bytes - 1) / 4; }  // SFF, worst-case stuffing
 }  // namespace
 
-double bus_load(const CanArmConfig& c) {
-    if (c.bitrate == 0) return 0.0;
+namespace {
+// The cyclic traffic: bits per SYNC cycle (SYNC, RPDOs, TPDOs) and bits per second that do not
+// depend on the cycle (the drives' heartbeats and the master's).
+double bits_per_cycle(const CanArmConfig& c) {
     const int nodes = kJoints + (c.gripper.present ? 1 : 0);
     double bits = frame_bits(0);  // SYNC
     for (int k = 0; k < c.n_rpdo; k++) bits += nodes * frame_bits(c.rpdo[k].mapping.bytes());
     for (int k = 0; k < c.n_tpdo; k++) bits += nodes * frame_bits(c.tpdo[k].mapping.bytes());
-    // Heartbeats, averaged over the cycle.
-    bits += nodes * frame_bits(1) * (static_cast<double>(c.sync_period_ns) / (c.heartbeat_producer_ms * 1e6));
-    return bits / c.bitrate / (static_cast<double>(c.sync_period_ns) * 1e-9);
+    return bits;
+}
+double heartbeat_bits_per_s(const CanArmConfig& c) {
+    const int nodes = kJoints + (c.gripper.present ? 1 : 0);
+    double bps = nodes * frame_bits(1) * (1000.0 / c.heartbeat_producer_ms);
+    if (c.master_heartbeat_ms) bps += frame_bits(1) * (1000.0 / c.master_heartbeat_ms);
+    return bps;
+}
+}  // namespace
+
+double bus_load(const CanArmConfig& c) {
+    if (c.bitrate == 0) return 0.0;
+    const double rate_hz = 1e9 / static_cast<double>(c.sync_period_ns);
+    return (bits_per_cycle(c) * rate_hz + heartbeat_bits_per_s(c)) / c.bitrate;
+}
+
+double max_sync_rate_hz(const CanArmConfig& c) {
+    if (c.bitrate == 0) return HUGE_VAL;
+    const double spare = kMaxBusLoad * c.bitrate - heartbeat_bits_per_s(c);
+    return spare > 0 ? spare / bits_per_cycle(c) : 0.0;
+}
+
+int32_t joint_to_counts(const JointDriveConfig& d, double q_rad) {
+    double c = std::round(d.direction * (q_rad - d.zero_offset_rad) * d.counts_per_rad);
+    if (!(c < 2147483647.0)) c = 2147483647.0;  // also NaN: callers refuse non-finite values first
+    if (c < -2147483648.0) c = -2147483648.0;
+    return static_cast<int32_t>(c);
+}
+
+double counts_to_joint(const JointDriveConfig& d, double counts) {
+    return d.direction * counts / d.counts_per_rad + d.zero_offset_rad;
+}
+
+double velocity_from_drive(const JointDriveConfig& d, double counts_per_s) {
+    return d.direction * counts_per_s / d.velocity_counts_per_rad_s;
+}
+
+double torque_from_drive(const JointDriveConfig& d, double per_mille) {
+    return d.direction * per_mille * 1e-3 * d.rated_torque_nm;
+}
+
+void drive_position_limits(const JointDriveConfig& d, double q_min, double q_max, int32_t& lo, int32_t& hi) {
+    const double a = d.direction * (q_min - d.zero_offset_rad) * d.counts_per_rad;
+    const double b = d.direction * (q_max - d.zero_offset_rad) * d.counts_per_rad;
+    lo = static_cast<int32_t>(std::floor(std::fmin(a, b)));
+    hi = static_cast<int32_t>(std::ceil(std::fmax(a, b)));
+}
+
+Status check_bus_load(const CanArmConfig& c) {
+    const double load = bus_load(c);
+    if (load <= kMaxBusLoad) return {};
+    const double fits = max_sync_rate_hz(c);
+    const double rate = 1e9 / static_cast<double>(c.sync_period_ns);
+    if (fits < 1)
+        return Error::make(ErrorCode::kInvalidArgument, "bus load %.0f %% at %u bit/s (limit %.0f %%): the heartbeats alone "
+                           "leave no room for the cyclic PDOs; lengthen heartbeat.producer_ms", load * 100, c.bitrate,
+                           kMaxBusLoad * 100);
+    return Error::make(ErrorCode::kInvalidArgument, "bus load %.0f %% at %u bit/s with a %lld us SYNC period (%.0f Hz) is over "
+                       "the limit %.0f %%: the highest rate that fits is %d Hz (sync.period_us >= %lld, or control.rate_hz "
+                       "<= %d in svla-run); or map less, or split the drives over several buses",
+                       load * 100, c.bitrate, static_cast<long long>(c.sync_period_ns / 1000), rate, kMaxBusLoad * 100,
+                       static_cast<int>(std::floor(fits)), static_cast<long long>(std::ceil(1e6 / std::floor(fits))),
+                       static_cast<int>(std::floor(fits)));
 }
 
 Status validate_can_arm_config(const CanArmConfig& c) {
@@ -271,8 +354,17 @@ Status validate_can_arm_config(const CanArmConfig& c) {
         if (!(d.rated_torque_nm > 0) || !(d.following_error_window_rad > 0))
             return Error::make(ErrorCode::kInvalidArgument, "%s: rated torque and following error window must be positive",
                                d.name);
-        // Position targets are i32 counts: ±π·(a few turns) must fit.
-        if (d.counts_per_rad * 4 * M_PI > 2147483647.0)
+        if (!std::isfinite(d.zero_offset_rad) || std::fabs(d.zero_offset_rad) > kMaxZeroOffsetRad)
+            return Error::make(ErrorCode::kInvalidArgument, "%s: zero_offset_rad %g must be finite and within ±%.4f (one "
+                               "revolution)", d.name, d.zero_offset_rad, kMaxZeroOffsetRad);
+        if (d.direction != 1 && d.direction != -1)
+            return Error::make(ErrorCode::kInvalidArgument, "%s: direction %d must be 1 or -1", d.name, d.direction);
+        if (!std::isfinite(d.quick_stop_deceleration_rad_s2) || d.quick_stop_deceleration_rad_s2 < 0 ||
+            !std::isfinite(d.max_torque_nm) || d.max_torque_nm < 0)
+            return Error::make(ErrorCode::kInvalidArgument, "%s: quick_stop_deceleration_rad_s2 and max_torque_nm must be "
+                               "finite and >= 0 (0: from the limits profile)", d.name);
+        // Position targets are i32 counts: ±π·(a few turns) plus the zero offset must fit.
+        if (d.counts_per_rad * (4 * M_PI + std::fabs(d.zero_offset_rad)) > 2147483647.0)
             return Error::make(ErrorCode::kInvalidArgument, "%s: %.0f counts/rad overflows 32-bit positions", d.name,
                                d.counts_per_rad);
     }
@@ -294,12 +386,16 @@ Status validate_can_arm_config(const CanArmConfig& c) {
     if (c.heartbeat_consumer_ms && c.heartbeat_consumer_ms <= c.heartbeat_producer_ms)
         return Error::make(ErrorCode::kInvalidArgument, "heartbeat.consumer_ms (%u) must be longer than producer_ms (%u)",
                            c.heartbeat_consumer_ms, c.heartbeat_producer_ms);
-    const double load = bus_load(c);
-    if (load > 0.9)
-        return Error::make(ErrorCode::kInvalidArgument, "bus load %.0f %% at %u bit/s with a %lld us SYNC period (limit 90 %%): "
-                           "lengthen sync.period_us, map less, or use several buses", load * 100, c.bitrate,
-                           static_cast<long long>(c.sync_period_ns / 1000));
-    return {};
+    if (c.master_node_id < 1 || c.master_node_id > canopen::kMaxNodeId || used[c.master_node_id])
+        return Error::make(ErrorCode::kInvalidArgument, "heartbeat.master_node_id %u must be 1..127 and not a drive's node id",
+                           c.master_node_id);
+    if (c.drive_heartbeat_consumer_ms && (c.master_heartbeat_ms == 0 || c.drive_heartbeat_consumer_ms <= c.master_heartbeat_ms))
+        return Error::make(ErrorCode::kInvalidArgument, "heartbeat.drive_consumer_ms (%u) must be longer than "
+                           "master_producer_ms (%u)", c.drive_heartbeat_consumer_ms, c.master_heartbeat_ms);
+    if (!std::isfinite(c.min_command_success_rate) || c.min_command_success_rate < 0 || c.min_command_success_rate > 1)
+        return Error::make(ErrorCode::kInvalidArgument, "sync.min_command_success_rate %g must be within 0..1",
+                           c.min_command_success_rate);
+    return check_bus_load(c);
 }
 
 canopen::MasterConfig make_master_config(const CanArmConfig& c, const JointLimits* drive_limits) {
@@ -309,6 +405,8 @@ canopen::MasterConfig make_master_config(const CanArmConfig& c, const JointLimit
     m.sdo_timeout_ns = c.sdo_timeout_ns;
     m.boot_timeout_ns = c.boot_timeout_ns;
     m.max_missed_feedback = c.max_missed_feedback;
+    m.node_id = c.master_node_id;
+    m.heartbeat_producer_ms = c.master_heartbeat_ms;
     const uint32_t period_us = static_cast<uint32_t>(c.sync_period_ns / 1000);
     const InterpolationPeriod ip = interpolation_period_from_us(period_us);
     auto common = [&](NodeSetup& n, uint8_t id, const char* name, double window_counts, uint16_t fe_timeout_ms) {
@@ -326,6 +424,14 @@ canopen::MasterConfig make_master_config(const CanArmConfig& c, const JointLimit
         n.add_init(od402::kInterpolationTimePeriod, 2, 1, static_cast<uint8_t>(ip.index));
         n.add_init(od::kCommunicationCyclePeriod, 0, 4, period_us);
         n.add_init(od402::kQuickStopOptionCode, 0, 2, static_cast<uint16_t>(c.quick_stop_option_code));
+        n.add_init(od402::kShutdownOptionCode, 0, 2, static_cast<uint16_t>(c.shutdown_option_code));
+        n.add_init(od402::kDisableOperationOptionCode, 0, 2, static_cast<uint16_t>(c.disable_operation_option_code));
+        n.add_init(od402::kFaultReactionOptionCode, 0, 2, static_cast<uint16_t>(c.fault_reaction_option_code));
+        n.add_init(od402::kAbortConnectionOptionCode, 0, 2, static_cast<uint16_t>(c.abort_connection_option_code));
+        // The drive watches the master's heartbeat (CiA 301 0x1016 sub1: node id << 16 | time in ms).
+        if (c.drive_heartbeat_consumer_ms)
+            n.add_init(od::kConsumerHeartbeatTime, 1, 4,
+                       static_cast<uint32_t>(c.master_node_id) << 16 | c.drive_heartbeat_consumer_ms);
         n.add_init(od402::kFollowingErrorWindow, 0, 4, static_cast<uint32_t>(std::lround(window_counts)));
         n.add_init(od402::kFollowingErrorTimeOut, 0, 2, fe_timeout_ms);
     };
@@ -336,11 +442,22 @@ canopen::MasterConfig make_master_config(const CanArmConfig& c, const JointLimit
         common(n, d.node_id, d.name, d.following_error_window_rad * d.counts_per_rad, d.following_error_timeout_ms);
         if (drive_limits) {
             // A drive just reset allows its full range, so writing min then max always works.
-            n.add_init(od402::kSoftwarePositionLimit, 1, 4,
-                       static_cast<uint32_t>(static_cast<int32_t>(std::floor(drive_limits->q_min[j] * d.counts_per_rad))));
-            n.add_init(od402::kSoftwarePositionLimit, 2, 4,
-                       static_cast<uint32_t>(static_cast<int32_t>(std::ceil(drive_limits->q_max[j] * d.counts_per_rad))));
+            int32_t lo, hi;
+            drive_position_limits(d, drive_limits->q_min[j], drive_limits->q_max[j], lo, hi);
+            n.add_init(od402::kSoftwarePositionLimit, 1, 4, static_cast<uint32_t>(lo));
+            n.add_init(od402::kSoftwarePositionLimit, 2, 4, static_cast<uint32_t>(hi));
         }
+        // Quick stop deceleration 0x6085 [counts/s²] and max torque 0x6072 [per mille of 0x6076]:
+        // the configured values, else the limits profile's ddq_max and tau_max.
+        const double decel = d.quick_stop_deceleration_rad_s2 > 0 ? d.quick_stop_deceleration_rad_s2
+                                                                  : (drive_limits ? drive_limits->ddq_max[j] : 0.0);
+        if (decel > 0)
+            n.add_init(od402::kQuickStopDeceleration, 0, 4,
+                       static_cast<uint32_t>(std::fmin(std::lround(decel * d.counts_per_rad), 4294967295.0)));
+        const double tau = d.max_torque_nm > 0 ? d.max_torque_nm : (drive_limits ? drive_limits->tau_max[j] : 0.0);
+        if (tau > 0)
+            n.add_init(od402::kMaxTorque, 0, 2,
+                       static_cast<uint16_t>(std::fmin(std::lround(tau / d.rated_torque_nm * 1000.0), 65535.0)));
     }
     if (c.gripper.present) {
         NodeSetup& n = m.nodes[m.n_nodes++];

@@ -36,8 +36,8 @@ Status FrankaCanArm::init(can::CanBus& bus, const CanArmConfig& config, RobotMod
 }
 
 int32_t FrankaCanArm::to_counts(int i, double value) const {
-    const double scale = gripper_index(i) ? config_.gripper.counts_per_m : config_.joints[i].counts_per_rad;
-    double c = std::round(value * scale);
+    if (!gripper_index(i)) return joint_to_counts(config_.joints[i], value);  // with the joint's calibration
+    double c = std::round(value * config_.gripper.counts_per_m);
     if (c > 2147483647.0) c = 2147483647.0;
     if (c < -2147483648.0) c = -2147483648.0;
     return static_cast<int32_t>(c);
@@ -75,6 +75,7 @@ void FrankaCanArm::stop_all(const Error& why) {
 
 Status FrankaCanArm::check_events() {
     ArmErrors& e = state_.current_errors;
+    const bool in_move = state_.robot_mode == RobotMode::kMove;
     Status first;
     auto raise = [&](const Error& err) {
         if (first.ok()) first = err;
@@ -138,8 +139,50 @@ Status FrankaCanArm::check_events() {
             raise(Error::make(ErrorCode::kDevice, "%s (node %u) reports a following error (statusword 0x%04X); all drives "
                               "quick-stopped", s.name, s.id, n.pd.statusword));
         }
+        check_statusword(i, ds, in_move, raise);
     }
     return first;
+}
+
+template <typename Raise>
+void FrankaCanArm::check_statusword(int i, canopen::DriveState ds, bool in_move, Raise& raise) {
+    ArmErrors& e = state_.current_errors;
+    const NodeStatus& n = master_.node(i);
+    const canopen::NodeSetup& s = master_.setup(i);
+    const uint16_t sw = n.pd.statusword;
+    const uint8_t bit = static_cast<uint8_t>(1u << i);
+    const bool faulted = ds == canopen::DriveState::kFault || ds == canopen::DriveState::kFaultReactionActive;
+    // Bit 7 (warning): the drive still works; reported once per node, never a stop.
+    if ((sw & canopen::sw::kWarning) && !(e.warning_nodes & bit)) {
+        e.warning_nodes |= bit;
+        e.drive_warning = true;
+        last_error_ = Error::make(ErrorCode::kDevice, "%s (node %u) sets the warning bit 7 (statusword 0x%04X, last EMCY 0x%04X)",
+                                  s.name, s.id, sw, n.last_emcy.code);
+    }
+    if (!in_move || goal_[i] != Goal::kEnabled || faulted) return;
+    // In move mode every drive was asked to be, and was, Operation Enabled. Anything else came from
+    // the drive (its stop input, STO, undervoltage): stop all and latch; never walk it back.
+    if (ds != canopen::DriveState::kOperationEnabled) {
+        if (e.left_enabled_nodes & bit) return;
+        e.left_enabled_nodes |= bit;
+        e.drive_left_operation_enabled = true;
+        raise(Error::make(ErrorCode::kDevice, "%s (node %u) left Operation enabled unasked, now %s (statusword 0x%04X, last "
+                          "EMCY 0x%04X); all drives quick-stopped, recover() to continue", s.name, s.id, drive_state_name(ds), sw,
+                          n.last_emcy.code));
+        return;
+    }
+    if (!(sw & canopen::sw::kVoltageEnabled) && !e.voltage_lost) {
+        e.voltage_lost = true;
+        raise(Error::make(ErrorCode::kDevice, "%s (node %u) is Operation enabled without voltage (statusword 0x%04X, bit 4 "
+                          "clear: main power lost?); all drives quick-stopped", s.name, s.id, sw));
+    }
+    if ((sw & canopen::sw::kInternalLimitActive) && !(e.limit_nodes & bit)) {
+        e.limit_nodes |= bit;
+        e.internal_limit_active = true;
+        raise(Error::make(ErrorCode::kDevice, "%s (node %u) reports internal limit active (statusword 0x%04X, bit 11): it no "
+                          "longer follows the command (a target outside 0x607D: check the joint calibration); all drives "
+                          "quick-stopped", s.name, s.id, sw));
+    }
 }
 
 void FrankaCanArm::stage_outputs() {
@@ -168,7 +211,14 @@ void FrankaCanArm::stage_outputs() {
                     if (ds != canopen::DriveState::kFault) goal_[i] = Goal::kDisabled;
                 }
                 break;
-            case Goal::kEnabled: cw = canopen::controlword_toward(DriveGoal::kEnabled, ds); break;
+            case Goal::kEnabled:
+                // The enable sequence runs only inside enable(). In move mode a drive that is not
+                // Operation Enabled is quick-stopped (check_events has latched why), never re-enabled.
+                if (state_.robot_mode == RobotMode::kMove && ds != canopen::DriveState::kOperationEnabled)
+                    cw = canopen::controlword_toward(DriveGoal::kQuickStop, ds);
+                else
+                    cw = canopen::controlword_toward(DriveGoal::kEnabled, ds);
+                break;
             case Goal::kQuickStop: cw = canopen::controlword_toward(DriveGoal::kQuickStop, ds); break;
             default: cw = canopen::controlword_toward(DriveGoal::kDisabled, ds); break;
         }
@@ -178,7 +228,9 @@ void FrankaCanArm::stage_outputs() {
         const bool following = state_.robot_mode == RobotMode::kMove && enabled && goal_[i] == Goal::kEnabled;
         // Not following (enabling, stopping, faulted): a disabled drive ignores its target, so it
         // tracks the measured position and the moment the drive is enabled nothing jumps; once
-        // enabled the hold target is frozen.
+        // enabled the hold target is frozen at the last target sent (cycle() keeps it), so the
+        // RPDO that carries a quick stop or disable also carries where the drive was going, never
+        // an older position (a drive may apply the target of that SYNC before the controlword).
         if (!enabled) hold_counts_[i] = n.pd.position_actual_value;
         if (!following) {
             n.pd.target_position = hold_counts_[i];
@@ -204,9 +256,9 @@ void FrankaCanArm::update_state() {
         }
         if (i >= kJoints) continue;
         const JointDriveConfig& d = config_.joints[i];
-        r.q[i] = n.pd.position_actual_value / d.counts_per_rad;
-        r.dq[i] = n.pd.velocity_actual_value / d.velocity_counts_per_rad_s;
-        r.tau_J[i] = n.pd.torque_actual_value * 1e-3 * d.rated_torque_nm;
+        r.q[i] = counts_to_joint(d, n.pd.position_actual_value);
+        r.dq[i] = velocity_from_drive(d, n.pd.velocity_actual_value);
+        r.tau_J[i] = torque_from_drive(d, n.pd.torque_actual_value);
         s.drive_state[i] = ds;
         s.statusword[i] = n.pd.statusword;
         s.q_followed[i] = sent_before_.q[i];
@@ -217,8 +269,8 @@ void FrankaCanArm::update_state() {
     r.time_s = static_cast<double>(master_.last_sync_ns() - start_ns_) * 1e-9;
     int ok = 0;
     for (uint64_t w : feedback_history_) ok += __builtin_popcountll(w);
-    const uint64_t cycles = stats_.cycles < 100 ? stats_.cycles : 100;
-    s.control_command_success_rate = cycles ? static_cast<double>(ok) / static_cast<double>(cycles) : 0.0;
+    s.control_command_success_rate =
+        window_cycles_ ? static_cast<double>(ok) / static_cast<double>(window_cycles_) : 0.0;
 }
 
 Status FrankaCanArm::cycle() {
@@ -227,7 +279,10 @@ Status FrankaCanArm::cycle() {
     const int64_t period = config_.sync_period_ns;
     if (clock.now_ns() > next_cycle_ns_ + period) {  // a missed boundary: start a new grid from now
         stats_.overruns++;
+        late_in_a_row_++;
         next_cycle_ns_ = clock.now_ns();
+    } else {
+        late_in_a_row_ = 0;
     }
     clock.sleep_until(next_cycle_ns_);
     const int64_t boundary = next_cycle_ns_;
@@ -236,11 +291,14 @@ Status FrankaCanArm::cycle() {
     master_.process_received();
     master_.check_heartbeats(clock.now_ns());
     Status first = check_events();
+    Status timing = check_deadlines();
+    if (first.ok()) first = timing;
     stage_outputs();
 
     bool complete = false;
     if (!master_.bus_off()) {
-        Status sent = master_.send_rpdos();
+        Status sent = master_.produce_heartbeat(clock.now_ns());
+        if (sent.ok()) sent = master_.send_rpdos();
         if (sent.ok()) sent = master_.send_sync();
         if (!sent.ok()) {
             if (!state_.current_errors.send_failed && sent.code() == ErrorCode::kIo) {
@@ -249,10 +307,14 @@ Status FrankaCanArm::cycle() {
                 if (first.ok()) first = sent;
             }
         } else {
+            // What went out is what an enabled drive holds when it stops following (stage_outputs).
+            for (int i = 0; i < drive_count(); i++)
+                if (canopen::decode_statusword(master_.node(i).pd.statusword) == canopen::DriveState::kOperationEnabled)
+                    hold_counts_[i] = master_.node(i).pd.target_position;
             sent_before_ = sent_;
             const double period_s = static_cast<double>(period) * 1e-9;
             for (int j = 0; j < kJoints; j++) {
-                sent_.q[j] = master_.node(j).pd.target_position / config_.joints[j].counts_per_rad;
+                sent_.q[j] = counts_to_joint(config_.joints[j], master_.node(j).pd.target_position);
                 // libfranka's q_d, dq_d, ddq_d: the command and its backward differences.
                 const double dq = (sent_.q[j] - sent_before_.q[j]) / period_s;
                 state_.robot.ddq_d[j] = (dq - dq_sent_[j]) / period_s;
@@ -272,6 +334,7 @@ Status FrankaCanArm::cycle() {
         }
     }
     stats_.cycles++;
+    if (window_cycles_ < kSuccessWindow) window_cycles_++;
     const int bit = feedback_pos_ % 100;
     uint64_t& word = feedback_history_[bit / 64];
     const uint64_t mask = uint64_t{1} << (bit % 64);
@@ -280,7 +343,36 @@ Status FrankaCanArm::cycle() {
 
     Status second = check_events();
     update_state();
+    if (second.ok()) second = check_success_rate();
     return first.ok() ? second : first;
+}
+
+Status FrankaCanArm::check_deadlines() {
+    ArmErrors& e = state_.current_errors;
+    if (config_.max_missed_deadlines <= 0 || late_in_a_row_ < config_.max_missed_deadlines || e.missed_deadlines) return {};
+    e.missed_deadlines = true;
+    Error err = Error::make(ErrorCode::kTimeout, "%d control cycles in a row started more than one SYNC period (%lld us) late "
+                            "(limit sync.max_missed_deadlines = %d): the control thread does not keep up; all drives "
+                            "quick-stopped", late_in_a_row_, static_cast<long long>(config_.sync_period_ns / 1000),
+                            config_.max_missed_deadlines);
+    stop_all(err);
+    return err;
+}
+
+Status FrankaCanArm::check_success_rate() {
+    ArmErrors& e = state_.current_errors;
+    // Judged over a full window only: a rate over a handful of cycles says nothing.
+    if (config_.min_command_success_rate <= 0 || window_cycles_ < kSuccessWindow || e.low_command_success_rate ||
+        !master_.monitoring())
+        return {};
+    if (state_.control_command_success_rate >= config_.min_command_success_rate) return {};
+    e.low_command_success_rate = true;
+    Error err = Error::make(ErrorCode::kTimeout, "control command success rate %.2f over the last %d cycles is under the limit "
+                            "%.2f (sync.min_command_success_rate): feedback keeps missing its deadline; all drives "
+                            "quick-stopped", state_.control_command_success_rate, kSuccessWindow,
+                            config_.min_command_success_rate);
+    stop_all(err);
+    return err;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -386,6 +478,11 @@ Status FrankaCanArm::recover() {
         return Error::make(ErrorCode::kState, "recover: %s is still bus-off; restart the controller first", bus_->name());
     master_.clear_errors();
     state_.current_errors = ArmErrors{};
+    // The success-rate window starts again: the misses that caused the fault are behind us.
+    feedback_history_[0] = feedback_history_[1] = 0;
+    feedback_pos_ = 0;
+    window_cycles_ = 0;
+    late_in_a_row_ = 0;
     for (int i = 0; i < drive_count(); i++) {
         const canopen::DriveState ds = canopen::decode_statusword(master_.node(i).pd.statusword);
         const bool faulted = ds == canopen::DriveState::kFault || ds == canopen::DriveState::kFaultReactionActive;

@@ -64,6 +64,14 @@ private:
     bool gripper_index(int i) const { return config_.gripper.present && i == kJoints; }
     // Events since the last look: latches errors, reacts; returns the first new one.
     Status check_events();
+    // Statusword bits beyond the state: 7 (warning, reported), and in move mode the state itself
+    // (left Operation Enabled unasked), 4 (voltage enabled) and 11 (internal limit active).
+    template <typename Raise>
+    void check_statusword(int i, canopen::DriveState ds, bool in_move, Raise& raise);
+    // sync.max_missed_deadlines cycles in a row that started a period late → stop and latch.
+    Status check_deadlines();
+    // control_command_success_rate under sync.min_command_success_rate → stop and latch.
+    Status check_success_rate();
     void stop_all(const Error& why);
     void stage_outputs();
     void update_state();
@@ -98,6 +106,9 @@ private:
     bool started_ = false;
     uint64_t feedback_history_[2] = {};  // last 100 cycles (bit set: all feedback in)
     int feedback_pos_ = 0;
+    static constexpr int kSuccessWindow = 100;  // cycles, as libfranka's control_command_success_rate
+    int window_cycles_ = 0;                      // cycles in the window so far (reset by recover())
+    int late_in_a_row_ = 0;                      // cycles in a row that started a period late
     Error last_error_;
     CycleStats stats_;
 };

@@ -5,17 +5,20 @@
 
 #include <cstdint>
 
-#include "hal/arm/arm.h"
+#include "hal/canopen/drive_state.h"
 
 namespace svla::hal::canopen {
-
-using arm::DriveState;
 
 namespace od402 {
 constexpr uint16_t kErrorCode = 0x603F;
 constexpr uint16_t kControlword = 0x6040;
 constexpr uint16_t kStatusword = 0x6041;
+constexpr uint16_t kAbortConnectionOptionCode = 0x6007;  // 0 none, 1 fault, 2 disable voltage, 3 quick stop
 constexpr uint16_t kQuickStopOptionCode = 0x605A;
+constexpr uint16_t kShutdownOptionCode = 0x605B;          // 0 disable drive function, 1 slow down, then disable
+constexpr uint16_t kDisableOperationOptionCode = 0x605C;  // 0 disable drive function, 1 slow down, then disable
+constexpr uint16_t kFaultReactionOptionCode = 0x605E;     // 0 free, 1 slow-down ramp, 2 quick stop ramp, 3/4 limits
+constexpr uint16_t kMaxTorque = 0x6072;                   // per mille of the rated torque 0x6076
 constexpr uint16_t kModesOfOperation = 0x6060;
 constexpr uint16_t kModesOfOperationDisplay = 0x6061;
 constexpr uint16_t kPositionActualValue = 0x6064;

@@ -40,8 +40,13 @@ Status Master::init(can::CanBus& bus, const MasterConfig& config) {
             if (!s.ok()) return s.error().with_context("%s %cPDO%u", n.name, tpdo ? 'T' : 'R', p.number);
         }
     }
+    if (config.heartbeat_producer_ms && (config.node_id < 1 || config.node_id > kMaxNodeId || index_by_id_[config.node_id] >= 0))
+        return Error::make(ErrorCode::kInvalidArgument, "CANopen master: its own node id %u must be 1..127 and no node's",
+                           config.node_id);
     bus_ = &bus;
     config_ = config;
+    next_heartbeat_ns_ = 0;
+    heartbeats_sent_ = 0;
     for (auto& n : nodes_) n = NodeStatus{};
     sdo_.init(bus, this, config.sdo_timeout_ns);
     sdo_.set_retries(config.sdo_retries);
@@ -215,6 +220,15 @@ Status Master::send_sync() {
     sync_count_++;
     last_sync_ns_ = bus_->clock().now_ns();
     return bus_->send(encode_sync());
+}
+
+Status Master::produce_heartbeat(int64_t now) {
+    if (config_.heartbeat_producer_ms == 0 || !monitoring_ || now < next_heartbeat_ns_) return {};
+    if (bus_off()) return Error(ErrorCode::kDevice, "CANopen master: bus-off, heartbeat not sent");
+    const int64_t p = static_cast<int64_t>(config_.heartbeat_producer_ms) * 1'000'000;
+    next_heartbeat_ns_ = next_heartbeat_ns_ + p > now ? next_heartbeat_ns_ + p : now + p;
+    heartbeats_sent_++;
+    return bus_->send(encode_heartbeat(config_.node_id, NmtState::kOperational));
 }
 
 void Master::clear_errors() {

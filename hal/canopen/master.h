@@ -9,6 +9,7 @@
 // The cycle (no allocation, nothing blocks except collect_feedback up to its deadline):
 //   process_received()      frames that came in since the last cycle (late TPDOs, heartbeats, EMCY)
 //   check_heartbeats(now)   consumer timeouts (0x1016 semantics, on the master side)
+//   produce_heartbeat(now)  the master's own heartbeat, which each drive's 0x1016 watches
 //   send_rpdos(); send_sync()
 //   collect_feedback(deadline)   every configured TPDO of this SYNC, or the deadline
 // The master only reports what it sees (NodeStatus); what to do about it is the arm's business.
@@ -60,6 +61,10 @@ struct MasterConfig {
     int64_t boot_timeout_ns = 2'000'000'000;
     int max_missed_feedback = 3;  // cycles in a row without a node's TPDOs → feedback_lost
     int sdo_retries = 1;          // initiate requests repeated once when unanswered
+    // The master's own heartbeat (CiA 301 0x1017 on the master: producer time), sent from the
+    // cycle (produce_heartbeat) once the nodes are started; each drive's 0x1016 consumes it.
+    uint8_t node_id = 127;
+    uint16_t heartbeat_producer_ms = 0;  // 0: the master sends no heartbeat
     int n_nodes = 0;
     NodeSetup nodes[kMaxNodes];
 };
@@ -107,6 +112,9 @@ public:
     int check_heartbeats(int64_t now_ns);
     Status send_rpdos();
     Status send_sync();
+    // The master's heartbeat (0x700 + node_id, NMT state operational) when its producer time is due.
+    Status produce_heartbeat(int64_t now_ns);
+    uint64_t heartbeats_sent() const { return heartbeats_sent_; }
     // Waits until every watched node's TPDOs of the current SYNC are in, or deadline_ns; then
     // updates the missed-feedback counts. Returns how many nodes were incomplete.
     Result<int> collect_feedback(int64_t deadline_ns);
@@ -154,6 +162,8 @@ private:
     int64_t last_sync_ns_ = 0;
     bool monitoring_ = false;
     uint32_t unexpected_ = 0;
+    int64_t next_heartbeat_ns_ = 0;
+    uint64_t heartbeats_sent_ = 0;
 };
 
 }  // namespace svla::hal::canopen

@@ -29,6 +29,20 @@ Status FaultInjector::silence(uint8_t node, bool on) {
 
 Status FaultInjector::emergency(uint8_t node, uint16_t code, uint8_t reg) { return robot_.raise_fault(node, code, reg); }
 
+Status FaultInjector::stop_input(uint8_t node, bool on) {
+    SimDrive* d;
+    SVLA_TRY(with_drive(node, d));
+    d->faults().stop_input = on;
+    return {};
+}
+
+Status FaultInjector::undervoltage(uint8_t node, bool on) {
+    SimDrive* d;
+    SVLA_TRY(with_drive(node, d));
+    d->faults().undervoltage = on;
+    return {};
+}
+
 Status FaultInjector::block_joint(uint8_t node, bool on) {
     SimDrive* d;
     SVLA_TRY(with_drive(node, d));

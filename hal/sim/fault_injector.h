@@ -1,7 +1,7 @@
 // svla HAL — fault injection for the simulated robot and bus.
 //
 // Drive faults (thread-safe; the drive takes them up at its next poll): heartbeat loss, a silent
-// (dead) node, an EMCY with a given code, a blocked joint (→ following error), a drive that never
+// (dead) node, its stop input, undervoltage, an EMCY with a given code, a blocked joint (→ following error), a drive that never
 // leaves Fault. Bus faults (need the SimBus): bus-off and restart of an endpoint's controller,
 // error-passive and ACK error frames, frame drop / delay / corruption by COB-ID, and raw frames
 // that no real controller would send (wrong DLC, garbage, unexpected COB-IDs).
@@ -23,6 +23,8 @@ public:
     Status silence(uint8_t node, bool on = true);
     Status emergency(uint8_t node, uint16_t emcy_code, uint8_t error_register = 0x01);
     Status block_joint(uint8_t node, bool on = true);  // the drive reports a following error
+    Status stop_input(uint8_t node, bool on = true);    // the drive's own quick stop input
+    Status undervoltage(uint8_t node, bool on = true);  // DC link lost: Switch on disabled, bit 4 clear
     Status stuck_in_fault(uint8_t node, bool on = true);
     void clear_drive_faults();
 

@@ -41,6 +41,8 @@ void SimDrive::build_dictionary() {
     ok &= od_.add_string(od::kManufacturerDeviceName, 0, kRead, device_name_, sizeof device_name_, &device_name_len_);
     add(od::kCobIdEmcy, 0, OdType::kU32, kRead, &cob_id_emcy_);
     add(od::kProducerHeartbeatTime, 0, OdType::kU16, kReadWrite, &producer_heartbeat_ms_);
+    add(od::kConsumerHeartbeatTime, 0, OdType::kU8, kRead, &consumer_count_);
+    add(od::kConsumerHeartbeatTime, 1, OdType::kU32, kReadWrite, &consumer_heartbeat_);
     add(od::kIdentity, 0, OdType::kU8, kRead, &identity_count_);
     add(od::kIdentity, 1, OdType::kU32, kRead, &vendor_id_);
     add(od::kIdentity, 2, OdType::kU32, kRead, &product_code_);
@@ -66,7 +68,12 @@ void SimDrive::build_dictionary() {
     add(od402::kErrorCode, 0, OdType::kU16, kRead | kMappable, &error_code_);
     add(od402::kControlword, 0, OdType::kU16, kReadWrite | kMappable, &controlword_);
     add(od402::kStatusword, 0, OdType::kU16, kRead | kMappable, &statusword_);
+    add(od402::kAbortConnectionOptionCode, 0, OdType::kI16, kReadWrite, &abort_connection_option_);
     add(od402::kQuickStopOptionCode, 0, OdType::kI16, kReadWrite, &quick_stop_option_);
+    add(od402::kShutdownOptionCode, 0, OdType::kI16, kReadWrite, &shutdown_option_);
+    add(od402::kDisableOperationOptionCode, 0, OdType::kI16, kReadWrite, &disable_operation_option_);
+    add(od402::kFaultReactionOptionCode, 0, OdType::kI16, kReadWrite, &fault_reaction_option_);
+    add(od402::kMaxTorque, 0, OdType::kU16, kReadWrite, &max_torque_);
     add(od402::kModesOfOperation, 0, OdType::kI8, kReadWrite | kMappable, &mode_);
     add(od402::kModesOfOperationDisplay, 0, OdType::kI8, kRead | kMappable, &mode_display_);
     add(od402::kPositionActualValue, 0, OdType::kI32, kRead | kMappable, &position_actual_);
@@ -115,6 +122,9 @@ void SimDrive::reset_communication() {
         rpdo_has_pending_[k] = false;
         sync_counter_[k] = 0;
     }
+    consumer_heartbeat_ = 0;
+    consumer_last_ns_ = -1;
+    consumer_timed_out_ = false;
     rpdo_map_count_[0] = 1;
     rpdo_map_[0][0] = pdo_map_entry(od402::kControlword, 0, 16);
     tpdo_map_count_[0] = 1;
@@ -132,6 +142,11 @@ void SimDrive::reset_application() {
     error_code_ = 0;
     controlword_ = prev_controlword_ = 0;
     quick_stop_option_ = 2;
+    abort_connection_option_ = 1;
+    shutdown_option_ = 0;
+    disable_operation_option_ = 1;
+    fault_reaction_option_ = 2;
+    max_torque_ = 1000;
     mode_ = mode_display_ = 0;
     following_error_window_ = config_.following_error_window;
     following_error_timeout_ms_ = config_.following_error_timeout_ms;
@@ -252,6 +267,25 @@ uint32_t SimDrive::before_write(const OdEntry& e, uint64_t v) {
         }
         case od402::kQuickStopDeceleration:
             return v == 0 ? abort(SdoAbort::kValueLow) : 0;
+        case od402::kAbortConnectionOptionCode: {
+            const int16_t c = static_cast<int16_t>(v);
+            return c < 0 || c > 3 ? abort(SdoAbort::kInvalidValue) : 0;
+        }
+        case od402::kShutdownOptionCode:
+        case od402::kDisableOperationOptionCode: {
+            const int16_t c = static_cast<int16_t>(v);
+            return c < 0 || c > 1 ? abort(SdoAbort::kInvalidValue) : 0;
+        }
+        case od402::kFaultReactionOptionCode: {
+            const int16_t c = static_cast<int16_t>(v);
+            return c < 0 || c > 4 ? abort(SdoAbort::kInvalidValue) : 0;
+        }
+        case od::kConsumerHeartbeatTime: {
+            // CiA 301: the node id must not be our own; 0 (or time 0) switches the entry off.
+            const uint32_t node = static_cast<uint32_t>(v) >> 16 & 0xFF;
+            if (node > kMaxNodeId || (node == config_.node_id && (v & 0xFFFF))) return abort(SdoAbort::kInvalidValue);
+            return 0;
+        }
         default: return 0;
     }
 }
@@ -262,6 +296,10 @@ void SimDrive::after_write(const OdEntry& e) {
         if (e.index == od::kTpdoMapping + k || e.index == od::kTpdoCommunication + k) load_mapping(true, k, tpdo_mapping_[k]);
     }
     if (e.index == od402::kModesOfOperation) mode_display_ = mode_;
+    if (e.index == od::kConsumerHeartbeatTime) {  // a new entry starts when its first heartbeat comes
+        consumer_last_ns_ = -1;
+        consumer_timed_out_ = false;
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -296,6 +334,10 @@ void SimDrive::on_frame(const CanFrame& f, int64_t now, can::CanBus& out) {
             return;
         }
         if (m->node == 0 || m->node == config_.node_id) on_nmt(*m, now, out);
+        return;
+    }
+    if ((id & 0x780) == cob::kHeartbeat) {
+        on_consumed_heartbeat(f, now);
         return;
     }
     if (nmt_ == NmtState::kStopped) return;  // only NMT (and our heartbeat) in Stopped
@@ -370,9 +412,15 @@ void SimDrive::on_sync(int64_t now, can::CanBus& out) {
             if (e) (void)od_.write_from_pdo(*e, raw);
         });
     }
+    // A real drive may take the target of this SYNC into its interpolator before its state machine
+    // acts on the controlword of the same RPDO: a drive enabled at the SYNC latches the target even
+    // when the same frame quick-stops or disables it. (A drive enabled by this controlword holds
+    // where it is: enter_state.)
+    const bool enabled_at_sync = state_ == DriveState::kOperationEnabled;
     apply_controlword(now, out);
     from_target_ = to_target_;
-    if (state_ == DriveState::kOperationEnabled && mode_ == static_cast<int8_t>(Mode::kCyclicSynchronousPosition)) {
+    if ((enabled_at_sync || state_ == DriveState::kOperationEnabled) &&
+        mode_ == static_cast<int8_t>(Mode::kCyclicSynchronousPosition)) {
         int32_t t = target_position_;
         internal_limit_ = t < position_limit_min_ || t > position_limit_max_;
         if (t < position_limit_min_) t = position_limit_min_;
@@ -426,8 +474,18 @@ void SimDrive::apply_controlword(int64_t now, can::CanBus& out) {
             send_emcy(emcy::kNoError, 0, out);  // the fault is reset
         }
     }
+    // A stop input or a missing DC link keeps the drive out of the states that need them.
+    if (faults_.stop_input && next == DriveState::kOperationEnabled) next = before;
+    if (faults_.undervoltage && before == DriveState::kSwitchOnDisabled) next = before;
     prev_controlword_ = controlword_;
     enter_state(next, now);
+}
+
+void SimDrive::apply_inputs(int64_t now) {
+    if (faults_.stop_input && state_ == DriveState::kOperationEnabled) enter_state(DriveState::kQuickStopActive, now);
+    const bool powered_stage = state_ == DriveState::kReadyToSwitchOn || state_ == DriveState::kSwitchedOn ||
+                               state_ == DriveState::kOperationEnabled || state_ == DriveState::kQuickStopActive;
+    if (faults_.undervoltage && powered_stage) enter_state(DriveState::kSwitchOnDisabled, now);
 }
 
 void SimDrive::raise_fault(uint16_t code, uint8_t reg, int64_t now, can::CanBus& out) {
@@ -445,8 +503,10 @@ void SimDrive::update_statusword() {
         state_ == DriveState::kOperationEnabled || state_ == DriveState::kQuickStopActive ||
         state_ == DriveState::kFaultReactionActive)
         s |= sw::kVoltageEnabled;
+    if (faults_.undervoltage) s &= static_cast<uint16_t>(~sw::kVoltageEnabled);
     s |= sw::kRemote;
-    if (internal_limit_) s |= sw::kInternalLimitActive;
+    if (faults_.warning) s |= sw::kWarning;
+    if (internal_limit_ || (faults_.internal_limit && state_ == DriveState::kOperationEnabled)) s |= sw::kInternalLimitActive;
     if (following_error_) s |= sw::kFollowingError;
     if (state_ == DriveState::kOperationEnabled && mode_display_ == static_cast<int8_t>(Mode::kCyclicSynchronousPosition))
         s |= sw::kDriveFollowsCommand;
@@ -564,6 +624,8 @@ void SimDrive::poll(int64_t now, can::CanBus& out) {
         }
         default: break;
     }
+    check_consumer(now, out);
+    apply_inputs(now);
     update_actual_values();
     update_statusword();
 
@@ -572,6 +634,39 @@ void SimDrive::poll(int64_t now, can::CanBus& out) {
         const int64_t p = static_cast<int64_t>(producer_heartbeat_ms_) * 1'000'000;
         next_heartbeat_ns_ += p;
         if (next_heartbeat_ns_ <= now) next_heartbeat_ns_ = now + p;
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Heartbeat consumer (CiA 301 §7.2.8.3.2.2): monitoring of an entry starts with the first heartbeat
+// of its node; a heartbeat event (none within the consumer time) sends EMCY 0x8130 and, while the
+// drive is Operation Enabled, takes the reaction of 0x6007 (CiA 402 abort connection option code).
+
+void SimDrive::on_consumed_heartbeat(const CanFrame& f, int64_t now) {
+    if ((consumer_heartbeat_ & 0xFFFF) == 0 || f.ident() != (cob::kHeartbeat | consumed_node())) return;
+    Result<Heartbeat> hb = decode_heartbeat(f);
+    if (!hb.ok()) {
+        malformed_++;
+        return;
+    }
+    consumer_last_ns_ = now;
+    consumer_timed_out_ = false;
+}
+
+void SimDrive::check_consumer(int64_t now, can::CanBus& out) {
+    const int64_t time_ns = static_cast<int64_t>(consumer_heartbeat_ & 0xFFFF) * 1'000'000;
+    if (time_ns == 0 || consumer_last_ns_ < 0 || consumer_timed_out_ || now - consumer_last_ns_ <= time_ns) return;
+    // Nothing moves outside Operation Enabled: the event is taken if the drive gets enabled without
+    // its master's heartbeat coming back.
+    if (state_ != DriveState::kOperationEnabled) return;
+    consumer_timed_out_ = true;
+    consumer_timeouts_++;
+    send_emcy(emcy::kHeartbeat, error_register_ | emcy::kRegCommunication, out);
+    switch (abort_connection_option_) {
+        case 1: raise_fault(emcy::kHeartbeat, emcy::kRegCommunication, now, out); break;
+        case 2: enter_state(DriveState::kSwitchOnDisabled, now); break;  // disable voltage: the brake holds
+        case 3: enter_state(DriveState::kQuickStopActive, now); break;   // quick stop on the 0x6085 ramp
+        default: break;                                                  // 0: no action
     }
 }
 

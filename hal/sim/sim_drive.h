@@ -63,7 +63,18 @@ struct SimDriveFaults {
     std::atomic<bool> silent{false};                // send nothing at all (a dead node)
     std::atomic<bool> stuck_in_fault{false};        // Fault is never left (fault reset ignored)
     std::atomic<bool> blocked{false};               // the joint cannot move (collision): following error
-    void clear() { heartbeat_suppressed = silent = stuck_in_fault = blocked = false; }
+    // The drive's own stop input (a hardware quick stop): Operation Enabled → Quick stop active, and
+    // no way back to Operation Enabled while it is asserted.
+    std::atomic<bool> stop_input{false};
+    // The DC link is gone (STO, undervoltage): the power stage drops to Switch on disabled, bit 4
+    // (voltage enabled) clear, and the drive cannot be switched on while it lasts.
+    std::atomic<bool> undervoltage{false};
+    std::atomic<bool> warning{false};               // statusword bit 7 (e.g. temperature warning)
+    std::atomic<bool> internal_limit{false};        // statusword bit 11 while enabled (a limit the drive enforces)
+    void clear() {
+        heartbeat_suppressed = silent = stuck_in_fault = blocked = false;
+        stop_input = undervoltage = warning = internal_limit = false;
+    }
 };
 
 class SimDrive final : public canopen::OdWriteHook {
@@ -93,6 +104,12 @@ public:
     uint16_t statusword() const { return statusword_; }
     int32_t position() const { return position_actual_; }
     int32_t target() const { return target_position_; }
+    // The set-point the interpolator latched at the last SYNC [counts] (what the drive moves to).
+    double setpoint() const { return to_target_; }
+    // Heartbeat consumer (0x1016 sub1): the watched node, and whether its heartbeat timed out.
+    uint8_t consumed_node() const { return static_cast<uint8_t>(consumer_heartbeat_ >> 16 & 0x7F); }
+    bool consumer_timed_out() const { return consumer_timed_out_; }
+    uint32_t consumer_timeouts() const { return consumer_timeouts_; }
     double position_exact() const { return pos_; }  // [counts], unquantised, now
     double position_at_last_sync() const { return pos_at_sync_; }  // [counts], what the TPDOs sampled
     uint16_t error_code() const { return error_code_; }
@@ -116,9 +133,15 @@ private:
     void on_sync(int64_t now_ns, can::CanBus& out);
     void apply_controlword(int64_t now_ns, can::CanBus& out);
     void enter_state(DriveState s, int64_t now_ns);
+    // The drive's own inputs (stop input, DC link) acting on the state machine.
+    void apply_inputs(int64_t now_ns);
     void step_motion(double dt);
     void update_statusword();
     void update_actual_values();
+    // CiA 301 heartbeat consumer: a heartbeat of the watched node, and the time-out check with the
+    // reaction of 0x6007 (abort connection option code) while Operation Enabled.
+    void on_consumed_heartbeat(const can::CanFrame& f, int64_t now_ns);
+    void check_consumer(int64_t now_ns, can::CanBus& out);
     int64_t sync_period_ns() const;
     bool pdo_valid(bool tpdo, int k) const { return !((tpdo ? tpdo_cob_[k] : rpdo_cob_[k]) & canopen::kPdoCobIdInvalid); }
     void load_mapping(bool tpdo, int k, canopen::PdoMapping& m) const;
@@ -144,6 +167,11 @@ private:
     uint16_t device_name_len_ = 0;
     uint32_t cob_id_emcy_ = 0;
     uint16_t producer_heartbeat_ms_ = 0;
+    uint8_t consumer_count_ = 1;          // 0x1016 sub0: one consumer entry
+    uint32_t consumer_heartbeat_ = 0;     // 0x1016 sub1: node id << 16 | time [ms]; 0 = off
+    int64_t consumer_last_ns_ = -1;       // last heartbeat of the watched node (−1: none yet)
+    bool consumer_timed_out_ = false;
+    uint32_t consumer_timeouts_ = 0;
     uint8_t identity_count_ = 4;
     uint32_t vendor_id_ = 0, product_code_ = 0, revision_ = 0x00010000, serial_ = 0;
     char label_[32] = {};  // 0x2000: a writable string (segmented download)
@@ -169,6 +197,11 @@ private:
     uint16_t prev_controlword_ = 0;
     uint16_t statusword_ = 0;
     int16_t quick_stop_option_ = 2;
+    int16_t abort_connection_option_ = 1;   // 0x6007 (CiA 402 default: fault signal)
+    int16_t shutdown_option_ = 0;           // 0x605B  ┐ stored and read back; the simulated power
+    int16_t disable_operation_option_ = 1;  // 0x605C  │ stage brakes at once on shutdown/disable
+    int16_t fault_reaction_option_ = 2;     // 0x605E  ┘ and stops on 0x6085 in fault reaction
+    uint16_t max_torque_ = 1000;            // 0x6072 [per mille of rated torque]
     int8_t mode_ = 0;
     int8_t mode_display_ = 0;
     int32_t position_actual_ = 0;

@@ -21,9 +21,9 @@ SimRobotConfig sim_robot_config(const arm::CanArmConfig& c, const arm::JointPosi
         s.node_id = d.node_id;
         std::snprintf(s.name, sizeof s.name, "%s", d.name);
         s.counts_per_unit = d.counts_per_rad;
-        s.initial_position = static_cast<int32_t>(std::lround(start.q[j] * d.counts_per_rad));
-        s.position_min = static_cast<int32_t>(std::floor(limits.q_min[j] * d.counts_per_rad));
-        s.position_max = static_cast<int32_t>(std::ceil(limits.q_max[j] * d.counts_per_rad));
+        // The drive counts in its own frame: the joint's calibration (zero offset, direction) maps it.
+        s.initial_position = arm::joint_to_counts(d, start.q[j]);
+        arm::drive_position_limits(d, limits.q_min[j], limits.q_max[j], s.position_min, s.position_max);
         s.max_velocity = limits.dq_max[j] * 1.25;
         s.max_acceleration = 50.0;
         s.inertia = kInertia[j];
@@ -69,10 +69,12 @@ Status SimRobot::init(const SimRobotConfig& config, can::CanBus* const* buses, i
     // Each bus: NMT and SYNC for everybody, then every node id of the drives on it (any function
     // code: RPDOs and SDO requests; our own TPDOs, EMCY and heartbeats never come back to us).
     for (int b = 0; b < n_buses; b++) {
-        can::CanFilter f[2 + SimRobotConfig::kMaxDrives];
+        can::CanFilter f[3 + SimRobotConfig::kMaxDrives];
         int n = 0;
         f[n++] = {canopen::cob::kNmt, can::CanFrame::kSffMask | CanFrame::kEffFlag | CanFrame::kRtrFlag};
         f[n++] = {canopen::cob::kSync, can::CanFrame::kSffMask | CanFrame::kEffFlag | CanFrame::kRtrFlag};
+        // Every heartbeat (0x700..0x77F): each drive consumes the one its 0x1016 names (the master's).
+        f[n++] = {canopen::cob::kHeartbeat, 0x780u | CanFrame::kEffFlag | CanFrame::kRtrFlag};
         for (int i = 0; i < config.n_drives; i++)
             if (bus_of_[i] == buses[b]) f[n++] = {config.drives[i].node_id, 0x7Fu | CanFrame::kEffFlag | CanFrame::kRtrFlag};
         SVLA_TRY(buses[b]->set_filters(f, n));

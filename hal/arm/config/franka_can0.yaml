@@ -4,7 +4,7 @@
 # Why 4 ms and not 1 ms: one cycle carries a SYNC, an RPDO per node and two TPDOs per node, 6 bytes
 # each, about 112 bits per frame with worst-case bit stuffing: 8 nodes x 3 frames x 112 + SYNC is
 # ~2.7 kbit, 270 % of a 1 Mbit/s bus at 1 kHz. At 4 ms it is ~73 %; the configuration check refuses
-# anything above 90 %. For 1 kHz, split the joints over several buses or use CAN FD.
+# anything above 80 % (kMaxBusLoad). For 1 kHz, split the joints over several buses or use CAN FD.
 bus:
   interface: can0
   bitrate: 1000000
