@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# svla-can-bringup refuses what svla-run refuses (issue 14 items 4 and 8): a configuration the bus
+# cannot carry (naming the rate that fits), a --move whose path leaves the joint limits or the
+# workspace box (before any drive is enabled), and a --move on a real bus without the cell's box.
+# Everything runs on the simulated robot or is refused before a CAN socket is opened.
+set -uo pipefail
+build=${SVLA_BUILD:?SVLA_BUILD}
+root=${SVLA_ROOT:-$(cd "$(dirname "$0")/../../.." && pwd)}
+tool=$build/bin/svla-can-bringup
+out=$(mktemp -d "${TMPDIR:-/tmp}/svla-bringup-guards.XXXXXX")
+trap 'rm -rf "$out"' EXIT
+passed=0 failed=0
+check() {  # name, command...
+    local name=$1; shift
+    if "$@"; then passed=$((passed + 1)); echo "ok   $name"; else failed=$((failed + 1)); echo "FAIL $name"; fi
+}
+# Runs the tool, expects exit status $1 and the text $2 in its output.
+expect() {
+    local status=$1 text=$2; shift 2
+    "$tool" "$@" > "$out/log" 2>&1
+    local got=$?
+    if [[ $got -ne $status ]] || ! grep -qF -- "$text" "$out/log"; then
+        echo "  exit $got (want $status); output:"; sed 's/^/    /' "$out/log"; return 1
+    fi
+}
+if [[ ! -x $tool ]]; then echo "$tool is missing (make builds it)"; exit 1; fi
+
+sed 's/period_us: 4000/period_us: 1000/; s/feedback_deadline_us: 3000/feedback_deadline_us: 700/' \
+    "$root/hal/arm/config/franka_can0.yaml" > "$out/can0-1khz.yaml"
+check "1 kHz on one 1 Mbit/s bus is refused, naming the rate that fits" \
+    expect 1 "the highest rate that fits is 280 Hz" --config "$out/can0-1khz.yaml"
+check "the shipped franka_can0.yaml passes the bus-load check (refused only for the missing box)" \
+    expect 2 "needs the cell's workspace box" --config "$root/hal/arm/config/franka_can0.yaml" --enable --move 0.1
+check "a path over the velocity limit is refused before enabling" \
+    expect 1 "move refused before enabling" --sim --enable --move 1.5 --seconds 1
+check "a path that leaves the workspace box is refused before enabling" \
+    expect 1 "leaves the workspace box" --sim --enable --move 0.1 --seconds 1 --workspace 0.25,-0.35,0.05,0.32,0.35,0.70
+check "a path inside the limits and box runs through the safety filter" \
+    expect 0 "safety filter: " --sim --config "$root/hal/arm/config/franka_sim.yaml" --enable --move 0.1 --seconds 0.5 \
+    --exec-config "$root/firmware/config/demo.yaml"
+echo "$passed passed, $failed failed"
+[[ $failed -eq 0 ]]
