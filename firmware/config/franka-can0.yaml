@@ -5,7 +5,7 @@
 role: robot
 robot: fr3
 control:
-  rate_hz: 250                # 4 ms: what one 1 Mbit/s bus carries (docs/hal.md, "Bus load"); 1 kHz is ~270 %
+  rate_hz: 250                # 4 ms: what one 1 Mbit/s bus carries (docs/hal.md §5a, bus load); 1 kHz is ~270 %
   chunk_execute: 2
   action_period_ms: 200
   realtime: true

@@ -219,6 +219,13 @@ arm::CanArmConfig vm_config() {
     c.enable_timeout_ns = 3'000'000'000;
     c.heartbeat_producer_ms = 20;
     c.heartbeat_consumer_ms = 250;
+    // The emulated VM is not real time (SYNC jitter up to tens of ms): the drives watch the master's
+    // heartbeat as leniently as the master watches theirs, and the deadline and success-rate guards
+    // (which judge the host here, not the arm) are off, as in svla-run's real-time simulation.
+    c.master_heartbeat_ms = 20;
+    c.drive_heartbeat_consumer_ms = 250;
+    c.max_missed_deadlines = 0;
+    c.min_command_success_rate = 0;
     return c;
 }
 

@@ -164,6 +164,33 @@ TEST(SafetyGuards, LosingTheMastersHeartbeatQuickStopsTheDrives) {
                 k, w.config.drive_heartbeat_consumer_ms, w.config.master_heartbeat_ms, err.message());
 }
 
+TEST(SafetyGuards, MalformedMasterHeartbeatsDoNotFeedTheDrivesWatchdog) {
+    SimWorld w;
+    bring_up_and_enable(w);
+    ASSERT_TRUE(w.faults.drop_frames(w.master_ep.index(), 1'000'000, arm::kDefaultMasterNodeId).ok());
+    uint32_t malformed_before = 0;
+    for (int i = 0; i < w.robot.drive_count(); i++) malformed_before += w.robot.drive(i).malformed_frames();
+    // Every cycle a frame on the master's heartbeat COB-ID that is no heartbeat: 0, 2 or 8 bytes.
+    const uint8_t junk[8] = {0x05, 0x05, 0x05, 0x05, 0x05, 0x05, 0x05, 0x05};
+    const uint8_t lengths[3] = {0, 2, 8};
+    Status err;
+    int k = 0;
+    for (; k < 200; k++) {
+        ASSERT_TRUE(w.faults.inject(can::CanFrame::make(canopen::cob::kHeartbeat + arm::kDefaultMasterNodeId, junk, lengths[k % 3])).ok());
+        Status s = w.arm.cycle();
+        if (!s.ok()) {
+            err = s;
+            break;
+        }
+    }
+    ASSERT_LT(k, 200) << "malformed heartbeats kept the drives' consumer alive";
+    w.cycles(5);
+    EXPECT_EQ(drives_in(w, arm::DriveState::kQuickStopActive), w.robot.drive_count());
+    uint32_t malformed_after = 0;
+    for (int i = 0; i < w.robot.drive_count(); i++) malformed_after += w.robot.drive(i).malformed_frames();
+    EXPECT_GT(malformed_after, malformed_before) << "the malformed heartbeats were not counted";
+}
+
 TEST(SafetyGuards, ConsecutiveMissedDeadlinesFault) {
     SimWorld w;
     bring_up_and_enable(w);
