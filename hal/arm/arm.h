@@ -124,7 +124,8 @@ struct ArmState {
     uint64_t sync_count = 0;          // SYNCs sent since bring_up()
     RobotMode robot_mode = RobotMode::kOff;
     ArmErrors current_errors;
-    // Share of the last 100 cycles in which every drive's feedback arrived in time (cf. libfranka).
+    // Share of the last 100 cycles (since bring_up() or recover()) in which every drive's feedback
+    // arrived in time (cf. libfranka); under CanArmConfig::min_command_success_rate the arm stops.
     double control_command_success_rate = 0.0;
     uint32_t refused_commands = 0;    // commands refused since bring_up() (limits, wrong mode)
 };

@@ -6,8 +6,11 @@
 // CiA 402 step toward its goal: enabled, disabled, quick stop, fault reset) and the targets
 // (encoder counts = rad × counts_per_rad) → RPDOs + SYNC → collect the TPDOs → RobotState.
 // A stop error on any node (heartbeat lost, EMCY, drive fault, following error, missing
-// feedback, bus-off, TX queue full) quick-stops every drive in the same cycle and puts the arm in
-// kFault until recover().
+// feedback, bus-off, TX queue full, a drive leaving Operation Enabled unasked, statusword bit 4
+// lost or bit 11 set in move mode, N late cycles in a row, a low command success rate)
+// quick-stops every drive in the same cycle and puts the arm in kFault until recover(). The
+// master produces its own heartbeat from the cycle; each drive's 0x1016 watches it and quick-stops
+// on its own (0x6007) when the cycle stops. docs/hal.md §5a lists every guard.
 #pragma once
 
 #include <cstdint>

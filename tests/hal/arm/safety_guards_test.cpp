@@ -160,6 +160,15 @@ TEST(SafetyGuards, LosingTheMastersHeartbeatQuickStopsTheDrives) {
         EXPECT_EQ(w.robot.drive(i).consumer_timeouts(), 1u);
     }
     EXPECT_EQ(w.state().robot_mode, arm::RobotMode::kFault);
+    // The heartbeat comes back: recover() and enable() bring the arm back; the consumers re-arm.
+    ASSERT_TRUE(w.faults.clear_link_faults(w.master_ep.index()).ok());
+    Status rec = w.arm.recover();
+    ASSERT_TRUE(rec.ok()) << rec.message();
+    Status en = w.arm.enable();
+    ASSERT_TRUE(en.ok()) << en.message();
+    w.cycles(100);
+    EXPECT_EQ(drives_in(w, arm::DriveState::kOperationEnabled), w.robot.drive_count());
+    for (int i = 0; i < w.robot.drive_count(); i++) EXPECT_FALSE(w.robot.drive(i).consumer_timed_out()) << i;
     std::printf("[ figures  ] master heartbeat lost: drives quick-stopped after %d cycles (consumer %u ms, producer %u ms): %s\n",
                 k, w.config.drive_heartbeat_consumer_ms, w.config.master_heartbeat_ms, err.message());
 }
