@@ -156,8 +156,9 @@ void FrankaCanArm::check_statusword(int i, canopen::DriveState ds, bool in_move,
     if ((sw & canopen::sw::kWarning) && !(e.warning_nodes & bit)) {
         e.warning_nodes |= bit;
         e.drive_warning = true;
-        last_error_ = Error::make(ErrorCode::kDevice, "%s (node %u) sets the warning bit 7 (statusword 0x%04X, last EMCY 0x%04X)",
-                                  s.name, s.id, sw, n.last_emcy.code);
+        if (!e.any_stop())  // a warning never hides the error that stopped the arm
+            last_error_ = Error::make(ErrorCode::kDevice, "%s (node %u) sets the warning bit 7 (statusword 0x%04X, last "
+                                      "EMCY 0x%04X)", s.name, s.id, sw, n.last_emcy.code);
     }
     if (!in_move || goal_[i] != Goal::kEnabled || faulted) return;
     // In move mode every drive was asked to be, and was, Operation Enabled. Anything else came from
@@ -349,7 +350,10 @@ Status FrankaCanArm::cycle() {
 
 Status FrankaCanArm::check_deadlines() {
     ArmErrors& e = state_.current_errors;
-    if (config_.max_missed_deadlines <= 0 || late_in_a_row_ < config_.max_missed_deadlines || e.missed_deadlines) return {};
+    // Already stopping for another reason: that reason stays the one last_error() names.
+    if (config_.max_missed_deadlines <= 0 || late_in_a_row_ < config_.max_missed_deadlines || e.missed_deadlines ||
+        state_.robot_mode == RobotMode::kFault)
+        return {};
     e.missed_deadlines = true;
     Error err = Error::make(ErrorCode::kTimeout, "%d control cycles in a row started more than one SYNC period (%lld us) late "
                             "(limit sync.max_missed_deadlines = %d): the control thread does not keep up; all drives "
@@ -362,8 +366,9 @@ Status FrankaCanArm::check_deadlines() {
 Status FrankaCanArm::check_success_rate() {
     ArmErrors& e = state_.current_errors;
     // Judged over a full window only: a rate over a handful of cycles says nothing.
+    // (A fault already latched stops the arm; its lost node's missing feedback says nothing new.)
     if (config_.min_command_success_rate <= 0 || window_cycles_ < kSuccessWindow || e.low_command_success_rate ||
-        !master_.monitoring())
+        !master_.monitoring() || state_.robot_mode == RobotMode::kFault)
         return {};
     if (state_.control_command_success_rate >= config_.min_command_success_rate) return {};
     e.low_command_success_rate = true;

@@ -90,7 +90,10 @@ DriveState decode_statusword(uint16_t statusword);
 // The state bits (0,1,2,3,5,6) a drive in `state` reports.
 uint16_t statusword_bits(DriveState state);
 
-// Master side: the controlword that moves a drive from `state` one step toward `goal`.
+// Master side: the controlword that moves a drive from `state` one step toward `goal`. Toward
+// kEnabled this is the enable sequence (from Quick stop active it goes back through Switch on
+// disabled); FrankaCanArm runs it only inside enable(), never for a drive that left Operation
+// Enabled on its own in move mode (that one is quick-stopped and latched until recover()).
 enum class DriveGoal : uint8_t {
     kDisabled,         // Switch on disabled
     kEnabled,          // Operation enabled
