@@ -200,6 +200,45 @@ TEST(SafetyGuards, MalformedMasterHeartbeatsDoNotFeedTheDrivesWatchdog) {
     EXPECT_GT(malformed_after, malformed_before) << "the malformed heartbeats were not counted";
 }
 
+TEST(SafetyGuards, OnlyTheConfiguredNodesHeartbeatFeedsTheConsumer) {
+    SimWorld w;
+    bring_up_and_enable(w);
+    ASSERT_TRUE(w.faults.drop_frames(w.master_ep.index(), 1'000'000, arm::kDefaultMasterNodeId).ok());
+    // Random frames from nodes nobody configured (9..127): well-formed heartbeats of other nodes,
+    // and frames of any length on node 127's heartbeat COB-ID except the one real heartbeat form.
+    uint64_t rng = 0x9E3779B97F4A7C15ull;
+    auto next = [&rng] {
+        rng ^= rng << 13, rng ^= rng >> 7, rng ^= rng << 17;
+        return rng;
+    };
+    Status err;
+    int k = 0, injected = 0;
+    for (; k < 200; k++) {
+        for (int n = 0; n < 20; n++) {
+            uint8_t data[8];
+            for (uint8_t& b : data) b = static_cast<uint8_t>(next());
+            const uint32_t node = 9 + next() % 119;  // 9..127
+            uint8_t len = static_cast<uint8_t>(next() % 9);
+            if (node == arm::kDefaultMasterNodeId && len == 1) len = 2;
+            const uint32_t function = next() % 4 == 0 ? static_cast<uint32_t>(next() % 16) << 7 : canopen::cob::kHeartbeat;
+            if (node != arm::kDefaultMasterNodeId && function == canopen::cob::kHeartbeat && next() % 2) {
+                len = 1;
+                data[0] = static_cast<uint8_t>(canopen::NmtState::kOperational);
+            }
+            ASSERT_TRUE(w.faults.inject(can::CanFrame::make(function | node, data, len)).ok());
+            injected++;
+        }
+        Status s = w.arm.cycle();
+        if (!s.ok()) {
+            err = s;
+            break;
+        }
+    }
+    ASSERT_LT(k, 200) << "other nodes' frames kept the drives' consumer alive";
+    w.cycles(5);
+    EXPECT_EQ(drives_in(w, arm::DriveState::kQuickStopActive), w.robot.drive_count()) << injected << " frames injected";
+}
+
 TEST(SafetyGuards, ConsecutiveMissedDeadlinesFault) {
     SimWorld w;
     bring_up_and_enable(w);
