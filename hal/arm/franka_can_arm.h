@@ -6,8 +6,11 @@
 // CiA 402 step toward its goal: enabled, disabled, quick stop, fault reset) and the targets
 // (encoder counts = rad × counts_per_rad) → RPDOs + SYNC → collect the TPDOs → RobotState.
 // A stop error on any node (heartbeat lost, EMCY, drive fault, following error, missing
-// feedback, bus-off, TX queue full) quick-stops every drive in the same cycle and puts the arm in
-// kFault until recover().
+// feedback, bus-off, TX queue full, a drive leaving Operation Enabled unasked, statusword bit 4
+// lost or bit 11 set in move mode, N late cycles in a row, a low command success rate)
+// quick-stops every drive in the same cycle and puts the arm in kFault until recover(). The
+// master produces its own heartbeat from the cycle; each drive's 0x1016 watches it and quick-stops
+// on its own (0x6007) when the cycle stops. docs/hal.md §5a lists every guard.
 #pragma once
 
 #include <cstdint>
@@ -64,6 +67,14 @@ private:
     bool gripper_index(int i) const { return config_.gripper.present && i == kJoints; }
     // Events since the last look: latches errors, reacts; returns the first new one.
     Status check_events();
+    // Statusword bits beyond the state: 7 (warning, reported), and in move mode the state itself
+    // (left Operation Enabled unasked), 4 (voltage enabled) and 11 (internal limit active).
+    template <typename Raise>
+    void check_statusword(int i, canopen::DriveState ds, bool in_move, Raise& raise);
+    // sync.max_missed_deadlines cycles in a row that started a period late → stop and latch.
+    Status check_deadlines();
+    // control_command_success_rate under sync.min_command_success_rate → stop and latch.
+    Status check_success_rate();
     void stop_all(const Error& why);
     void stage_outputs();
     void update_state();
@@ -98,6 +109,9 @@ private:
     bool started_ = false;
     uint64_t feedback_history_[2] = {};  // last 100 cycles (bit set: all feedback in)
     int feedback_pos_ = 0;
+    static constexpr int kSuccessWindow = 100;  // cycles, as libfranka's control_command_success_rate
+    int window_cycles_ = 0;                      // cycles in the window so far (reset by recover())
+    int late_in_a_row_ = 0;                      // cycles in a row that started a period late
     Error last_error_;
     CycleStats stats_;
 };

@@ -5,17 +5,20 @@
 
 #include <cstdint>
 
-#include "hal/arm/arm.h"
+#include "hal/canopen/drive_state.h"
 
 namespace svla::hal::canopen {
-
-using arm::DriveState;
 
 namespace od402 {
 constexpr uint16_t kErrorCode = 0x603F;
 constexpr uint16_t kControlword = 0x6040;
 constexpr uint16_t kStatusword = 0x6041;
+constexpr uint16_t kAbortConnectionOptionCode = 0x6007;  // 0 none, 1 fault, 2 disable voltage, 3 quick stop
 constexpr uint16_t kQuickStopOptionCode = 0x605A;
+constexpr uint16_t kShutdownOptionCode = 0x605B;          // 0 disable drive function, 1 slow down, then disable
+constexpr uint16_t kDisableOperationOptionCode = 0x605C;  // 0 disable drive function, 1 slow down, then disable
+constexpr uint16_t kFaultReactionOptionCode = 0x605E;     // 0 free, 1 slow-down ramp, 2 quick stop ramp, 3/4 limits
+constexpr uint16_t kMaxTorque = 0x6072;                   // per mille of the rated torque 0x6076
 constexpr uint16_t kModesOfOperation = 0x6060;
 constexpr uint16_t kModesOfOperationDisplay = 0x6061;
 constexpr uint16_t kPositionActualValue = 0x6064;
@@ -87,7 +90,10 @@ DriveState decode_statusword(uint16_t statusword);
 // The state bits (0,1,2,3,5,6) a drive in `state` reports.
 uint16_t statusword_bits(DriveState state);
 
-// Master side: the controlword that moves a drive from `state` one step toward `goal`.
+// Master side: the controlword that moves a drive from `state` one step toward `goal`. Toward
+// kEnabled this is the enable sequence (from Quick stop active it goes back through Switch on
+// disabled); FrankaCanArm runs it only inside enable(), never for a drive that left Operation
+// Enabled on its own in move mode (that one is quick-stopped and latched until recover()).
 enum class DriveGoal : uint8_t {
     kDisabled,         // Switch on disabled
     kEnabled,          // Operation enabled
