@@ -226,8 +226,22 @@ bool read_safety(Reader& r, const YAML::Node& v, ExecutiveConfig& c) {
     });
 }
 
+bool read_dds_security(Reader& r, const YAML::Node& v, DdsSecurityFiles& s) {
+    return r.each(v, "dds.security", [&](const std::string& k, const YAML::Node& x) -> bool {
+        if (k == "identity_ca") return r.path(x, "dds.security.identity_ca", s.identity_ca);
+        if (k == "certificate") return r.path(x, "dds.security.certificate", s.certificate);
+        if (k == "private_key") return r.path(x, "dds.security.private_key", s.private_key);
+        if (k == "permissions_ca") return r.path(x, "dds.security.permissions_ca", s.permissions_ca);
+        if (k == "governance") return r.path(x, "dds.security.governance", s.governance);
+        if (k == "permissions") return r.path(x, "dds.security.permissions", s.permissions);
+        return false;
+    });
+}
+
 bool read_dds(Reader& r, const YAML::Node& v, ExecutiveConfig& c) {
     return r.each(v, "dds", [&](const std::string& k, const YAML::Node& x) -> bool {
+        if (k == "security") return read_dds_security(r, x, c.dds_security);
+        if (k == "insecure") return r.boolean(x, "dds.insecure", c.dds_insecure);
         if (k == "enabled") return r.boolean(x, "dds.enabled", c.dds);
         if (k == "domain") return r.integer(x, "dds.domain", 0, 232, c.dds_domain);
         if (k == "loopback_only") return r.boolean(x, "dds.loopback_only", c.dds_loopback_only);
@@ -307,6 +321,34 @@ Result<ExecutiveConfig> load_executive_config(const char* path) {
     return parse_executive_config(ss.str().c_str(), path, directory_of(path).c_str());
 }
 
+namespace {
+
+// Who may speak to the robot: with a real arm (CAN HAL) and DDS on, anyone on the domain could send
+// frames, e-stops or policy replies unless DDS-Security authenticates them. That needs a security
+// block, or an explicit, written-out dds.insecure: true (a bench without a network, say).
+Status validate_dds_security(const ExecutiveConfig& c) {
+    const char* f = c.source.c_str();
+    const DdsSecurityFiles& s = c.dds_security;
+    if (s.given()) {
+        const std::pair<const char*, const std::string*> files[] = {
+            {"identity_ca", &s.identity_ca},       {"certificate", &s.certificate}, {"private_key", &s.private_key},
+            {"permissions_ca", &s.permissions_ca}, {"governance", &s.governance},   {"permissions", &s.permissions}};
+        for (const auto& [key, path] : files)
+            if (path->empty())
+                return Error::make(ErrorCode::kInvalidArgument, "%s: dds.security.%s is missing (all six files are needed)", f, key);
+        if (c.dds_insecure)
+            return Error::make(ErrorCode::kInvalidArgument, "%s: dds.insecure: true and a dds.security block: choose one", f);
+    }
+    if (c.dds && c.hal == HalKind::kCan && c.role == Role::kRobot && !s.given() && !c.dds_insecure)
+        return Error::make(ErrorCode::kInvalidArgument,
+                           "%s: hal.kind can with DDS on needs dds.security (tools/dds-pki/make-pki.sh) or a written-out "
+                           "dds.insecure: true; without, anyone on domain %d can send frames, e-stops and policy replies",
+                           f, c.dds_domain);
+    return Status();
+}
+
+}  // namespace
+
 Status validate_executive_config(const ExecutiveConfig& c) {
     const char* f = c.source.c_str();
     for (int i = 0; i < 3; ++i) {
@@ -354,6 +396,7 @@ Status validate_executive_config(const ExecutiveConfig& c) {
     if (c.action_period_ms < period_ms)
         return Error::make(ErrorCode::kInvalidArgument, "%s: control.action_period_ms %g is shorter than one control period", f,
                            c.action_period_ms);
+    SVLA_TRY(validate_dds_security(c));
     for (const CameraConfig& cam : c.cameras) {
         for (const CameraConfig& other : c.cameras)
             if (&other != &cam && std::strcmp(other.name, cam.name) == 0)

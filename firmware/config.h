@@ -67,6 +67,14 @@ struct CameraConfig {
     std::string topic;               // kDds: a sensor_msgs/CompressedImage topic (rt/...)
 };
 
+// dds.security: the six DDS-Security files of this node (tools/dds-pki/make-pki.sh makes them;
+// docs/dds.md §6). Empty: no security.
+struct DdsSecurityFiles {
+    std::string identity_ca, certificate, private_key, permissions_ca, governance, permissions;
+    bool given() const { return !identity_ca.empty() || !certificate.empty() || !private_key.empty() || !permissions_ca.empty() ||
+                                !governance.empty() || !permissions.empty(); }
+};
+
 struct ExecutiveConfig {
     std::string source = "(built-in)";  // the file it came from
 
@@ -136,6 +144,8 @@ struct ExecutiveConfig {
     bool dds_loopback_only = false;
     bool dds_udp_only = false;
     double joint_state_rate_hz = 100;
+    DdsSecurityFiles dds_security;     // dds.security
+    bool dds_insecure = false;         // dds.insecure: true — the only way to run a real (CAN) arm on open DDS
 
     // observability:
     std::string trace_path;            // CSV; empty: no trace

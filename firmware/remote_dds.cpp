@@ -14,6 +14,7 @@
 // The request carries no history: the server's policy keeps its own (one robot per server).
 #include <chrono>
 #include <cstring>
+#include <random>
 #include <thread>
 
 #include "firmware/telemetry.h"
@@ -46,10 +47,16 @@ public:
         for (std::size_t i = 0; i < c.cameras.size(); ++i) {
             Reserve<CompressedImageMsg>::reserve(request_.frames_()[i]);
             request_.frames_()[i].data_().reserve(c.frame_bytes);
-            request_.frames_()[i].header_().frame_id_().assign(c.cameras[i].name);
-            request_.frames_()[i].format_().assign("jpeg");
+            request_.frames_()[i].header_().frame_id_() = c.cameras[i].name;
+            request_.frames_()[i].format_() = "jpeg";
         }
         request_.instruction_() = instruction_;
+        // A fresh random session per robot start: a reply must carry it, so no reply of an earlier run,
+        // another robot or a replay of recorded traffic is ever executed.
+        std::random_device entropy;
+        session_id_ = (std::uint64_t(entropy()) << 32 | entropy()) | 1;
+        request_.session_id_(session_id_);
+        requester_->set_reply_filter([session = session_id_](const InferPolicyResponseMsg& r) { return r.session_id_() == session; });
         Reserve<InferPolicyResponseMsg>::reserve(reply_);
         return Status();
     }
@@ -75,6 +82,9 @@ public:
         }
         Status s = requester_->call(request_, &reply_, std::chrono::nanoseconds(deadline_ns_));
         if (!s.ok()) return s.error().with_context("remote policy");
+        if (reply_.session_id_() != session_id_)
+            return Error::make(ErrorCode::kCorrupt, "remote policy: reply of session %016llx, this robot's is %016llx (dropped)",
+                               (unsigned long long)reply_.session_id_(), (unsigned long long)session_id_);
         if (reply_.request_id_() != request_id_)
             return Error::make(ErrorCode::kCorrupt, "remote policy: reply for request %llu, expected %llu",
                                (unsigned long long)reply_.request_id_(), (unsigned long long)request_id_);
@@ -105,7 +115,7 @@ private:
     InferPolicyResponseMsg reply_;
     std::string instruction_;
     std::int64_t deadline_ns_ = 0;
-    std::uint64_t request_id_ = 0, chunk_id_ = 0;
+    std::uint64_t session_id_ = 0, request_id_ = 0, chunk_id_ = 0;
     int steps_ = 0;
 };
 
@@ -148,6 +158,7 @@ Status serve_policy(const ExecutiveConfig& c, Participant& participant, PolicyBa
             continue;
         }
         const std::int64_t t0 = steady_ns();
+        reply.session_id_(request.session_id_());  // the robot drops replies of any other session
         reply.request_id_(request.request_id_());
         reply.status_(0);
         reply.error_() = "";
@@ -189,7 +200,7 @@ Status serve_policy(const ExecutiveConfig& c, Participant& participant, PolicyBa
         } else {
             ++failed;
             reply.status_(static_cast<std::int32_t>(s.code()));
-            reply.error_() = s.message();
+            reply.error_() = s.message();  // fixed_string<256> keeps the first 256 characters
             m.steps_(0);
             m.actions_().clear();
         }

@@ -29,7 +29,8 @@ public:
             SVLA_ASSIGN_OR_RETURN(estop_, Subscriber<BoolType>::create(p, kEstopTopic, QosProfile::kDefault,
                                                                        [estop](const BoolMsg& m, const fdds::SampleInfo&) {
                                                                            if (m.data_()) estop->store(true, std::memory_order_release);
-                                                                       }));
+                                                                       },
+                                                                       WriterPin::kAny));  // any authorised writer may stop it
         }
         Reserve<JointStateMsg>::reserve(joint_msg_);
         Reserve<ActionChunkMsg>::reserve(chunk_msg_);
@@ -105,6 +106,8 @@ Result<std::unique_ptr<Participant>> create_participant(const ExecutiveConfig& c
     o.name = name;
     o.loopback_only = c.dds_loopback_only;
     o.udp_only = c.dds_udp_only;
+    const DdsSecurityFiles& f = c.dds_security;
+    o.security = {f.identity_ca, f.certificate, f.private_key, f.permissions_ca, f.governance, f.permissions};
     return Participant::create(o);
 }
 

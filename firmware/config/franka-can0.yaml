@@ -34,3 +34,14 @@ safety:
   estop_file: /run/svla/estop
 dds:
   enabled: true
+  # A real arm on DDS needs DDS-Security (docs/dds.md §6): make the deployment's PKI once with
+  #   tools/dds-pki/make-pki.sh --out /etc/svla/pki --deployment lab1 --domain 0 --cameras front
+  # and copy robot/ (with its key) to this computer only. Without this block svla-run refuses to
+  # start, unless `insecure: true` is written here instead.
+  security:
+    identity_ca: /etc/svla/pki/ca/identity_ca.pem
+    certificate: /etc/svla/pki/robot/cert.pem
+    private_key: /etc/svla/pki/robot/key.pem
+    permissions_ca: /etc/svla/pki/ca/permissions_ca.pem
+    governance: /etc/svla/pki/governance.p7s
+    permissions: /etc/svla/pki/robot/permissions.p7s

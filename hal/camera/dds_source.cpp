@@ -26,11 +26,11 @@ void DdsImageSource::on_image(const dds::CompressedImageMsg& image) {
     Slot& slot = latest_.back();
     Frame& f = slot.frame;
     slot.status = Status();
-    const std::string& format = image.format_();
+    const char* format = image.format_().c_str();  // bounded (string<64>): a fixed_string
     // image_transport writes "jpeg" or "<encoding>; jpeg compressed <encoding>" (sensor_msgs/CompressedImage).
-    if (format.find("jpeg") == std::string::npos && format.find("jpg") == std::string::npos) {
+    if (!std::strstr(format, "jpeg") && !std::strstr(format, "jpg")) {
         slot.status = Error::make(ErrorCode::kUnsupported, "camera topic '%s': image format '%.40s' is not JPEG", topic_.c_str(),
-                                  format.c_str());
+                                  format);
     } else {
         slot.status = f.assign(image.data_().data(), image.data_().size(), topic_.c_str());
         if (slot.status.ok()) {

@@ -21,24 +21,18 @@ std::chrono::system_clock::time_point from_ros_time(const TimeMsg& t) {
         std::chrono::seconds(t.sec_()) + std::chrono::nanoseconds(t.nanosec_())));
 }
 
+// Bounded strings are fixed_string<N> (fixed capacity, never allocate); sequences are std::vector,
+// reserved here to their IDL bound.
 void Reserve<JointStateMsg>::reserve(JointStateMsg& m) {
-    m.header_().frame_id_().reserve(64);
-    m.name_().reserve(16);
-    m.name_().resize(arm::kNumJoints);  // kept: a 7-joint message reuses these strings
-    for (auto& n : m.name_()) n.reserve(32);
-    m.position_().reserve(16);
-    m.velocity_().reserve(16);
-    m.effort_().reserve(16);
+    m.name_().reserve(kMaxJoints);
+    m.position_().reserve(kMaxJoints);
+    m.velocity_().reserve(kMaxJoints);
+    m.effort_().reserve(kMaxJoints);
 }
 
-void Reserve<CompressedImageMsg>::reserve(CompressedImageMsg& m) {
-    m.header_().frame_id_().reserve(64);
-    m.format_().reserve(64);
-    m.data_().reserve(kDefaultMaxImageBytes);
-}
+void Reserve<CompressedImageMsg>::reserve(CompressedImageMsg& m) { m.data_().reserve(kDefaultMaxImageBytes); }
 
 void Reserve<ActionChunkMsg>::reserve(ActionChunkMsg& m) {
-    m.header_().frame_id_().reserve(64);
     m.actions_().reserve(kMaxChunkValues);
     m.action_token_ids_().reserve(kMaxChunkTokens);
 }
@@ -50,11 +44,11 @@ void Reserve<InferPolicyResponseMsg>::reserve(InferPolicyResponseMsg& m) {
 void fill_joint_state(arm::RobotModel model, const arm::RobotState& state, std::chrono::system_clock::time_point stamp,
                       JointStateMsg* msg) {
     msg->header_().stamp_(to_ros_time(stamp));
-    msg->header_().frame_id_().assign(model == arm::RobotModel::kFr3 ? "fr3_link0" : "panda_link0");
+    msg->header_().frame_id_() = model == arm::RobotModel::kFr3 ? "fr3_link0" : "panda_link0";
     const char* const* names = model == arm::RobotModel::kFr3 ? kFr3JointNames : kPandaJointNames;
     auto& n = msg->name_();
     n.resize(arm::kNumJoints);
-    for (std::size_t i = 0; i < arm::kNumJoints; ++i) n[i].assign(names[i]);
+    for (std::size_t i = 0; i < arm::kNumJoints; ++i) n[i] = names[i];
     msg->position_().assign(state.q.begin(), state.q.end());
     msg->velocity_().assign(state.dq.begin(), state.dq.end());
     msg->effort_().assign(state.tau_J.begin(), state.tau_J.end());

@@ -35,9 +35,15 @@ using InferPolicyResponseType = svla_msgs::srv::dds_::InferPolicy_Response_PubSu
 // The IDL's bounds, and svla's capacity for a compressed camera frame.
 inline constexpr std::size_t kMaxChunkValues = 512;       // ActionChunk_.actions_
 inline constexpr std::size_t kMaxChunkTokens = 1024;      // ActionChunk_.action_token_ids_
-inline constexpr std::size_t kMaxRequestFrames = 8;       // InferPolicy_Request_.frames_
+inline constexpr std::size_t kMaxRequestFrames = 4;       // InferPolicy_Request_.frames_
 inline constexpr std::size_t kMaxRequestHistory = 8;      // InferPolicy_Request_.history_
-inline constexpr std::size_t kDefaultMaxImageBytes = 1 << 20;
+inline constexpr std::size_t kDefaultMaxImageBytes = 1 << 20;   // CompressedImage_.data_
+inline constexpr std::size_t kMaxJoints = 16;             // JointState_ sequences
+inline constexpr std::size_t kMaxJointName = 64;          // JointState_.name_ elements
+inline constexpr std::size_t kMaxFrameId = 128;           // Header_.frame_id_
+inline constexpr std::size_t kMaxImageFormat = 64;        // CompressedImage_.format_
+inline constexpr std::size_t kMaxInstruction = 1024;      // InferPolicy_Request_.instruction_
+inline constexpr std::size_t kMaxErrorText = 256;         // InferPolicy_Response_.error_, ExecutiveStatus_.last_error_
 
 // ROS time (builtin_interfaces/Time: sec, nanosec ∈ [0, 1e9)) from and to the system clock.
 TimeMsg to_ros_time(std::chrono::system_clock::time_point t);

@@ -8,7 +8,7 @@
 SVLA_DDS ?= 1
 
 DDS_SRCS       := $(wildcard hal/dds/*.cpp) hal/camera/dds_source.cpp
-DDS_TESTS      := $(wildcard tests/hal/dds/*_test.cpp tests/hal/camera/dds_*_test.cpp tests/peers/dds_*_test.cpp)
+DDS_TESTS      := $(wildcard tests/hal/dds/*_test.cpp tests/hal/camera/dds_*_test.cpp tests/peers/dds_*_test.cpp tests/fuzz/dds_*_fuzz.cpp)
 
 ifeq ($(SVLA_DDS),1)
 DDS_IDL        := hal/dds/svla_msgs.idl
@@ -43,8 +43,8 @@ $(OBJ)/gen/tests/peers/cyclone/svla_msgs.o: $(CYCLONE_GEN_DIR)/svla_msgs.c
 	@mkdir -p $(@D)
 	@echo "  CC      $<"
 	$(Q)$(CC) -O2 -Wall -Wextra -Wno-unused-parameter -DDDS_NDEBUG -c $< -o $@
-$(OBJ)/tests/peers/dds_cyclone_test.o: | $(CYCLONE_GEN_DIR)/svla_msgs.h
-$(TST)/peers/dds_cyclone_test: $(OBJ)/gen/tests/peers/cyclone/svla_msgs.o
+$(OBJ)/tests/peers/dds_cyclone_test.o $(OBJ)/tests/peers/dds_security_test.o: | $(CYCLONE_GEN_DIR)/svla_msgs.h
+$(TST)/peers/dds_cyclone_test $(TST)/peers/dds_security_test: $(OBJ)/gen/tests/peers/cyclone/svla_msgs.o
 EXT_LIBS_TEST  += -lddsc
 endif
 else

@@ -6,6 +6,7 @@
 #include <fastdds/dds/topic/TopicDescription.hpp>
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
+#include <unistd.h>
 
 namespace svla::hal::dds {
 namespace {
@@ -44,7 +45,42 @@ QosParts qos_parts(QosProfile profile) {
     return {fdds::RELIABLE_RELIABILITY_QOS, fdds::VOLATILE_DURABILITY_QOS, 10};
 }
 
+struct SecurityFile {
+    const char* key;   // the config key, for messages
+    const std::string* path;
+};
+
+// The Fast DDS participant properties of the three built-in plugins (Fast DDS 2.9 docs, "Security";
+// property names as the library reads them: dds.sec.auth.builtin.PKI-DH.identity_ca etc.).
+void add_security_properties(const SecurityOptions& s, fdds::DomainParticipantQos& qos) {
+    auto& props = qos.properties().properties();
+    // Fast DDS takes "file://<path>" and opens <path>; config paths are absolute.
+    auto file = [](const std::string& path) { return "file://" + path; };
+    props.emplace_back("dds.sec.auth.plugin", "builtin.PKI-DH");
+    props.emplace_back("dds.sec.auth.builtin.PKI-DH.identity_ca", file(s.identity_ca));
+    props.emplace_back("dds.sec.auth.builtin.PKI-DH.identity_certificate", file(s.certificate));
+    props.emplace_back("dds.sec.auth.builtin.PKI-DH.private_key", file(s.private_key));
+    props.emplace_back("dds.sec.access.plugin", "builtin.Access-Permissions");
+    props.emplace_back("dds.sec.access.builtin.Access-Permissions.permissions_ca", file(s.permissions_ca));
+    props.emplace_back("dds.sec.access.builtin.Access-Permissions.governance", file(s.governance));
+    props.emplace_back("dds.sec.access.builtin.Access-Permissions.permissions", file(s.permissions));
+    props.emplace_back("dds.sec.crypto.plugin", "builtin.AES-GCM-GMAC");
+}
+
 }  // namespace
+
+Status check_security_files(const SecurityOptions& s) {
+    const SecurityFile files[] = {{"identity_ca", &s.identity_ca},       {"certificate", &s.certificate},
+                                  {"private_key", &s.private_key},       {"permissions_ca", &s.permissions_ca},
+                                  {"governance", &s.governance},         {"permissions", &s.permissions}};
+    for (const SecurityFile& f : files) {
+        if (f.path->empty())
+            return Error::make(ErrorCode::kInvalidArgument, "DDS security: %s is missing (all six are needed; tools/dds-pki/make-pki.sh makes them)", f.key);
+        if (::access(f.path->c_str(), R_OK) != 0)
+            return Error::make(ErrorCode::kNotFound, "DDS security: %s '%s' cannot be read", f.key, f.path->c_str());
+    }
+    return Status();
+}
 
 const char* qos_profile_name(QosProfile profile) {
     switch (profile) {
@@ -64,13 +100,27 @@ EndpointQos endpoint_qos(EndpointQos qos, QosProfile profile) {
     qos.durability().kind = p.durability;
     qos.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
     qos.history().depth = p.depth;
-    // Samples are reused in place; the endpoint's history keeps its payloads preallocated.
+    // The history holds at most `depth` samples (one instance: svla's types have no key); the pool
+    // starts with one payload and grows up to that, instead of Fast DDS's default 100 preallocated.
+    qos.resource_limits().max_instances = 1;
+    qos.resource_limits().max_samples_per_instance = p.depth;
+    qos.resource_limits().max_samples = p.depth;
+    qos.resource_limits().allocated_samples = 1;
+    qos.resource_limits().extra_samples = 1;
+    // Writers' samples are svla's own: payloads are preallocated and may grow.
     qos.endpoint().history_memory_policy = eprosima::fastrtps::rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
     return qos;
 }
 
 fdds::DataWriterQos writer_qos(QosProfile profile) { return endpoint_qos(fdds::DataWriterQos(fdds::DATAWRITER_QOS_DEFAULT), profile); }
-fdds::DataReaderQos reader_qos(QosProfile profile) { return endpoint_qos(fdds::DataReaderQos(fdds::DATAREADER_QOS_DEFAULT), profile); }
+fdds::DataReaderQos reader_qos(QosProfile profile) {
+    fdds::DataReaderQos qos = endpoint_qos(fdds::DataReaderQos(fdds::DATAREADER_QOS_DEFAULT), profile);
+    // Readers take what others send: every payload buffer is the type's maximum serialised size (known:
+    // every type is bounded) and never grows, so Fast DDS drops a larger sample on arrival, before any
+    // buffer is allocated for it; hal/dds/bounds.h then checks the lengths inside before deserialising.
+    qos.endpoint().history_memory_policy = eprosima::fastrtps::rtps::PREALLOCATED_MEMORY_MODE;
+    return qos;
+}
 
 Status dds_status(const ReturnCode_t& rc, const char* what, const std::string& topic) {
     if (rc == ReturnCode_t::RETCODE_OK) return Status();
@@ -96,9 +146,20 @@ Result<std::unique_ptr<Participant>> Participant::create(const ParticipantOption
             qos.transport().user_transports.push_back(std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>());
         }
     }
+    if (options.security.enabled()) {
+        SVLA_TRY(check_security_files(options.security));
+        add_security_properties(options.security, qos);
+    }
     std::unique_ptr<Participant> p(new Participant());
     p->options_ = options;
     p->participant_ = factory->create_participant(options.domain_id, qos);
+    if (!p->participant_ && options.security.enabled()) {
+        // Fast DDS validates the identity (certificate chain, key) and the signed documents here.
+        return Error::make(ErrorCode::kInvalidArgument,
+                           "DDS security: Fast DDS refused the participant on domain %d (certificate not from identity_ca, key "
+                           "mismatch, expired, or governance/permissions not signed by permissions_ca or not for this domain)",
+                           options.domain_id);
+    }
     if (!p->participant_) {
         return Error::make(ErrorCode::kIo, "DDS: Fast DDS could not create a participant on domain %d", options.domain_id);
     }

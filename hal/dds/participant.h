@@ -32,6 +32,20 @@ const char* qos_profile_name(QosProfile profile);
 fdds::DataWriterQos writer_qos(QosProfile profile);
 fdds::DataReaderQos reader_qos(QosProfile profile);
 
+// DDS-Security with Fast DDS's built-in plugins (OMG DDS-Security 1.1 §9): PKI-DH authentication,
+// Access-Permissions access control, AES-GCM-GMAC cryptography. Paths to PEM / S/MIME files (as made
+// by tools/dds-pki/make-pki.sh); all six are needed, none may be empty. docs/dds.md §6.
+struct SecurityOptions {
+    std::string identity_ca;      // PEM: the CA that signed every participant's identity certificate
+    std::string certificate;      // PEM: this participant's identity certificate
+    std::string private_key;      // PEM: its private key (keep it 0600)
+    std::string permissions_ca;   // PEM: the CA that signed the governance and permissions documents
+    std::string governance;       // S/MIME-signed governance XML (domain-wide protection rules)
+    std::string permissions;      // S/MIME-signed permissions XML (what this identity may publish/subscribe)
+    bool enabled() const { return !identity_ca.empty() || !certificate.empty() || !private_key.empty() ||
+                                  !permissions_ca.empty() || !governance.empty() || !permissions.empty(); }
+};
+
 struct ParticipantOptions {
     int domain_id = 0;            // = ROS_DOMAIN_ID
     std::string name = "svla";
@@ -40,7 +54,11 @@ struct ParticipantOptions {
     // where nothing may leave the machine.
     bool udp_only = false;
     bool loopback_only = false;
+    SecurityOptions security;     // empty: an unsecured participant (anyone on the domain may talk to it)
 };
+
+// Checks that every file of `security` is given and readable; the Fast DDS property list follows.
+Status check_security_files(const SecurityOptions& security);
 
 class Participant {
 public:
@@ -56,6 +74,7 @@ public:
     fdds::Publisher* publisher() { return publisher_; }
     fdds::Subscriber* subscriber() { return subscriber_; }
     const ParticipantOptions& options() const { return options_; }
+    bool secured() const { return options_.security.enabled(); }
 
 private:
     Participant() = default;

@@ -8,11 +8,15 @@
 //
 //   Requester: one call at a time, blocking with a timeout (the policy worker's thread, never the
 //              control loop). A reply that arrives after its call timed out is dropped and counted.
+//              Replies are pinned to one replier: the first whose reply is taken, until it
+//              unmatches; replies from any other writer are dropped (foreign_replies()). The caller
+//              adds a session id to its payload (InferPolicy: session_id_) and checks it.
 //   Replier:   take_request() with a timeout, then send_reply() for that request's id.
 #pragma once
 
 #include <chrono>
 #include <condition_variable>
+#include <functional>
 #include <mutex>
 #include <thread>
 #include <string>
@@ -36,7 +40,7 @@ public:
     static Result<std::unique_ptr<Requester>> create(Participant& participant, const std::string& service) {
         std::unique_ptr<Requester> r(new Requester(participant, service));
         SVLA_ASSIGN_OR_RETURN(r->writer_, Publisher<ReqPubSub>::create(participant, request_topic(service), QosProfile::kServices));
-        SVLA_ASSIGN_OR_RETURN(fdds::Topic * topic, participant.topic(reply_topic(service), fdds::TypeSupport(new RepPubSub())));
+        SVLA_ASSIGN_OR_RETURN(fdds::Topic * topic, participant.topic(reply_topic(service), fdds::TypeSupport(new Checked<RepPubSub>())));
         Reserve<Reply>::reserve(r->incoming_);
         r->reader_ = participant.subscriber()->create_datareader(topic, reader_qos(QosProfile::kServices), r.get());
         if (!r->reader_) return Error::make(ErrorCode::kIo, "DDS: could not create the reply reader of '%s'", service.c_str());
@@ -94,6 +98,10 @@ public:
 
     std::uint64_t timeouts() const { return timeouts_; }
     std::uint64_t stale_replies() const { return stale_; }
+    std::uint64_t foreign_replies() const { return foreign_; }
+    // A check every reply must pass before it can answer a call (e.g. its session id); one that fails
+    // is dropped like a foreign reply and the call keeps waiting. Set before the first call.
+    void set_reply_filter(std::function<bool(const Reply&)> accept) { accept_ = std::move(accept); }
 
 private:
     Requester(Participant& participant, std::string service) : participant_(participant), service_(std::move(service)) {}
@@ -107,11 +115,23 @@ private:
         early_ = false;
     }
 
+    void on_subscription_matched(fdds::DataReader*, const fdds::SubscriptionMatchedStatus& status) override {
+        if (status.current_count_change >= 0) return;
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (pinned_ && status.last_publication_handle == fdds::InstanceHandle_t(replier_)) pinned_ = false;
+    }
+
     void on_data_available(fdds::DataReader* reader) override {
         fdds::SampleInfo info;
         while (reader->take_next_sample(&incoming_, &info) == ReturnCode_t::RETCODE_OK) {
             if (!info.valid_data) continue;
             std::lock_guard<std::mutex> lock(mutex_);
+            const eprosima::fastrtps::rtps::GUID_t writer = info.sample_identity.writer_guid();
+            if (!pinned_) replier_ = writer, pinned_ = true;
+            if (writer != replier_ || (accept_ && !accept_(incoming_))) {
+                ++foreign_;
+                continue;
+            }
             if (pending_ && has_pending_id_ && info.related_sample_identity == pending_id_) {
                 std::swap(*pending_, incoming_);
                 answered_ = true;
@@ -136,7 +156,10 @@ private:
     Reply* pending_ = nullptr;
     RequestId pending_id_, early_id_;
     bool has_pending_id_ = false, answered_ = false, early_ = false;
-    std::uint64_t timeouts_ = 0, stale_ = 0;
+    std::function<bool(const Reply&)> accept_;
+    eprosima::fastrtps::rtps::GUID_t replier_;  // the pinned replier's reply writer
+    bool pinned_ = false;
+    std::uint64_t timeouts_ = 0, stale_ = 0, foreign_ = 0;
 };
 
 template <class ReqPubSub, class RepPubSub>
@@ -147,7 +170,7 @@ public:
 
     static Result<std::unique_ptr<Replier>> create(Participant& participant, const std::string& service) {
         std::unique_ptr<Replier> r(new Replier(participant, service));
-        SVLA_ASSIGN_OR_RETURN(fdds::Topic * topic, participant.topic(request_topic(service), fdds::TypeSupport(new ReqPubSub())));
+        SVLA_ASSIGN_OR_RETURN(fdds::Topic * topic, participant.topic(request_topic(service), fdds::TypeSupport(new Checked<ReqPubSub>())));
         r->reader_ = participant.subscriber()->create_datareader(topic, reader_qos(QosProfile::kServices));
         if (!r->reader_) return Error::make(ErrorCode::kIo, "DDS: could not create the request reader of '%s'", service.c_str());
         SVLA_ASSIGN_OR_RETURN(r->writer_, Publisher<RepPubSub>::create(participant, reply_topic(service), QosProfile::kServices));

@@ -22,12 +22,22 @@
 #include <atomic>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <string>
 
+#include "hal/dds/bounds.h"
 #include "hal/dds/latest.h"
 #include "hal/dds/participant.h"
 
 namespace svla::hal::dds {
+
+// Which writers a Subscriber hears. kFirst pins the topic to the first writer whose sample arrives:
+// samples of any other writer are dropped (counted in foreign_samples()) until the pinned writer
+// unmatches (gone, or its lease expired), after which the next writer to deliver is pinned. With
+// DDS-Security the permissions already restrict who may write; the pin also keeps two authorised
+// writers (two camera nodes started by mistake) from interleaving. kAny hears every writer — for the
+// e-stop, which only ever stops the robot.
+enum class WriterPin : std::uint8_t { kFirst, kAny };
 
 // Reserve<T>::reserve(sample) may preallocate a sample's sequences; the default does nothing.
 template <class T>
@@ -42,7 +52,7 @@ public:
 
     static Result<std::unique_ptr<Publisher>> create(Participant& participant, const std::string& topic_name,
                                                      QosProfile profile = QosProfile::kDefault) {
-        SVLA_ASSIGN_OR_RETURN(fdds::Topic * topic, participant.topic(topic_name, fdds::TypeSupport(new PubSubT())));
+        SVLA_ASSIGN_OR_RETURN(fdds::Topic * topic, participant.topic(topic_name, fdds::TypeSupport(new Checked<PubSubT>())));
         fdds::DataWriter* writer = participant.publisher()->create_datawriter(topic, writer_qos(profile));
         if (!writer) return Error::make(ErrorCode::kIo, "DDS: Fast DDS could not create a writer on '%s'", topic_name.c_str());
         return std::unique_ptr<Publisher>(new Publisher(participant, writer, topic_name));
@@ -93,9 +103,11 @@ public:
     using Callback = std::function<void(const Sample&, const fdds::SampleInfo&)>;
 
     static Result<std::unique_ptr<Subscriber>> create(Participant& participant, const std::string& topic_name,
-                                                      QosProfile profile = QosProfile::kDefault, Callback callback = {}) {
-        SVLA_ASSIGN_OR_RETURN(fdds::Topic * topic, participant.topic(topic_name, fdds::TypeSupport(new PubSubT())));
+                                                      QosProfile profile = QosProfile::kDefault, Callback callback = {},
+                                                      WriterPin pin = WriterPin::kFirst) {
+        SVLA_ASSIGN_OR_RETURN(fdds::Topic * topic, participant.topic(topic_name, fdds::TypeSupport(new Checked<PubSubT>())));
         std::unique_ptr<Subscriber> s(new Subscriber(participant, topic_name, std::move(callback)));
+        s->pin_ = pin;
         for (Sample& slot : s->latest_.slots()) Reserve<Sample>::reserve(slot);
         s->reader_ = participant.subscriber()->create_datareader(topic, reader_qos(profile), s.get());
         if (!s->reader_) return Error::make(ErrorCode::kIo, "DDS: Fast DDS could not create a reader on '%s'", topic_name.c_str());
@@ -113,6 +125,8 @@ public:
     // Newest sample handoff (consumer side: latest().take()).
     LatestValue<Sample>& latest() { return latest_; }
     std::uint64_t received() const { return received_.load(std::memory_order_relaxed); }
+    // Samples dropped because another writer holds the pin (WriterPin::kFirst).
+    std::uint64_t foreign_samples() const { return foreign_.load(std::memory_order_relaxed); }
     int matched_writers() const {
         fdds::SubscriptionMatchedStatus status;
         reader_->get_subscription_matched_status(status);
@@ -124,10 +138,27 @@ private:
     Subscriber(Participant& participant, std::string topic, Callback callback)
         : participant_(participant), topic_(std::move(topic)), callback_(std::move(callback)) {}
 
+    // Listener threads: true when `writer` holds (or now takes) the pin.
+    bool pinned_to(const eprosima::fastrtps::rtps::GUID_t& writer) {
+        if (pin_ == WriterPin::kAny) return true;
+        std::lock_guard<std::mutex> lock(pin_mutex_);
+        if (!pinned_) pinned_writer_ = writer, pinned_ = true;
+        return writer == pinned_writer_;
+    }
+    void on_subscription_matched(fdds::DataReader*, const fdds::SubscriptionMatchedStatus& status) override {
+        if (status.current_count_change >= 0) return;
+        std::lock_guard<std::mutex> lock(pin_mutex_);
+        if (pinned_ && status.last_publication_handle == fdds::InstanceHandle_t(pinned_writer_)) pinned_ = false;
+    }
+
     void on_data_available(fdds::DataReader* reader) override {
         fdds::SampleInfo info;
         while (reader->take_next_sample(&latest_.back(), &info) == ReturnCode_t::RETCODE_OK) {
             if (!info.valid_data) continue;
+            if (!pinned_to(info.sample_identity.writer_guid())) {
+                foreign_.fetch_add(1, std::memory_order_relaxed);
+                continue;
+            }
             received_.fetch_add(1, std::memory_order_relaxed);
             if (callback_) callback_(latest_.back(), info);
             latest_.publish();
@@ -139,7 +170,11 @@ private:
     Callback callback_;
     fdds::DataReader* reader_ = nullptr;
     LatestValue<Sample> latest_;
-    std::atomic<std::uint64_t> received_{0};
+    std::atomic<std::uint64_t> received_{0}, foreign_{0};
+    WriterPin pin_ = WriterPin::kFirst;
+    std::mutex pin_mutex_;
+    eprosima::fastrtps::rtps::GUID_t pinned_writer_;
+    bool pinned_ = false;
 };
 
 }  // namespace svla::hal::dds

@@ -137,8 +137,8 @@ TEST(DdsInterop, CycloneCompressedImagesReachFastDdsIntact) {
     auto sub = Subscriber<CompressedImageType>::create(
         **participant, kFrontCameraTopic, QosProfile::kDefault, [&](const CompressedImageMsg& m, const fdds::SampleInfo&) {
             std::lock_guard<std::mutex> lock(mutex);
-            if (m.format_() != "jpeg") return;
-            got.emplace_back(m.header_().frame_id_(), m.data_());
+            if (std::strcmp(m.format_().c_str(), "jpeg") != 0) return;
+            got.emplace_back(m.header_().frame_id_().c_str(), m.data_());
         });
     ASSERT_TRUE(sub.ok()) << sub.message();
 
@@ -163,8 +163,8 @@ TEST(DdsInterop, CycloneCompressedImagesReachFastDdsIntact) {
         std::snprintf(frame_id, sizeof frame_id, "front_%02d", k);
         sensor_msgs_msg_dds__CompressedImage_ m{};
         m.header_.stamp_.sec_ = k;
-        m.header_.frame_id_ = frame_id;
-        m.format_ = const_cast<char*>("jpeg");
+        std::snprintf(m.header_.frame_id_, sizeof m.header_.frame_id_, "%s", frame_id);  // bounded: char[129]
+        std::snprintf(m.format_, sizeof m.format_, "jpeg");
         m.data_._length = m.data_._maximum = static_cast<uint32_t>(bytes.size());
         m.data_._buffer = const_cast<uint8_t*>(bytes.data());
         m.data_._release = false;
@@ -186,7 +186,7 @@ TEST(DdsInterop, CycloneCompressedImagesReachFastDdsIntact) {
     // The newest-sample handoff saw the last one.
     const CompressedImageMsg* latest = (*sub)->latest().take();
     ASSERT_NE(latest, nullptr);
-    EXPECT_EQ(latest->header_().frame_id_(), "front_24");
+    EXPECT_STREQ(latest->header_().frame_id_().c_str(), "front_24");
 }
 
 // ---- request/reply across two processes -------------------------------------------------------------

@@ -139,8 +139,8 @@ TEST(ExecutiveDds, CycloneCamerasInExecutiveTopicsOutAndTheEstop) {
             const auto& bytes = frames[k % frames.size()];
             sensor_msgs_msg_dds__CompressedImage_ m{};
             m.header_.stamp_.sec_ = k;
-            m.header_.frame_id_ = const_cast<char*>("front");
-            m.format_ = const_cast<char*>("jpeg");
+            std::snprintf(m.header_.frame_id_, sizeof m.header_.frame_id_, "front");  // bounded: char arrays
+            std::snprintf(m.format_, sizeof m.format_, "jpeg");
             m.data_._length = m.data_._maximum = static_cast<uint32_t>(bytes.size());
             m.data_._buffer = const_cast<uint8_t*>(bytes.data());
             m.data_._release = false;

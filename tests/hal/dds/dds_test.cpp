@@ -65,7 +65,7 @@ TEST(Dds, JointStatesArriveIntactThroughFastDds) {
     ASSERT_TRUE(wait_until([&] { return (*sub)->received() >= 20; }, 5s)) << (*sub)->received() << " of 20";
     const JointStateMsg* got = (*sub)->latest().take();
     ASSERT_NE(got, nullptr);
-    EXPECT_EQ(got->header_().frame_id_(), "fr3_link0");
+    EXPECT_STREQ(got->header_().frame_id_().c_str(), "fr3_link0");
     ASSERT_EQ(got->name_().size(), 7u);
     EXPECT_EQ(got->name_()[6], "fr3_joint7");
     EXPECT_EQ(got->position_(), msg.position_());  // bit-exact doubles
