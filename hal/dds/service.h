@@ -59,7 +59,11 @@ public:
         reader_->get_subscription_matched_status(status);
         return writer_->matched_readers() > 0 && status.current_count > 0;
     }
-    // Waits up to `timeout` for service_available().
+    // Waits up to `timeout` for service_available(), then kDiscoverySettle more. Discovery is
+    // asymmetric: we can match the replier's request reader before it has matched our request writer,
+    // and a VOLATILE reader skips what a writer sent before it matched, so a request sent at once can
+    // be lost (seen over UDP: the first of 30 calls). The replier processes our endpoints' SEDP
+    // announcements within a few ms of us processing its own on loopback; the settle covers that.
     Status wait_for_service(std::chrono::milliseconds timeout) const {
         const auto until = std::chrono::steady_clock::now() + timeout;
         while (!service_available()) {
@@ -69,8 +73,10 @@ public:
             }
             std::this_thread::sleep_for(std::chrono::milliseconds(5));
         }
+        std::this_thread::sleep_for(kDiscoverySettle);
         return Status();
     }
+    static constexpr std::chrono::milliseconds kDiscoverySettle{200};
 
     // Sends `request` and waits for its reply until `timeout`; kTimeout when none came in time.
     Status call(const Request& request, Reply* reply, std::chrono::nanoseconds timeout) {

@@ -282,7 +282,12 @@ TEST_P(DdsRequestReply, AcrossProcessesWithDeadlines) {
         }
         request.deadline_(to_ros_time(std::chrono::system_clock::now() + 2s));
         const Status s = (*requester)->call(request, &reply, 2s);
-        if (!s.ok()) continue;
+        if (!s.ok()) {
+            std::printf("call %d: %s (stale %llu, foreign %llu, out of bounds %llu)\n", k, s.message(),
+                        (unsigned long long)(*requester)->stale_replies(), (unsigned long long)(*requester)->foreign_replies(),
+                        (unsigned long long)oversized_samples<InferPolicyResponseMsg>().load());
+            continue;
+        }
         ++answered;
         answer(request, &expected);
         correct += reply.request_id_() == request.request_id_() && reply.chunk_().actions_() == expected.chunk_().actions_() &&
