@@ -9,6 +9,9 @@
 //      executive's policy steps over rq/svla/infer_policyRequest / rr/svla/infer_policyReply; the
 //      pair runs a simulated episode; then the server is killed and the robot finishes its chunk and
 //      holds, reporting the missing server.
+//   3. The same pair secured (DDS-Security, the PKI tools/dds-pki/make-pki.sh makes at test time):
+//      an unsecured policy server is never matched by the secured robot; the secured one serves an
+//      episode.
 #include <gtest/gtest.h>
 #include <fcntl.h>
 #include <signal.h>
@@ -27,6 +30,7 @@
 #include "firmware/executive.h"
 #include "hal/dds/names.h"
 #include "tests/firmware/executive_world.h"
+#include "tests/peers/dds_pki.h"
 #include "tests/support/netns.h"
 
 extern "C" {
@@ -276,6 +280,105 @@ TEST(ExecutiveDds, RemoteInferencePairRunsAnEpisodeThenTheServerGoes) {
     EXPECT_TRUE(reported);
     EXPECT_NE(policy_errors.find("remote policy"), std::string::npos) << policy_errors;
     EXPECT_EQ((*ex)->controller().filter().stats().quick_stops, 0) << "a missing server is not a HAL fault";
+    EXPECT_EQ((*ex)->exit_code(), 0);
+}
+
+// svla-run --config <config> in another process (same network namespace), output to `log`.
+pid_t spawn_svla_run(const std::string& config, const std::string& log) {
+    const std::string run = bin_path("svla-run");
+    std::vector<std::string> args = {run, "--config", config};
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_adddup2(&fa, 1, 2);
+    pid_t pid = 0;
+    if (posix_spawn(&pid, run.c_str(), &fa, nullptr, argv.data(), environ) != 0) pid = 0;
+    posix_spawn_file_actions_destroy(&fa);
+    return pid;
+}
+
+void stop_process(pid_t pid) {
+    if (pid <= 0) return;
+    kill(pid, SIGKILL);
+    waitpid(pid, nullptr, 0);
+}
+
+// The shipped policy-server.yaml, with absolute paths, and optionally its node's dds.security block.
+std::string write_server_config(const std::string& name, const std::string& pki) {
+    const std::string path = ::testing::TempDir() + name;
+    std::ofstream f(path);
+    f << "role: policy-server\npolicy:\n  server_backend: replay\n  replay:\n    episodes: " << repo_root()
+      << "/tests/data/bridge_v1_octo_debug/episodes.json\n    chunk_steps: 5\nmemory:\n  frame_kb: 256\ndds:\n  enabled: true\n";
+    if (!pki.empty()) {
+        const hal::dds::SecurityOptions s = pki_security(pki, "policy-server");
+        f << "  security:\n    identity_ca: " << s.identity_ca << "\n    certificate: " << s.certificate << "\n    private_key: "
+          << s.private_key << "\n    permissions_ca: " << s.permissions_ca << "\n    governance: " << s.governance
+          << "\n    permissions: " << s.permissions << "\n";
+    }
+    return path;
+}
+
+TEST(ExecutiveDds, SecuredRemoteInferencePairRunsAnEpisodeAndIgnoresAnUnsecuredServer) {
+    SVLA_REQUIRE_PRIVATE_NETWORK();
+    SVLA_TEST_PKI(pki);
+    ExecutiveConfig c = sim_config();
+    c.dds = true;
+    c.backend = firmware::PolicyBackendKind::kRemote;
+    c.remote_deadline_ms = 1000;
+    const hal::dds::SecurityOptions robot = pki_security(pki, "robot");
+    c.dds_security = {robot.identity_ca, robot.certificate, robot.private_key, robot.permissions_ca, robot.governance, robot.permissions};
+    firmware::CameraConfig cam;
+    cam.kind = firmware::CameraKind::kDirectory;
+    cam.path = bridge_frames();
+    cam.fps = 5;
+    c.cameras.push_back(cam);
+
+    // An unsecured policy server on the same domain: the secured robot never matches it.
+    const std::string rogue_log = ::testing::TempDir() + "rogue-server.log";
+    const pid_t rogue = spawn_svla_run(write_server_config("rogue-server.yaml", ""), rogue_log);
+    ASSERT_GT(rogue, 0);
+    const bool rogue_serving = wait_until([&] {  // its replier exists before the robot starts looking
+        std::ifstream f(rogue_log);
+        return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()).find("policy server:") != std::string::npos;
+    }, 10s);
+    if (!rogue_serving) stop_process(rogue);
+    ASSERT_TRUE(rogue_serving) << "the unsecured server did not start; log: " << rogue_log;
+    c.remote_connect_ms = 2000;
+    {
+        ExecutiveOptions o;
+        o.quiet = true;
+        auto ex = Executive::create(c, std::move(o));
+        stop_process(rogue);
+        ASSERT_FALSE(ex.ok()) << "the secured robot matched an unsecured policy server";
+        EXPECT_NE(std::string(ex.message()).find("no replier matched"), std::string::npos) << ex.message();
+    }
+
+    // The deployment's policy server.
+    const std::string log = ::testing::TempDir() + "secured-server.log";
+    const pid_t server = spawn_svla_run(write_server_config("secured-server.yaml", pki), log);
+    ASSERT_GT(server, 0);
+    c.remote_connect_ms = 15000;
+    ExecutiveOptions o;
+    o.quiet = true;
+    auto ex = Executive::create(c, std::move(o));
+    if (!ex.ok()) {
+        stop_process(server);
+        FAIL() << ex.message() << " (server log: " << log << ")";
+    }
+    ASSERT_TRUE((*ex)->boot().ok());
+    std::thread runner([&] { (void)(*ex)->run(); });
+    const bool episode = wait_until([&] { return (*ex)->controller().stats().chunks_executed >= 5; }, 30s);
+    const std::uint64_t chunks = (*ex)->controller().stats().chunks_executed;
+    (*ex)->request_stop();
+    runner.join();
+    stop_process(server);
+    std::printf("[ figures  ] secured remote inference: %llu chunks executed from the secured server (%llu steps, %llu failures)\n",
+                (unsigned long long)chunks, (unsigned long long)(*ex)->worker().stats().steps,
+                (unsigned long long)(*ex)->worker().stats().failures);
+    EXPECT_TRUE(episode) << "server log: " << log;
     EXPECT_EQ((*ex)->exit_code(), 0);
 }
 
