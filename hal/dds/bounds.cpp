@@ -21,6 +21,7 @@ public:
         return true;
     }
     bool primitive(std::size_t bytes, std::size_t count = 1) {
+        if (count == 0) return true;  // Fast CDR does not align for an empty sequence (found by the fuzz target)
         if (!align(bytes)) return false;
         if (count > (size_ - pos_) / bytes) return false;
         pos_ += bytes * count;
@@ -39,6 +40,12 @@ public:
         if (!u32(&n)) return false;
         if (n > bound + 1 || n > size_ - pos_) return false;
         pos_ += n;
+        return true;
+    }
+    // A boolean: one byte, 0 or 1 (Fast CDR throws on anything else).
+    bool boolean() {
+        if (pos_ >= size_ || data_[pos_] > 1) return false;
+        ++pos_;
         return true;
     }
     // A sequence count of at most `bound`.
@@ -103,7 +110,7 @@ bool infer_request(CdrWalk& w) {
     return true;
 }
 
-bool boolean(CdrWalk& w) { return w.primitive(1); }
+bool boolean(CdrWalk& w) { return w.boolean(); }
 
 bool infer_response(CdrWalk& w) { return w.primitive(8, 2) && w.primitive(4) && w.string(kMaxErrorText) && action_chunk(w); }
 

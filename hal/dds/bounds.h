@@ -7,11 +7,17 @@
 // alignment, string lengths, sequence counts) without allocating and says whether every string and
 // sequence is within its bound and inside the payload. Checked<PubSubT> runs it in deserialize():
 // an out-of-bounds sample is dropped (counted in oversized_samples<T>()) and never reaches svla.
+//
+// Checked<> also catches every Fast CDR exception: fastddsgen 2.3's deserialize() catches only
+// NotEnoughMemoryException, and Fast CDR throws BadParamException for a boolean byte other than 0 or
+// 1 — one such std_msgs/Bool on rt/svla/estop would otherwise escape Fast DDS's listener thread and
+// std::terminate svla-run (found by tests/fuzz/dds_samples_fuzz.cpp).
 #pragma once
 
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
+#include <fastcdr/exceptions/Exception.h>
 
 #include "hal/dds/svla_msgs.h"
 #include "hal/dds/svla_msgsPubSubTypes.h"
@@ -49,7 +55,12 @@ public:
             oversized_samples<Sample>().fetch_add(1, std::memory_order_relaxed);
             return false;
         }
-        return PubSubT::deserialize(payload, data);
+        try {
+            return PubSubT::deserialize(payload, data);
+        } catch (const eprosima::fastcdr::exception::Exception&) {
+            oversized_samples<Sample>().fetch_add(1, std::memory_order_relaxed);
+            return false;
+        }
     }
 };
 

@@ -4,6 +4,7 @@
 // in a private network namespace (tests/support/netns.h).
 #include <gtest/gtest.h>
 
+#include <fastcdr/exceptions/BadParamException.h>
 #include <fastdds/dds/topic/TopicDataType.hpp>
 
 #include <cstring>
@@ -161,6 +162,33 @@ TEST(DdsBounds, OverTheBoundOrLyingLengthsAreRefusedBeforeDeserialising) {
     EXPECT_TRUE(checked.deserialize(&payload, &out));
     EXPECT_EQ(out.data_().size(), 10u);
     EXPECT_EQ(oversized_samples<CompressedImageMsg>().load(), before + 1);
+}
+
+TEST(DdsBounds, ABooleanOtherThanZeroOrOneIsRefusedNotThrown) {
+    // Fast CDR throws BadParamException for it and fastddsgen's deserialize() does not catch that: one
+    // such e-stop sample used to std::terminate svla-run from Fast DDS's listener thread.
+    const std::vector<std::uint8_t> two = {0x00, 0x01, 0x00, 0x00, 0x02};
+    EXPECT_FALSE(within_bounds<BoolMsg>(two.data(), two.size()));
+    SerializedPayload_t payload(8);
+    std::memcpy(payload.data, two.data(), two.size());
+    payload.length = static_cast<std::uint32_t>(two.size());
+    BoolMsg out;
+    EXPECT_THROW((void)BoolType().deserialize(&payload, &out), eprosima::fastcdr::exception::BadParamException) << "Fast CDR as found";
+    EXPECT_FALSE(Checked<BoolType>().deserialize(&payload, &out));
+}
+
+TEST(DdsBounds, AnEmptySequenceIsNotAligned) {
+    // As Fast CDR writes it: no padding before the (absent) doubles of an empty sequence.
+    JointStateMsg m;
+    m.header_().frame_id_("base");
+    m.name_().resize(1);
+    m.name_()[0] = "j";
+    m.position_() = {1.0, 2.0, 3.0};  // ends 4 bytes short of an 8-byte boundary before velocity's count
+    auto bytes = serialize<JointStateType>(m);
+    EXPECT_TRUE(within_bounds<JointStateMsg>(bytes.data(), bytes.size()));
+    m.position_().clear();
+    bytes = serialize<JointStateType>(m);
+    EXPECT_TRUE(within_bounds<JointStateMsg>(bytes.data(), bytes.size()));
 }
 
 // A writer of raw bytes under a real type name: what a hostile or buggy peer can put on the wire.
