@@ -11,7 +11,7 @@
 //      holds, reporting the missing server.
 //   3. The same pair secured (DDS-Security, the PKI tools/dds-pki/make-pki.sh makes at test time):
 //      an unsecured policy server is never matched by the secured robot; the secured one serves an
-//      episode.
+//      episode; an unauthenticated Cyclone participant's e-stops are not acted on, the operator's is.
 #include <gtest/gtest.h>
 #include <fcntl.h>
 #include <signal.h>
@@ -28,6 +28,7 @@
 #include <vector>
 
 #include "firmware/executive.h"
+#include "hal/dds/messages.h"
 #include "hal/dds/names.h"
 #include "tests/firmware/executive_world.h"
 #include "tests/peers/dds_pki.h"
@@ -380,6 +381,61 @@ TEST(ExecutiveDds, SecuredRemoteInferencePairRunsAnEpisodeAndIgnoresAnUnsecuredS
                 (unsigned long long)(*ex)->worker().stats().failures);
     EXPECT_TRUE(episode) << "server log: " << log;
     EXPECT_EQ((*ex)->exit_code(), 0);
+}
+
+TEST(ExecutiveDds, SecuredExecutiveActsOnTheOperatorsEstopOnlyNotOnAnUnauthenticatedOne) {
+    SVLA_REQUIRE_PRIVATE_NETWORK();
+    SVLA_TEST_PKI(pki);
+    ExecutiveConfig c = sim_config();
+    c.dds = true;
+    c.estop_dds = true;
+    const hal::dds::SecurityOptions robot = pki_security(pki, "robot");
+    c.dds_security = {robot.identity_ca, robot.certificate, robot.private_key, robot.permissions_ca, robot.governance, robot.permissions};
+    ExecutiveOptions o;
+    o.quiet = true;
+    auto ex = Executive::create(c, std::move(o));
+    ASSERT_TRUE(ex.ok()) << ex.message();
+    ASSERT_TRUE((*ex)->boot().ok());
+    std::thread runner([&] { (void)(*ex)->run(); });
+
+    // Cyclone, unauthenticated, writes e-stops for 2 s.
+    const dds_entity_t cy = dds_create_participant(DDS_DOMAIN_DEFAULT, nullptr, nullptr);
+    ASSERT_GT(cy, 0);
+    const dds_entity_t topic = dds_create_topic(cy, &std_msgs_msg_dds__Bool__desc, hal::dds::kEstopTopic, nullptr, nullptr);
+    const dds_entity_t intruder = dds_create_writer(cy, topic, nullptr, nullptr);
+    ASSERT_GT(intruder, 0);
+    std_msgs_msg_dds__Bool_ stop{};
+    stop.data_ = true;
+    bool estopped_by_intruder = false;
+    const auto until = std::chrono::steady_clock::now() + 2s;
+    while (std::chrono::steady_clock::now() < until && !estopped_by_intruder) {
+        dds_write(intruder, &stop);
+        std::this_thread::sleep_for(20ms);
+        estopped_by_intruder = (*ex)->controller().state() == ExecState::kEstop;
+    }
+    dds_delete(cy);
+    // The operator's identity.
+    hal::dds::ParticipantOptions po;
+    po.name = "operator";
+    po.security = pki_security(pki, "operator");
+    auto op = hal::dds::Participant::create(po);
+    ASSERT_TRUE(op.ok()) << op.message();
+    auto estop = hal::dds::Publisher<hal::dds::BoolType>::create(**op, hal::dds::kEstopTopic);
+    ASSERT_TRUE(estop.ok()) << estop.message();
+    ASSERT_TRUE(wait_until([&] { return (*estop)->matched_readers() > 0; }, 10s));
+    hal::dds::BoolMsg m;
+    m.data_(true);
+    const bool estopped = wait_until([&] {
+        (void)(*estop)->write(m);
+        std::this_thread::sleep_for(20ms);
+        return (*ex)->controller().state() == ExecState::kEstop;
+    }, 5s);
+    (*ex)->request_stop();
+    runner.join();
+    std::printf("[ figures  ] secured executive: unauthenticated Cyclone e-stops acted on: %s; operator's e-stop: %s\n",
+                estopped_by_intruder ? "YES" : "no", estopped ? "ESTOP" : "not seen");
+    EXPECT_FALSE(estopped_by_intruder);
+    EXPECT_TRUE(estopped);
 }
 
 }  // namespace

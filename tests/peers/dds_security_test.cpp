@@ -281,6 +281,7 @@ TEST(DdsSecurity, WrongPermissionsAreRefused) {
 }
 
 TEST(DdsSecurity, ASecuredParticipantNeedsEveryFile) {
+    SVLA_REQUIRE_PRIVATE_NETWORK();  // the last case gets as far as Fast DDS
     SVLA_TEST_PKI(pki);
     ParticipantOptions o;
     o.security = pki_security(pki, "robot");
