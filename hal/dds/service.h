@@ -14,6 +14,7 @@
 //   Replier:   take_request() with a timeout, then send_reply() for that request's id.
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <functional>
@@ -103,8 +104,8 @@ public:
     }
 
     std::uint64_t timeouts() const { return timeouts_; }
-    std::uint64_t stale_replies() const { return stale_; }
-    std::uint64_t foreign_replies() const { return foreign_; }
+    std::uint64_t stale_replies() const { return stale_.load(std::memory_order_relaxed); }
+    std::uint64_t foreign_replies() const { return foreign_.load(std::memory_order_relaxed); }
     // A check every reply must pass before it can answer a call (e.g. its session id); one that fails
     // is dropped like a foreign reply and the call keeps waiting. Set before the first call.
     void set_reply_filter(std::function<bool(const Reply&)> accept) { accept_ = std::move(accept); }
@@ -165,7 +166,8 @@ private:
     std::function<bool(const Reply&)> accept_;
     eprosima::fastrtps::rtps::GUID_t replier_;  // the pinned replier's reply writer
     bool pinned_ = false;
-    std::uint64_t timeouts_ = 0, stale_ = 0, foreign_ = 0;
+    std::uint64_t timeouts_ = 0;                          // the caller's thread only
+    std::atomic<std::uint64_t> stale_{0}, foreign_{0};   // the listener's, read by anyone
 };
 
 template <class ReqPubSub, class RepPubSub>
