@@ -4,6 +4,7 @@
 #   make                      release build of every library and binary into build/ (binaries in build/bin/)
 #   make test                 build and run every test; the last line is "N passed, N failed[, N skipped]"
 #   make demo                 the closed loop on the simulated HAL with a bundled model
+#   make soak                 svla-run on the simulated HAL under injected faults for SOAK_MINUTES (default 60)
 #   make bench                kernel and end-to-end benchmarks (svla-bench)
 #   make fuzz                 libFuzzer targets (clang), FUZZ_SECONDS each
 #   make CROSS=aarch64-linux-gnu-        the same tree for aarch64 into build/aarch64/
@@ -174,7 +175,7 @@ endif
 # ---------------------------------------------------------------------------------------------------
 # Rules.
 
-.PHONY: all libs bins tests fuzzers deps test test-aarch64 test-vm bench fuzz demo clean help docs-check
+.PHONY: all libs bins tests fuzzers deps test test-aarch64 test-vm bench fuzz demo soak clean help docs-check
 
 all: libs bins tests $(BUILD)/.arch
 
@@ -275,6 +276,13 @@ fuzz:
 
 demo: all
 	tools/demo/run-demo.sh $(if $(MODEL),--model $(MODEL))
+
+# svla-run on the simulated HAL under a fault schedule for SOAK_MINUTES (default 60) plus ~1.5 min of
+# latching-fault runs; RSS/fds/threads sampled each second (tools/soak/soak.py, docs/executive.md).
+# Not part of make test.
+SOAK_MINUTES ?= 60
+soak: $(BIN)/svla-run $(BIN)/svla-convert
+	@SVLA_BUILD=$(abspath $(BUILD)) /usr/bin/python3 tools/soak/soak.py --minutes $(SOAK_MINUTES)
 
 clean:
 	rm -rf build

@@ -48,6 +48,18 @@ Result<std::unique_ptr<CameraInput>> CameraInput::create(const ExecutiveConfig& 
     return in;
 }
 
+namespace {
+
+// A frame cut short in transfer (fault injection): the structural JPEG check refuses it.
+Result<bool> corrupted(hal::camera::Frame& f) {
+    f.set_size(f.size() / 2);
+    Result<hal::camera::JpegHeader> check = hal::camera::check_jpeg(f.data(), f.size());
+    if (!check.ok()) return check.error().with_context("camera frame %s (cut short by the fault schedule)", f.info.origin);
+    return true;
+}
+
+}  // namespace
+
 void CameraInput::poll(std::int64_t now) {
     bool changed = false;
     for (int i = 0; i < n_; ++i) {
@@ -56,6 +68,7 @@ void CameraInput::poll(std::int64_t now) {
             next_due_ns_[i] = (next_due_ns_[i] == 0 ? now : next_due_ns_[i]) + static_cast<std::int64_t>(period_ns_[i]);
         }
         Result<bool> got = replay_[i] ? replay_[i]->newest_at(&current_[i], now) : sources_[i]->newest(&current_[i]);
+        if (got.ok() && *got && corrupt_frames_.load(std::memory_order_acquire)) got = corrupted(current_[i]);
         if (!got.ok()) {
             // Report each distinct error once (a list that ended stays ended).
             if (status_[i].ok() || status_[i].code() != got.error().code() || std::strcmp(status_[i].message(), got.message()) != 0) {

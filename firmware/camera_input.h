@@ -7,6 +7,7 @@
 // clears it. Frame buffers are reserved at start-up (memory.frame_kb); polling never allocates.
 #pragma once
 
+#include <atomic>
 #include <memory>
 
 #include "firmware/config.h"
@@ -39,6 +40,9 @@ public:
     int views() const { return n_; }
     const char* view_name(int i) const { return names_[i]; }
     const CameraStats& stats() const { return stats_; }
+    // Fault injection (svla-run --fault-schedule, simulated HAL only): every frame read from now on is
+    // cut to half its length, so the JPEG check refuses it as a corrupt frame would be. Any thread.
+    void set_corrupt_frames(bool on) { corrupt_frames_.store(on, std::memory_order_release); }
 
 private:
     CameraInput() = default;
@@ -54,6 +58,7 @@ private:
     std::uint64_t next_set_id_ = 1;
     hal::dds::LatestValue<FrameSet> frames_;
     CameraStats stats_;
+    std::atomic<bool> corrupt_frames_{false};
 };
 
 }  // namespace svla::firmware

@@ -28,6 +28,31 @@ void sleep_ms(double ms) { std::this_thread::sleep_for(std::chrono::microseconds
 
 }  // namespace
 
+// The fault schedule's policy faults (simulation only): wraps the configured backend; a late step
+// takes late_ms longer (its chunk then arrives stale and is refused), a dead one answers nothing.
+class FaultPolicyBackend final : public PolicyBackend {
+public:
+    explicit FaultPolicyBackend(std::unique_ptr<PolicyBackend> inner) : inner_(std::move(inner)) {}
+    const char* name() const override { return inner_->name(); }
+    int chunk_steps() const override { return inner_->chunk_steps(); }
+    bool needs_frames() const override { return inner_->needs_frames(); }
+    const char* instruction() const override { return inner_->instruction(); }
+    Status step(const Observation& obs, ActionChunk* out) override {
+        if (dead_.load(std::memory_order_acquire))
+            return Error(ErrorCode::kTimeout, "no reply: the policy is dead (fault schedule: policy_dead)");
+        const double late = late_ms_.load(std::memory_order_acquire);
+        if (late > 0) sleep_ms(late);
+        return inner_->step(obs, out);
+    }
+    void set_late_ms(double ms) { late_ms_.store(ms, std::memory_order_release); }
+    void set_dead(bool on) { dead_.store(on, std::memory_order_release); }
+
+private:
+    std::unique_ptr<PolicyBackend> inner_;
+    std::atomic<double> late_ms_{0};
+    std::atomic<bool> dead_{false};
+};
+
 Result<std::unique_ptr<PolicyBackend>> make_backend(const ExecutiveConfig& c, PolicyBackendKind kind, hal::dds::Participant* dds) {
     switch (kind) {
         case PolicyBackendKind::kReplay: {
@@ -64,6 +89,10 @@ Executive::~Executive() {
 Result<std::unique_ptr<Executive>> Executive::create(const ExecutiveConfig& config, ExecutiveOptions options) {
     std::unique_ptr<Executive> ex(new Executive(config, std::move(options)));
     const ExecutiveConfig& c = ex->config_;
+    // Checked before anything is opened: a CAN HAL never sees an injected fault.
+    if (!ex->options_.fault_schedule.empty() && c.hal != HalKind::kSim)
+        return Error(ErrorCode::kInvalidArgument, "--fault-schedule: faults are injected only into the simulated HAL (hal.kind sim); "
+                                                  "on a CAN HAL the only faults are the real ones");
     hal::dds::Participant* dds = nullptr;
 #ifndef SVLA_NO_DDS
     if (c.dds) {
@@ -86,6 +115,14 @@ Result<std::unique_ptr<Executive>> Executive::create(const ExecutiveConfig& conf
         if (c.convention_from_model)
             return Error::make(ErrorCode::kInvalidArgument, "action.convention from_model needs policy.backend local; set bridge or libero");
         SVLA_ASSIGN_OR_RETURN(ex->backend_, make_backend(c, c.backend, dds));
+    }
+    if (!ex->options_.fault_schedule.empty()) {
+        for (const ScheduledFault& f : ex->options_.fault_schedule)
+            if (f.kind == FaultKind::kFramesCorrupt && !ex->cameras_)
+                return Error(ErrorCode::kInvalidArgument, "--fault-schedule: frames_corrupt needs a camera (cameras: is empty)");
+        auto wrapper = std::make_unique<FaultPolicyBackend>(std::move(ex->backend_));
+        ex->faulty_backend_ = wrapper.get();
+        ex->backend_ = std::move(wrapper);
     }
     ControllerIo io;
     io.chunks = &ex->chunks_;
@@ -172,7 +209,54 @@ void Executive::print_status(const ControlStatus& s) {
     std::fflush(options_.out);
 }
 
+Status Executive::set_fault(const ScheduledFault& f, bool on) {
+    hal::sim::FaultInjector& inject = *hal_->faults();
+    const auto node = static_cast<std::uint8_t>(f.node);
+    switch (f.kind) {
+        case FaultKind::kPolicyLate:
+            faulty_backend_->set_late_ms(!on ? 0 : f.late_ms > 0 ? f.late_ms : config_.chunk_max_age_ms + 500);
+            return Status();
+        case FaultKind::kPolicyDead: faulty_backend_->set_dead(on); return Status();
+        case FaultKind::kFramesCorrupt: cameras_->set_corrupt_frames(on); return Status();
+        case FaultKind::kHeartbeatLoss: return inject.heartbeat_loss(node, on);
+        case FaultKind::kEmcy: return on ? inject.emergency(node, f.emcy_code) : Status();
+        case FaultKind::kStopInput: return inject.stop_input(node, on);
+        case FaultKind::kUndervoltage: return inject.undervoltage(node, on);
+        case FaultKind::kBusOff: return on ? inject.bus_off(hal_->master_endpoint()) : inject.restart(hal_->master_endpoint());
+        case FaultKind::kEstop:
+            if (on) trigger_estop();
+            return Status();
+    }
+    return Status();
+}
+
+void Executive::run_fault_schedule(std::int64_t now) {
+    const double t = static_cast<double>(now - t0_ns_) * 1e-9;
+    auto& schedule = options_.fault_schedule;
+    for (std::size_t i = 0; i < schedule.size(); ++i) {
+        ScheduledFault& f = schedule[i];
+        const char* kind = fault_kind_name(f.kind);
+        if (!f.injected && t >= f.at_s) {
+            f.injected = true;
+            Status s = set_fault(f, true);
+            events_.post(EventLog::kMain, EventKind::kInfo, now, 0, "fault %zu %s: injected for %.1f s in %s%s%s", i, kind, f.duration_s,
+                         exec_state_name(controller_->state()), s.ok() ? "" : "; not injected: ", s.ok() ? "" : s.message());
+        }
+        if (f.injected && !f.cleared && t >= f.at_s + f.duration_s) {
+            f.cleared = true;
+            Status s = set_fault(f, false);
+            events_.post(EventLog::kMain, EventKind::kInfo, now, 0, "fault %zu %s: cleared in %s%s%s", i, kind, exec_state_name(controller_->state()),
+                         s.ok() ? "" : "; not cleared: ", s.ok() ? "" : s.message());
+        }
+        if (f.cleared && !f.reported && t >= f.at_s + f.duration_s + f.settle_s) {
+            f.reported = true;
+            events_.post(EventLog::kMain, EventKind::kInfo, now, 0, "fault %zu %s: ended in %s", i, kind, exec_state_name(controller_->state()));
+        }
+    }
+}
+
 void Executive::observe(std::int64_t now) {
+    if (!options_.fault_schedule.empty() && t0_ns_ != 0) run_fault_schedule(now);
     Event e;
     while (events_.pop(&e)) {
         print_event(e);

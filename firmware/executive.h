@@ -26,6 +26,7 @@
 #include "firmware/camera_input.h"
 #include "firmware/config.h"
 #include "firmware/controller.h"
+#include "firmware/fault_schedule.h"
 #include "firmware/policy_worker.h"
 #include "firmware/telemetry.h"
 #include "firmware/trace.h"
@@ -40,7 +41,10 @@ struct ExecutiveOptions {
     std::FILE* out = stdout;
     std::unique_ptr<PolicyBackend> backend;    // instead of the configured one (tests)
     std::function<void(const Event&)> on_event; // sees every event the observer drains (tests, tools)
+    FaultSchedule fault_schedule;              // simulated HAL only (svla-run --fault-schedule; make soak)
 };
+
+class FaultPolicyBackend;
 
 // Makes the configured backend (replay, remote over `dds`, or the local runtime Policy).
 Result<std::unique_ptr<PolicyBackend>> make_backend(const ExecutiveConfig& c, PolicyBackendKind kind, hal::dds::Participant* dds);
@@ -80,6 +84,9 @@ private:
     Executive(const ExecutiveConfig& config, ExecutiveOptions options);
     void print_event(const Event& e);
     void print_status(const ControlStatus& s);
+    // The fault schedule's due steps: inject, clear, report the state (the observer's thread).
+    void run_fault_schedule(std::int64_t now_ns);
+    Status set_fault(const ScheduledFault& f, bool on);
 
     ExecutiveConfig config_;
     ExecutiveOptions options_;
@@ -108,6 +115,7 @@ private:
     std::int64_t next_estop_poll_ns_ = 0;
     double run_seconds_ = 0;
     char realtime_note_[300] = {};
+    FaultPolicyBackend* faulty_backend_ = nullptr;  // the wrapper around backend_ when a schedule is set
 };
 
 }  // namespace svla::firmware

@@ -5,6 +5,8 @@
 //   svla-run --config server.yaml --role policy-server          serve policy steps over DDS
 //   svla-run --check-config FILE                                 read and validate, print the result
 //   svla-run --plot TRACE.csv --out DIR                          SVG plots of a trace
+//   svla-run --config ... --fault-schedule FILE                  simulated HAL only: inject faults on a
+//                                                                schedule (firmware/fault_schedule.h; make soak)
 //
 // Exit status: 0 clean stop, 2 usage or configuration error, 3 ended in FAULT, 4 ended in ESTOP,
 // 1 any other start-up failure.
@@ -44,7 +46,7 @@ void usage() {
     std::fprintf(stderr,
                  "usage: svla-run --config FILE [--role robot|policy-server] [--seconds S] [--model FILE.svm]\n"
                  "                [--backend local|remote|replay] [--trace FILE.csv] [--plots DIR] [--no-realtime]\n"
-                 "                [--quiet] [--verbose]\n"
+                 "                [--quiet] [--verbose] [--fault-schedule FILE (simulated HAL only)]\n"
                  "       svla-run --check-config FILE\n"
                  "       svla-run --features                 what this build has (local policy, DDS)\n"
                  "       svla-run --plot TRACE.csv --out DIR\n"
@@ -91,6 +93,7 @@ int main(int argc, char** argv) {
     const char* backend = nullptr;
     const char* trace = nullptr;
     const char* plots = nullptr;
+    const char* fault_schedule = nullptr;
     double seconds = -1;
     bool no_realtime = false, quiet = false, verbose = false;
     for (int i = 1; i < argc; ++i) {
@@ -111,6 +114,7 @@ int main(int argc, char** argv) {
         else if (!std::strcmp(a, "--backend")) ok = value(backend);
         else if (!std::strcmp(a, "--trace")) ok = value(trace);
         else if (!std::strcmp(a, "--plots")) ok = value(plots);
+        else if (!std::strcmp(a, "--fault-schedule")) ok = value(fault_schedule);
         else if (!std::strcmp(a, "--seconds")) {
             ok = value(v);
             if (ok) seconds = std::atof(v);
@@ -219,6 +223,19 @@ int main(int argc, char** argv) {
     ExecutiveOptions options;
     options.quiet = quiet;
     options.verbose = verbose;
+    if (fault_schedule) {
+        auto schedule = load_fault_schedule(fault_schedule);
+        if (!schedule.ok()) {
+            std::fprintf(stderr, "svla-run: %s\n", schedule.message());
+            return 2;
+        }
+        if (c.hal != HalKind::kSim) {
+            std::fprintf(stderr, "svla-run: --fault-schedule: faults are injected only into the simulated HAL (hal.kind sim), "
+                                 "not into %s\n", c.source.c_str());
+            return 2;
+        }
+        options.fault_schedule = std::move(*schedule);
+    }
     auto ex = Executive::create(c, std::move(options));
     if (!ex.ok()) {
         std::fprintf(stderr, "svla-run: start-up: %s\n", ex.message());
