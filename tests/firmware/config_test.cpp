@@ -16,7 +16,7 @@ using firmware::parse_executive_config;
 bool contains(const char* haystack, const char* needle) { return std::string(haystack).find(needle) != std::string::npos; }
 
 TEST(ExecutiveConfig, ShippedConfigurationsLoad) {
-    for (const char* name : {"demo.yaml", "remote-robot.yaml", "policy-server.yaml", "franka-can0.yaml"}) {
+    for (const char* name : {"demo.yaml", "remote-robot.yaml", "policy-server.yaml", "franka-can0.yaml", "soak.yaml"}) {
         const std::string path = repo_root() + "/firmware/config/" + name;
         auto c = firmware::load_executive_config(path.c_str());
         EXPECT_TRUE(c.ok()) << name << ": " << c.message();
