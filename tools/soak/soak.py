@@ -338,10 +338,10 @@ def main():
     injected = sum(1 for r in rows if not r[0].startswith(("restart", "(")))
     right = sum(1 for r in rows if r[4] and not r[0].startswith(("restart", "(")))
     all_ok = all(r[4] for r in rows)
-    table = ["", f"{'fault':<20} {'run':<22} {'expected':<34} {'ended':<44} ok", "-" * 126]
+    table = ["", f"{'fault':<28} {'run':<22} {'expected':<34} {'ended':<44} ok", "-" * 134]
     for kind, where, want, got, ok in rows:
-        table.append(f"{kind:<20} {where:<22} {want:<34} {got:<44} {'yes' if ok else 'NO'}")
-    table.append("-" * 126)
+        table.append(f"{kind:<28} {where:<22} {want:<34} {got:<44} {'yes' if ok else 'NO'}")
+    table.append("-" * 134)
     if long_samples:
         rss = [s[3] for s in long_samples]
         table.append(f"long run: RSS {min(rss) / 1024:.1f}..{max(rss) / 1024:.1f} MiB, fds {min(s[4] for s in long_samples)}.."
