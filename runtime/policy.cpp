@@ -37,6 +37,7 @@ const char* policy_fault_name(PolicyFault f) {
         case PolicyFault::kContextFull: return "context-full";
         case PolicyFault::kNoEndOfAction: return "no-end-of-action";
         case PolicyFault::kUndecodableChunk: return "undecodable-chunk";
+        case PolicyFault::kBadForcedTokens: return "bad-forced-tokens";
         case PolicyFault::kInternal: return "internal";
     }
     return "unknown";
@@ -103,6 +104,20 @@ struct Policy::Impl {
     uint64_t step_index = 0;
     PolicyFault fault = PolicyFault::kNone;
     fast::DecodeFault fast_fault = fast::DecodeFault::kNone;
+    // --force-tokens: the ids the next step generates instead of the model's choice (borrowed).
+    std::span<const int32_t> forced;
+    bool have_forced = false;
+
+    bool reference() const { return options.lengths == fast::LengthPolicy::kReference; }
+    // The lowest LM id the logits mask admits: the reference's range(151642 − V, 151643) holds one id
+    // more than the V FAST ids (FAST id V, outside the tokenizer); svla's strict and relaxed masks do not.
+    int32_t mask_first() const {
+        return reference() && vocab.action_direction == fast::LmDirection::kDown ? vocab.action_lm_first() - 1 : vocab.action_lm_first();
+    }
+    int32_t mask_last() const {
+        return reference() && vocab.action_direction == fast::LmDirection::kUp ? vocab.action_lm_last() + 1 : vocab.action_lm_last();
+    }
+    bool in_mask(int32_t id) const { return id == vocab.eoa || (id >= mask_first() && id <= mask_last()); }
 
     int32_t* slot_codes(int slot, int view) { return codes + slot * codes_per_slot + view_code_offset[view]; }
     int32_t* slot_actions(int slot) { return actions + static_cast<size_t>(slot) * max_new; }
@@ -124,6 +139,8 @@ struct Policy::Impl {
     Status encode_views(const PolicyObservation& obs, int slot, PolicyTimings& t);
     Status prefill_prompt(float** logits, int* prefilled);
     Result<int> generate(float* logits);
+    Result<int> take_forced();
+    Status decode_reference(std::span<const int32_t> ids, PolicyStep& out);
     int32_t choose(const float* logits) const;
     Error failed(PolicyFault f, const Error& e) {
         fault = f;
@@ -181,8 +198,13 @@ Status Policy::Impl::load_fast(const ModelImage& image) {
     if (fast_tokenizer->vocab_size() != vocab.action_count)
         return Error::make(ErrorCode::kCorrupt, "the FAST tokenizer has %u ids; %s says %u", fast_tokenizer->vocab_size(),
                            keys::kFastVocabSize, vocab.action_count);
-    SVLA_ASSIGN_OR_RETURN(fast::FastDecoder fd, fast::FastDecoder::create(*fast_tokenizer, shape, options.lengths));
+    SVLA_ASSIGN_OR_RETURN(fast::FastDecoder fd,
+                          fast::FastDecoder::create(*fast_tokenizer, shape, options.lengths, static_cast<uint32_t>(max_new)));
     fast_decoder.emplace(std::move(fd));
+    if (image.has(keys::kFastCleanUpSpaces)) {
+        SVLA_ASSIGN_OR_RETURN(bool clean, image.get_bool(keys::kFastCleanUpSpaces));
+        fast_decoder->set_clean_up_spaces(clean);
+    }
     SVLA_ASSIGN_OR_RETURN(fast::LmIdMap map, vocab.action_map());
     action_ids.emplace(map);
     SVLA_ASSIGN_OR_RETURN(BlobView stats_json, image.blob(kNormStatsBlob));
@@ -269,7 +291,7 @@ Status Policy::Impl::load_decoder(const ModelImage& image) {
         return Error::make(ErrorCode::kCorrupt, "the decoder has %d ids; the vocabulary layout %d", dec.vocab_size(), vocab.vocab_size);
     decoder.emplace(std::move(dec));
     output_mask = TokenMask(vocab.vocab_size);
-    SVLA_TRY(output_mask.allow_range(vocab.action_lm_first(), vocab.action_lm_last() + 1));
+    SVLA_TRY(output_mask.allow_range(mask_first(), mask_last() + 1));
     SVLA_TRY(output_mask.allow(vocab.eoa));
     SVLA_TRY(decoder->set_output_mask(&output_mask));
     return {};
@@ -392,9 +414,9 @@ int32_t Policy::Impl::choose(const float* logits) const {
             best_logit = logits[id];
         }
     };
-    const int32_t first = vocab.action_lm_first(), last = vocab.action_lm_last();
+    const int32_t first = mask_first(), last = mask_last();
     for (int32_t id = first; id <= last; id++) {
-        if (grammar && !grammar->allows(fast_of(id))) continue;
+        if (grammar && (id < vocab.action_lm_first() || id > vocab.action_lm_last() || !grammar->allows(fast_of(id)))) continue;
         if (std::isnan(logits[id])) continue;
         consider(id);
     }
@@ -420,13 +442,81 @@ Result<int> Policy::Impl::generate(float* logits) {
         cached[cached_len++] = id;
         logits = *l;
     }
+    // The reference's generate() stops at max_new_tokens; its decode drops the last real token.
+    if (reference()) return max_new;
     return failed(PolicyFault::kNoEndOfAction,
                   Error::make(ErrorCode::kCorrupt, "%d action tokens generated without eoa (max_new_tokens); the reference would "
                               "drop the last token and decode the rest, svla refuses the chunk", max_new));
 }
 
+// The forced ids of this step (set by Policy::force_tokens), as generate() would have produced them:
+// up to and including eoa, or max_new_tokens ids. Each must be one the logits mask admits.
+Result<int> Policy::Impl::take_forced() {
+    have_forced = false;
+    int n = 0;
+    for (; n < max_new && n < static_cast<int>(forced.size()); n++) {
+        const int32_t id = forced[n];
+        if (!in_mask(id))
+            return failed(PolicyFault::kBadForcedTokens,
+                          Error::make(ErrorCode::kInvalidArgument, "forced token %d is id %d, which the logits mask (%d..%d and eoa %d) "
+                                      "never admits", n, id, mask_first(), mask_last(), vocab.eoa));
+        generated[n] = id;
+        if (id == vocab.eoa) return n + 1;
+    }
+    if (n < max_new)
+        return failed(PolicyFault::kBadForcedTokens,
+                      Error::make(ErrorCode::kInvalidArgument, "%zu forced tokens end without eoa before max_new_tokens (%d)",
+                                  forced.size(), max_new));
+    if (!reference())
+        return failed(PolicyFault::kNoEndOfAction,
+                      Error::make(ErrorCode::kCorrupt, "%d forced action tokens without eoa (max_new_tokens)", max_new));
+    return max_new;
+}
+
+// StructVLA's post-processing of a generation, exactly (model_wrapper_emu.py / model_wrapper.py /
+// real_experiments_server.py step()): drop the last generated id (eoa — or a real token when
+// max_new_tokens was reached), FAST id = 151642 − LM id, the tokenizer's decode with its pad/truncate
+// and its `except` branch (the all-zero chunk), un-normalise without clipping, the gripper rule.
+Status Policy::Impl::decode_reference(std::span<const int32_t> ids, PolicyStep& out) {
+    uint32_t flags = 0;
+    if (ids.empty() || ids.back() != vocab.eoa) flags |= fast::kFallbackNoEndOfAction;
+    const size_t n_actions = ids.empty() ? 0 : ids.size() - 1;
+    if (n_actions > static_cast<size_t>(max_new))
+        return failed(PolicyFault::kUndecodableChunk, Error::make(ErrorCode::kCorrupt, "%zu action tokens; at most %d are generated",
+                                                                  n_actions, max_new));
+    // 151642 − id as a tensor, handed to the Rust tokenizer as u32: a negative value raises there
+    // (OverflowError), and the decode's `except` gives the zero chunk.
+    bool raised = false;
+    for (size_t i = 0; i < n_actions; i++) {
+        const int64_t f = vocab.action_direction == fast::LmDirection::kDown ? int64_t{vocab.action_base} - ids[i]
+                                                                             : int64_t{ids[i]} - vocab.action_base;
+        if (f < 0 || f > 0xFFFFFFFFll) raised = true;
+        fast_ids[i] = static_cast<uint32_t>(f);
+    }
+    const std::span<double> norm(normalised, shape.values());
+    if (raised) {
+        fast_decoder->zero_chunk(norm);
+        flags |= fast::kFallbackDecodeRaised;
+    } else {
+        Result<uint32_t> r = fast_decoder->decode_reference({fast_ids, n_actions}, norm);
+        if (!r.ok()) return failed(PolicyFault::kInternal, r.error());
+        flags |= *r;
+    }
+    for (uint32_t i = 0; i < shape.values(); i++) robot[i] = normalised[i];
+    if (Status s = postprocess->apply({robot, shape.values()}, shape); !s.ok()) return failed(PolicyFault::kInternal, s.error());
+    out.clipped_values = 0;
+    out.fallback = flags;
+    out.horizon = horizon;
+    out.action_dim = dim;
+    out.actions = {robot, shape.values()};
+    out.normalised = {normalised, shape.values()};
+    out.generated = ids;
+    return {};
+}
+
 // Generated LM ids (ending with eoa) → the chunk in robot units, filling the action fields of `out`.
 Status Policy::Impl::decode_actions(std::span<const int32_t> ids, PolicyStep& out) {
+    if (reference()) return decode_reference(ids, out);
     if (ids.empty() || ids.back() != vocab.eoa)
         return failed(PolicyFault::kNoEndOfAction, Error::make(ErrorCode::kCorrupt, "the %zu generated ids do not end with eoa (%d)",
                                                                ids.size(), vocab.eoa));
@@ -471,6 +561,8 @@ Result<PolicyStep> Policy::Impl::step(const PolicyObservation& obs) {
     fast_fault = fast::DecodeFault::kNone;
     PolicyStep out;
     PolicyTimings& t = out.timing;
+    if (have_forced && options.decoding == PolicyDecoding::kGrammar)
+        return failed(PolicyFault::kBadForcedTokens, Error(ErrorCode::kInvalidArgument, "forced tokens replace the decoding: not with grammar decoding"));
     if (obs.n_views != config.n_views || !obs.views)
         return failed(PolicyFault::kBadObservation, Error::make(ErrorCode::kInvalidArgument, "%d views given; the model takes %d",
                                                                 obs.n_views, config.n_views));
@@ -506,12 +598,23 @@ Result<PolicyStep> Policy::Impl::step(const PolicyObservation& obs) {
     const Clock::time_point t2 = Clock::now();
     t.prompt_ms = ms_between(t1, t2);
 
-    // 3. Prefill (what the cache does not hold yet), then greedy generation until eoa.
-    float* logits = nullptr;
-    SVLA_TRY(prefill_prompt(&logits, &out.prefilled_tokens));
-    const Clock::time_point t3 = Clock::now();
+    // 3. Prefill (what the cache does not hold yet), then greedy generation until eoa — or, with
+    // forced tokens, neither: the model is not run and the cache keeps only the instruction.
+    Result<int> n_generated = 0;
+    Clock::time_point t3;
+    if (have_forced) {
+        if (Status s = decoder->rewind(instruction_len); !s.ok()) return failed(PolicyFault::kInternal, s.error());
+        cached_len = instruction_len;
+        t3 = Clock::now();
+        n_generated = take_forced();
+        out.forced = true;
+    } else {
+        float* logits = nullptr;
+        SVLA_TRY(prefill_prompt(&logits, &out.prefilled_tokens));
+        t3 = Clock::now();
+        n_generated = generate(logits);
+    }
     t.prefill_ms = ms_between(t2, t3);
-    Result<int> n_generated = generate(logits);
     const Clock::time_point t4 = Clock::now();
     t.decode_ms = ms_between(t3, t4);
     if (!n_generated.ok()) return n_generated.error();
@@ -520,7 +623,8 @@ Result<PolicyStep> Policy::Impl::step(const PolicyObservation& obs) {
     SVLA_TRY(decode_actions({generated, static_cast<size_t>(*n_generated)}, out));
     t.fast_decode_ms = ms_between(t4, Clock::now());
 
-    // 5. Commit: the new observation and its generated ids (with eoa) join the history.
+    // 5. Commit: the new observation and its generated ids (with eoa) join the history — in the
+    // reference decoding also when the chunk is a fallback, as the wrappers queue them regardless.
     std::memcpy(slot_actions(new_slot), generated, sizeof(int32_t) * (*n_generated));
     action_len[new_slot] = *n_generated;
     if (count < history - 1) count++;
@@ -545,7 +649,16 @@ Result<std::unique_ptr<Policy>> Policy::create(const std::string& model_path, st
     return std::unique_ptr<Policy>(new Policy(std::move(impl)));
 }
 
-Result<PolicyStep> Policy::step(const PolicyObservation& observation) { return impl_->step(observation); }
+Result<PolicyStep> Policy::step(const PolicyObservation& observation) {
+    Result<PolicyStep> r = impl_->step(observation);
+    impl_->have_forced = false;
+    return r;
+}
+
+void Policy::force_tokens(std::span<const int32_t> ids) {
+    impl_->forced = ids;
+    impl_->have_forced = true;
+}
 
 Result<PolicyStep> Policy::decode_tokens(std::span<const int32_t> generated) {
     impl_->fault = PolicyFault::kNone;

@@ -18,15 +18,16 @@
 // Everything the model needs — vocabulary layout, views and sizes, history length, chunk shape, the
 // tokenizer files and norm stats — comes from the model image (docs/model-image.md, "policy.*").
 //
-// Where svla differs from the reference, it refuses instead of guessing (docs/policy.md):
-//   - generation that reaches max_new_tokens without `eoa` is an error (the reference drops the last
-//     real token and decodes the rest);
-//   - a sequence FAST cannot decode (invalid UTF-8, unknown ids, too few/many coefficients) is an
-//     error (the reference gives a zero chunk or a huge action); LengthPolicy::kRelaxed restores the
-//     reference's pad/truncate;
-//   - the decoded chunk is clipped to [−1, 1] before un-normalisation, so no arm action leaves
-//     [q01, q99] (the count of clipped values is reported); relaxed mode does not clip, as the reference;
-//   - the logits mask admits the V FAST ids and `eoa`, not the reference's V + 1 ids.
+// The default (LengthPolicy::kReference) decodes every generation as the reference does, malformed
+// ones included (docs/policy.md, "Reference decoding"): max_new_tokens without `eoa` drops the last
+// real token, unknown ids are skipped, invalid UTF-8 becomes U+FFFD, the coefficients are padded or
+// truncated, no clipping; the logits mask is the reference's V + 1 ids and `eoa`. Such a step is not
+// an error: PolicyStep::fallback names what happened (fast::ReferenceFallback bits), and the history
+// takes the observation and the generated ids as the wrappers' queues do. What the robot does with
+// a fallback chunk is the executive's choice (on_fallback_chunk).
+// LengthPolicy::kStrict (svla-policy --strict) refuses instead: no eoa, undecodable FAST, too few/
+// many coefficients are errors, the chunk is clipped to [−1, 1] before un-normalisation, the mask
+// holds only the V FAST ids; kRelaxed is strict with the reference's pad/truncate and no clip.
 // A failed step leaves the history as it was before the step: the caller may retry or reset.
 //
 // Memory: create() maps the image, plans and reserves everything (decoder arena with the KV cache,
@@ -72,9 +73,10 @@ struct PolicyOptions {
     int max_new_tokens = 0;          // 0: the image's policy.max_new_tokens (StructVLA LIBERO 80, Bridge 100)
     int max_instruction_tokens = 256;  // the KV cache is planned for instructions up to this long
     PolicyDecoding decoding = PolicyDecoding::kReference;
+    // kReference: StructVLA's decode of any generation (fallbacks flagged, history as the reference).
     // kStrict: exactly K·D coefficients or an error, and the chunk clipped to [−1, 1] before
-    // un-normalising. kRelaxed: the reference's pad/truncate, no clipping.
-    fast::LengthPolicy lengths = fast::LengthPolicy::kStrict;
+    // un-normalising. kRelaxed: strict with the reference's pad/truncate, no clipping.
+    fast::LengthPolicy lengths = fast::LengthPolicy::kReference;
     bool reuse_kv_cache = true;      // false: re-prefill the whole prompt every step (same results)
     int prefill_batch = 64;          // prompt tokens per prefill GEMM
     uint64_t decoder_memory_budget = 0;  // 0: exactly the decoder's plan
@@ -124,7 +126,9 @@ struct PolicyStep {
     std::span<const double> actions;     // K·D, row-major (t outer), robot units: un-normalised, gripper rule applied
     std::span<const double> normalised;  // K·D as FAST decoded them, before clipping and un-normalising
     std::span<const int32_t> generated;  // the LM ids generated, ending with eoa
-    int clipped_values = 0;              // values of `normalised` outside [−1, 1] that were clipped
+    int clipped_values = 0;              // values of `normalised` outside [−1, 1] that were clipped (strict)
+    uint32_t fallback = 0;               // fast::ReferenceFallback bits: what the reference decode did instead (0: none)
+    bool forced = false;                 // the generated ids were forced (Policy::force_tokens), the model not run
     int prompt_tokens = 0;               // the prompt's length
     int prefilled_tokens = 0;            // prompt tokens computed this step (the rest came from the KV cache)
     PolicyTimings timing;
@@ -138,6 +142,7 @@ enum class PolicyFault : uint8_t {
     kContextFull,       // the prompt plus generation would not fit the planned KV cache
     kNoEndOfAction,     // max_new_tokens generated without eoa
     kUndecodableChunk,  // FAST refused the tokens (fast_fault() says why)
+    kBadForcedTokens,   // force_tokens() ids the logits mask never admits, or no eoa before max_new_tokens
     kInternal,
 };
 const char* policy_fault_name(PolicyFault f);
@@ -153,6 +158,12 @@ public:
 
     // One policy step. No heap allocation. On failure the history is as it was before the call.
     Result<PolicyStep> step(const PolicyObservation& observation);
+
+    // Testing hook (svla-policy --force-tokens): the next step() takes these LM ids as what it
+    // generated, up to eoa or max_new_tokens, instead of running the model (the frames are still
+    // encoded and the prompt built; the KV cache keeps only the instruction). Every id must be one the
+    // logits mask admits. Borrowed until that step returns; applies to that step only.
+    void force_tokens(std::span<const int32_t> ids);
 
     // The second half of a step on given LM ids (ending with eoa): FAST decode, clip, un-normalise,
     // gripper — for checks and for replaying logged generations. The history is not touched (the

@@ -33,6 +33,7 @@ inline constexpr char kPolicyGripper[] = "policy.gripper";        // [string] "n
 inline constexpr char kPolicyLateClose[] = "policy.late_close_steps";  // [u32] bridge_late_close only
 inline constexpr char kPolicySynthetic[] = "policy.synthetic";    // [bool] random weights: the policy has no skill
 inline constexpr char kNormStatsKey[] = "fast.norm_stats_key";    // [string] the entry of norm_stats.json ("libero", …)
+inline constexpr char kFastCleanUpSpaces[] = "fast.clean_up_spaces";  // [bool] tokenizer_config.json clean_up_tokenization_spaces
 }  // namespace keys
 
 // Blob names.

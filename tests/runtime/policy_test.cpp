@@ -36,8 +36,15 @@ std::unique_ptr<Policy> make(const std::string& image, PolicyOptions o = {}, con
     return p.ok() ? std::move(*p) : nullptr;
 }
 
-PolicyOptions grammar() {
+// svla's strict decoding (the tests written for it; the default is the reference's).
+PolicyOptions strict() {
     PolicyOptions o;
+    o.lengths = fast::LengthPolicy::kStrict;
+    return o;
+}
+
+PolicyOptions grammar() {
+    PolicyOptions o = strict();
     o.decoding = PolicyDecoding::kGrammar;
     return o;
 }
@@ -195,8 +202,8 @@ TEST(Policy, BridgeTinyGivesFiveBySevenWithTheBridgeGripper) {
 
 TEST(Policy, ReferenceDecodingOfARandomModelEndsInAnExplicitError) {
     // StructVLA's decoding (FAST ids ∪ eoa, stop at eoa) on random weights: the sequence is almost
-    // never a chunk; whatever happens is a named fault, never a silently trimmed chunk.
-    auto p = make(test::policy_image("libero"));
+    // never a chunk; with strict decoding whatever happens is a named fault, never a trimmed chunk.
+    auto p = make(test::policy_image("libero"), strict());
     ASSERT_TRUE(p);
     Frames f = libero_frames(0);
     auto s = p->step(f.obs());
@@ -210,7 +217,7 @@ TEST(Policy, ReferenceDecodingOfARandomModelEndsInAnExplicitError) {
 }
 
 TEST(Policy, MaxNewTokensWithoutEoaIsAnError) {
-    PolicyOptions o;
+    PolicyOptions o = strict();
     o.max_new_tokens = 1;
     auto p = make(test::policy_image("libero"), o);
     ASSERT_TRUE(p);
@@ -484,7 +491,7 @@ TEST(Policy, StepsMakeNoHeapAllocation) {
     // After start-up: steps while the window fills and after it slides, failing steps, reset and
     // token decoding — in both decodings.
     for (PolicyDecoding d : {PolicyDecoding::kGrammar, PolicyDecoding::kReference}) {
-        PolicyOptions o;
+        PolicyOptions o = strict();
         o.decoding = d;
         auto p = make(test::policy_image("libero"), o);
         ASSERT_TRUE(p);
@@ -505,6 +512,70 @@ TEST(Policy, StepsMakeNoHeapAllocation) {
             EXPECT_EQ(ok, 7);
         }
     }
+}
+
+// The reference decoding (the default): every generation gives a chunk, flagged when the reference
+// fell back, and the history takes the observation and the generated ids (eoa included) regardless.
+TEST(Policy, ReferenceDecodingFlagsFallbacksAndQueuesTheirIds) {
+    auto p = make(test::policy_image("libero"));
+    ASSERT_TRUE(p);
+    EXPECT_EQ(p->options().lengths, fast::LengthPolicy::kReference);
+    Frames f0 = libero_frames(0), f1 = libero_frames(1), f2 = libero_frames(2);
+    const std::vector<int32_t> eoa_first = {kEoa};
+    p->force_tokens(eoa_first);
+    auto s0 = p->step(f0.obs());
+    ASSERT_TRUE(s0.ok()) << s0.message();
+    EXPECT_TRUE(s0->forced);
+    EXPECT_EQ(s0->fallback, uint32_t{fast::kFallbackEmpty});
+    // The all-zero normalised chunk: every arm value at the midpoint of [q01, q99].
+    const fast::NormBounds b = bounds("libero.json", "libero");
+    for (int t = 0; t < s0->horizon; t++)
+        for (int d = 0; d < 6; d++) EXPECT_DOUBLE_EQ(s0->actions[t * 7 + d], 0.5 * (b.q99[d] - b.q01[d]) + b.q01[d]);
+    // 80 ids without eoa (max_new_tokens): the last one is dropped, 79 decode; one of them is the
+    // mask's id V (FAST id 2048, outside the tokenizer), which the decode skips.
+    std::vector<int32_t> no_eoa(80, kFastTop - 300);
+    no_eoa[5] = kFastTop - 2048;
+    p->force_tokens(no_eoa);
+    auto s1 = p->step(f1.obs());
+    ASSERT_TRUE(s1.ok()) << s1.message();
+    EXPECT_EQ(s1->fallback, uint32_t{fast::kFallbackNoEndOfAction | fast::kFallbackUnknownId | fast::kFallbackTruncated});
+    EXPECT_EQ(s1->generated.size(), 80u);
+    auto s2 = p->step(f2.obs());  // the model generates
+    ASSERT_TRUE(s2.ok()) << s2.message();
+    // The third prompt repeats both earlier generations, eoa included for the first.
+    const std::vector<int32_t> prompt(p->last_prompt().begin(), p->last_prompt().end());
+    auto contains = [&](const std::vector<int32_t>& ids) {
+        return std::search(prompt.begin(), prompt.end(), ids.begin(), ids.end()) != prompt.end();
+    };
+    EXPECT_TRUE(contains({kEoa, kBoi}));
+    EXPECT_TRUE(contains(no_eoa));
+    // Forced ids the mask never admits, or that stop before eoa and max_new_tokens, are refused.
+    const std::vector<int32_t> outside = {kBos, kEoa}, short_ids = {kFastTop - 1};
+    p->force_tokens(outside);
+    EXPECT_FALSE(p->step(f0.obs()).ok());
+    EXPECT_EQ(p->last_fault(), PolicyFault::kBadForcedTokens);
+    p->force_tokens(short_ids);
+    EXPECT_FALSE(p->step(f0.obs()).ok());
+    EXPECT_EQ(p->last_fault(), PolicyFault::kBadForcedTokens);
+}
+
+TEST(Policy, ReferenceStepsMakeNoHeapAllocation) {
+    auto p = make(test::policy_image("libero"));
+    ASSERT_TRUE(p);
+    std::vector<Frames> frames;
+    for (int t = 0; t < 6; t++) frames.push_back(libero_frames(t));
+    const std::vector<int32_t> eoa_first = {kEoa};
+    std::vector<int32_t> no_eoa(80, kFastTop - 129);  // lone bytes: invalid UTF-8
+    int ok = 0;
+    test::AllocCounter counter;
+    for (int t = 0; t < 6; t++) {
+        if (t == 1) p->force_tokens(eoa_first);
+        if (t == 3) p->force_tokens(no_eoa);
+        ok += p->step(frames[t].obs()).ok();
+    }
+    (void)p->decode_tokens(no_eoa);
+    EXPECT_EQ(counter.count(), 0) << counter.bytes() << " bytes";
+    EXPECT_EQ(ok, 6);
 }
 
 TEST(Policy, ImagesThatAreNotPoliciesAreRefused) {

@@ -3,6 +3,8 @@
 
 #include <cmath>
 #include <cstring>
+#include <filesystem>
+#include <nlohmann/json.hpp>
 #include <vector>
 
 #include "runtime/fast/action_postprocess.h"
@@ -68,6 +70,20 @@ PolicyAssets PolicyAssets::bundled(const std::string& data_dir, const PolicyProf
     return a;
 }
 
+// tokenizer_config.json's clean_up_tokenization_spaces, which the reference decode applies (true for
+// FAST+). Without the file: transformers 4.44's default, true.
+Result<bool> read_clean_up_spaces(const std::string& fast_dir) {
+    const std::string path = fast_dir + "/tokenizer_config.json";
+    if (!std::filesystem::exists(path)) return true;
+    SVLA_ASSIGN_OR_RETURN(std::string text, read_text_file(path));
+    const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+    if (j.is_discarded() || !j.is_object()) return Error::make(ErrorCode::kCorrupt, "%s is not a JSON object", path.c_str());
+    auto it = j.find("clean_up_tokenization_spaces");
+    if (it == j.end()) return true;
+    if (!it->is_boolean()) return Error::make(ErrorCode::kCorrupt, "%s: clean_up_tokenization_spaces is not a boolean", path.c_str());
+    return it->get<bool>();
+}
+
 Status add_policy_parts(ModelImageWriter& w, const PolicyConfig& config, const PolicyAssets& assets) {
     SVLA_TRY(config.validate());
     SVLA_ASSIGN_OR_RETURN(std::string ranks, read_text_file(assets.tiktoken));
@@ -87,10 +103,13 @@ Status add_policy_parts(ModelImageWriter& w, const PolicyConfig& config, const P
         return Error::make(ErrorCode::kCorrupt, "%s: '%s' has %zu dimensions; the policy's actions have %d", assets.norm_stats.c_str(),
                            config.norm_stats_key.c_str(), bounds->q01.size(), config.action_dim);
 
+    SVLA_ASSIGN_OR_RETURN(bool clean_up_spaces, read_clean_up_spaces(assets.fast_dir));
+
     const VocabLayout vocab = VocabLayout::emu3(fast_tok->vocab_size());
     SVLA_TRY(vocab.validate());
     vocab.write_to(w);
     config.write_to(w);
+    w.set_bool(keys::kFastCleanUpSpaces, clean_up_spaces);
     SVLA_TRY(w.add_blob(kTiktokenBlob, ranks.data(), ranks.size()));
     SVLA_TRY(w.add_blob(kFastTokenizerBlob, tokenizer_json.data(), tokenizer_json.size()));
     SVLA_TRY(w.add_blob(kFastProcessorBlob, processor_json.data(), processor_json.size()));

@@ -2,13 +2,14 @@
 // the action chunk out as JSON (docs/policy.md, docs/cli.md).
 //
 //   svla-policy --model M.svm --instruction TEXT --front a.jpg [--wrist b.jpg] [--history DIR]
-//               [--dump-tokens] [--grammar] [--relaxed] [--no-kv-reuse] [--threads N]
-//               [--max-new-tokens N] [--history-length L] [--memory]
+//               [--dump-tokens] [--grammar] [--strict | --relaxed] [--no-kv-reuse] [--threads N]
+//               [--max-new-tokens N] [--history-length L] [--force-tokens FILE] [--memory]
 //
 // --history DIR steps through earlier observations first, oldest first: DIR/front/*.jpg and
 // DIR/wrist/*.jpg (sorted by name, equally many), or for a one-view model the JPEGs in DIR itself.
 // Every step is printed; the last is the one for --front/--wrist.
 #include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -31,14 +32,19 @@ using nlohmann::json;
 void usage() {
     std::fprintf(stderr,
                  "usage: svla-policy --model M.svm --instruction TEXT --front A.jpg [--wrist B.jpg] [--history DIR]\n"
-                 "       [--dump-tokens] [--grammar] [--relaxed] [--no-kv-reuse] [--threads N] [--max-new-tokens N]\n"
-                 "       [--history-length L] [--memory]\n"
+                 "       [--dump-tokens] [--grammar] [--strict | --relaxed] [--no-kv-reuse] [--threads N]\n"
+                 "       [--max-new-tokens N] [--history-length L] [--force-tokens FILE] [--memory]\n"
                  "  --history DIR     earlier observations, oldest first: DIR/front/*.jpg, DIR/wrist/*.jpg (or DIR/*.jpg\n"
                  "                    for a one-view model); each is a step before the one for --front/--wrist\n"
                  "  --dump-tokens     print each step's exact prompt ids, the instruction ids and the new codes\n"
                  "  --grammar         svla extension: token mask that only admits decodable FAST sequences (for\n"
                  "                    randomly initialised models); the default is StructVLA's decoding\n"
-                 "  --relaxed         the reference's FAST pad/truncate and no clipping to [q01, q99]\n"
+                 "  --strict          svla's strict decoding: no eoa, undecodable FAST or a wrong coefficient count is an\n"
+                 "                    error, the chunk is clipped to [q01, q99]; the default is the reference's decoding,\n"
+                 "                    which decodes every generation as StructVLA does and flags it (\"fallback\")\n"
+                 "  --relaxed         strict, but with the reference's FAST pad/truncate and no clipping\n"
+                 "  --force-tokens F  testing hook: step i takes line i of F (LM ids, space-separated) as its generated\n"
+                 "                    ids instead of running the model; a line \"-\" runs the model\n"
                  "  --no-kv-reuse     re-prefill the whole prompt every step (same results, slower)\n");
 }
 
@@ -102,6 +108,10 @@ json step_json(const Policy& policy, const svla::runtime::PolicyStep& s, bool du
     j["actions"] = rows;
     j["generated"] = std::vector<int32_t>(s.generated.begin(), s.generated.end());
     j["clipped_values"] = s.clipped_values;
+    char names[160];
+    svla::fast::fallback_names(s.fallback, names, sizeof names);
+    j["fallback"] = names;  // "" when the generation was well formed
+    if (s.forced) j["forced"] = true;
     j["prompt_tokens"] = s.prompt_tokens;
     j["prefilled_tokens"] = s.prefilled_tokens;
     const auto& t = s.timing;
@@ -124,7 +134,7 @@ json step_json(const Policy& policy, const svla::runtime::PolicyStep& s, bool du
 }  // namespace
 
 int main(int argc, char** argv) {
-    std::string model, instruction, front, wrist, history;
+    std::string model, instruction, front, wrist, history, force_file;
     bool dump_tokens = false, memory = false, have_instruction = false;
     int threads = 1;
     svla::runtime::PolicyOptions options;
@@ -146,6 +156,8 @@ int main(int argc, char** argv) {
         else if (a == "--memory") memory = true;
         else if (a == "--grammar") options.decoding = svla::runtime::PolicyDecoding::kGrammar;
         else if (a == "--relaxed") options.lengths = svla::fast::LengthPolicy::kRelaxed;
+        else if (a == "--strict") options.lengths = svla::fast::LengthPolicy::kStrict;
+        else if (a == "--force-tokens") force_file = value();
         else if (a == "--no-kv-reuse") options.reuse_kv_cache = false;
         else if (a == "--threads") threads = std::atoi(value().c_str());
         else if (a == "--max-new-tokens") options.max_new_tokens = std::atoi(value().c_str());
@@ -202,6 +214,41 @@ int main(int argc, char** argv) {
     }
     per_step.push_back(config.n_views == 2 ? std::vector<std::string>{front, wrist} : std::vector<std::string>{front});
 
+    // Forced generations, one line per step ("-": let the model generate).
+    std::vector<std::vector<int32_t>> forced;
+    std::vector<bool> force_step;
+    if (!force_file.empty()) {
+        std::ifstream in(force_file);
+        if (!in) {
+            std::fprintf(stderr, "svla-policy: cannot read %s\n", force_file.c_str());
+            return 2;
+        }
+        std::string line;
+        while (std::getline(in, line)) {
+            std::vector<int32_t> ids;
+            bool run_model = false;
+            size_t i = 0;
+            while (i < line.size()) {
+                while (i < line.size() && std::isspace(static_cast<unsigned char>(line[i]))) i++;
+                if (i >= line.size()) break;
+                if (line[i] == '-') {
+                    run_model = true;
+                    break;
+                }
+                char* end = nullptr;
+                const long v = std::strtol(line.c_str() + i, &end, 10);
+                if (end == line.c_str() + i) {
+                    std::fprintf(stderr, "svla-policy: %s line %zu: not an id at '%s'\n", force_file.c_str(), forced.size() + 1, line.c_str() + i);
+                    return 2;
+                }
+                ids.push_back(static_cast<int32_t>(v));
+                i = static_cast<size_t>(end - line.c_str());
+            }
+            forced.push_back(std::move(ids));
+            force_step.push_back(!run_model);
+        }
+    }
+
     json out;
     out["model"] = model;
     out["profile"] = config.profile;
@@ -209,6 +256,7 @@ int main(int argc, char** argv) {
     out["horizon"] = config.horizon;
     out["action_dim"] = config.action_dim;
     out["decoding"] = svla::runtime::policy_decoding_name(options.decoding);
+    out["lengths"] = svla::fast::length_policy_name(options.lengths);
     out["synthetic"] = config.synthetic;
     if (config.synthetic) {
         out["warning"] = "randomly initialised weights: these actions carry no skill";
@@ -225,6 +273,8 @@ int main(int argc, char** argv) {
         PolicyFrame frames[svla::runtime::kPolicyMaxViews];
         for (size_t v = 0; v < files.size(); v++) bytes.push_back(read_bytes(files[v]));
         for (size_t v = 0; v < files.size(); v++) frames[v] = PolicyFrame::jpeg(bytes[v].data(), bytes[v].size());
+        const size_t index = steps.size();
+        if (index < forced.size() && force_step[index]) p.force_tokens(forced[index]);
         auto s = p.step({frames, static_cast<int>(files.size())});
         if (!s.ok()) {
             json e;
