@@ -113,6 +113,13 @@ bool read_policy(Reader& r, const YAML::Node& v, ExecutiveConfig& c) {
             c.policy_decoding = d;
             return true;
         }
+        if (k == "on_fallback_chunk") {
+            std::string v;
+            if (!r.scalar(x, "policy.on_fallback_chunk", v)) return false;
+            if (v != "hold" && v != "execute") return r.fail(x, "policy.on_fallback_chunk: '%s' is not hold or execute", v.c_str());
+            c.execute_fallback_chunks = v == "execute";
+            return true;
+        }
         if (k == "server_backend") {
             std::string s;
             if (!r.scalar(x, "policy.server_backend", s)) return false;

@@ -97,6 +97,9 @@ struct ExecutiveConfig {
     double remote_connect_ms = 10000;  // remote: wait this long for the server at start-up
     std::string server_backend = "replay";  // policy-server: what it serves (local or replay)
     std::string policy_decoding = "auto";   // local: auto | reference | grammar (auto: grammar only for synthetic images)
+    // policy.on_fallback_chunk: hold (false, the default) refuses a chunk the reference decode made by
+    // a fallback (the arm finishes its chunk and holds); execute runs it as StructVLA would. Counted.
+    bool execute_fallback_chunks = false;
 
     // action:
     ActionConvention convention;       // preset (action.convention) plus overrides

@@ -124,6 +124,14 @@ void Controller::receive(const ActionChunk& c, std::int64_t now) {
             if (!std::isfinite(c.actions[s][d]))
                 return refuse(&stats_.refused_nonfinite, now, c.chunk_id, "chunk %llu: step %d dim %d is %g", (unsigned long long)c.chunk_id,
                               s, d, static_cast<double>(c.actions[s][d]));
+    if (c.fallback) {
+        // The reference decode fell back (no eoa, undecodable FAST, …): the chunk is what StructVLA
+        // would have executed, but not a well-formed generation. The executive's choice.
+        if (!config_.execute_fallback_chunks)
+            return refuse(&stats_.refused_fallback, now, c.chunk_id, "chunk %llu: the policy's decode fell back (%s); "
+                          "policy.on_fallback_chunk hold", (unsigned long long)c.chunk_id, c.fallback_reason);
+        ++stats_.fallback_executed;
+    }
     if (c.chunk_id <= last_chunk_id_)
         return refuse(&stats_.refused_order, now, c.chunk_id, "chunk %llu: not newer than chunk %llu", (unsigned long long)c.chunk_id,
                       (unsigned long long)last_chunk_id_);

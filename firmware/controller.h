@@ -83,13 +83,17 @@ struct ControlStats {
     std::uint64_t chunks_superseded = 0; // replaced by a newer one before they started
     std::uint64_t refused_shape = 0, refused_nonfinite = 0, refused_order = 0, refused_stale = 0, refused_future = 0,
                   refused_ik = 0, refused_stopping = 0;
+    // Chunks the policy made by the reference decode's fallback (ActionChunk::fallback):
+    // refused under policy.on_fallback_chunk hold (the default), executed and counted under execute.
+    std::uint64_t refused_fallback = 0, fallback_executed = 0;
     std::uint64_t actions_executed = 0;
     std::uint64_t ik_failures = 0;
     std::uint64_t holds = 0;             // RUNNING → HOLD (no fresh chunk)
     std::uint64_t hal_errors = 0;
     char fault[200] = {};                // the reason of FAULT / ESTOP
     std::uint64_t refused() const {
-        return refused_shape + refused_nonfinite + refused_order + refused_stale + refused_future + refused_ik + refused_stopping;
+        return refused_shape + refused_nonfinite + refused_order + refused_stale + refused_future + refused_ik + refused_stopping +
+               refused_fallback;
     }
 };
 

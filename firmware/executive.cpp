@@ -310,12 +310,16 @@ void Executive::print_summary(std::FILE* out) const {
         std::fprintf(out, "           stage %-12s p50 %8.3f ms  p99 %8.3f ms  max %8.3f ms\n", ps.stage_names[i], ps.stage_ms[i].percentile(0.5),
                      ps.stage_ms[i].percentile(0.99), ps.stage_ms[i].max());
     std::fprintf(out, "chunks     %llu received, %llu executed, %llu superseded, %llu refused (%llu non-finite, %llu stale, %llu out of order, "
-                      "%llu future, %llu shape, %llu IK); %llu actions executed, %llu IK failures, %llu holds for want of a chunk\n",
+                      "%llu future, %llu shape, %llu IK, %llu fallback); %llu actions executed, %llu IK failures, %llu holds for want of a chunk\n",
                  (unsigned long long)cs.chunks_received, (unsigned long long)cs.chunks_executed, (unsigned long long)cs.chunks_superseded,
                  (unsigned long long)cs.refused(), (unsigned long long)cs.refused_nonfinite, (unsigned long long)cs.refused_stale,
                  (unsigned long long)cs.refused_order, (unsigned long long)cs.refused_future, (unsigned long long)cs.refused_shape,
-                 (unsigned long long)cs.refused_ik, (unsigned long long)cs.actions_executed, (unsigned long long)cs.ik_failures,
+                 (unsigned long long)cs.refused_ik, (unsigned long long)cs.refused_fallback, (unsigned long long)cs.actions_executed, (unsigned long long)cs.ik_failures,
                  (unsigned long long)cs.holds);
+    std::fprintf(out, "fallbacks  %llu chunks from the reference decode's fallback: %llu refused, %llu executed "
+                      "(policy.on_fallback_chunk %s)\n",
+                 (unsigned long long)(cs.refused_fallback + cs.fallback_executed), (unsigned long long)cs.refused_fallback,
+                 (unsigned long long)cs.fallback_executed, config_.execute_fallback_chunks ? "execute" : "hold");
     std::fprintf(out, "safety     clamps: %lld translation, %lld rotation, %lld workspace (target), %lld joint targets, %lld workspace brakes, "
                       "%lld gripper; %lld commands sent, %lld refused by the arm, %lld violations, %lld quick stops\n",
                  (long long)as.clamped_translation, (long long)as.clamped_rotation, (long long)as.clamped_workspace, (long long)ss.clamped_targets,

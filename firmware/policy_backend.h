@@ -42,6 +42,10 @@ struct ActionChunk {
     double total_ms = 0;                  // observation in → chunk out
     int n_tokens = 0;                     // action tokens decoded (0 when not a model)
     char source[40] = {};                 // "replay ep17 t3", "local", "remote"
+    // Nonzero: the policy's reference decode fell back (runtime fast::ReferenceFallback bits) and
+    // fallback_reason names how ("no-eoa,truncated"); policy.on_fallback_chunk decides what runs.
+    std::uint32_t fallback = 0;
+    char fallback_reason[64] = {};
 
     void add_stage(const char* name, double ms);
 };

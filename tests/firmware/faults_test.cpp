@@ -31,6 +31,7 @@ struct Scenario {
     std::mt19937_64 rng{7};
     bool dead = false;      // the backend produces nothing (crashed)
     bool late = false;      // the backend's answer comes after its deadline
+    bool fallback = false;  // the backend's chunks come from the reference decode's fallback
     int steps = 0;
 
     std::string transitions_to(ExecState to) const {
@@ -56,6 +57,8 @@ Status make(Scenario& s, ExecutiveConfig c, bool scripted = true) {
             if (s.late) return Error(ErrorCode::kTimeout, "remote policy: no reply within 500.0 ms");
             ++s.steps;
             gentle_chunk(s.rng, out);
+            out->fallback = s.fallback ? 1u : 0u;
+            std::snprintf(out->fallback_reason, sizeof out->fallback_reason, "%s", s.fallback ? "no-eoa" : "");
             return Status();
         });
     }
@@ -101,6 +104,41 @@ TEST(ExecutiveFaults, PolicyDeadFinishesTheChunkThenHoldsThenResumes) {
     EXPECT_EQ(s.w.checker->violations(), 0);
     std::printf("[ figures  ] policy dead: HOLD %.0f ms after the last good step (k = 2 actions of 200 ms, one chunk may wait)\n",
                 hold_after_ms);
+}
+
+// policy.on_fallback_chunk: hold (the default) refuses chunks the reference decode made by a
+// fallback — the arm finishes what it has and holds; execute runs them. Both counted.
+TEST(ExecutiveFaults, FallbackChunksHoldByDefaultAndRunWhenAskedTo) {
+    {
+        Scenario s;
+        ASSERT_TRUE(make(s, sim_config()).ok());
+        get_running(s);
+        s.fallback = true;
+        ASSERT_TRUE(s.w.run_until([&] { return s.w.state() == ExecState::kHold; }, 3000)) << firmware::exec_state_name(s.w.state());
+        const auto executed = s.w.ex->controller().stats().chunks_executed;
+        ASSERT_TRUE(s.w.run(1500));
+        const auto& cs = s.w.ex->controller().stats();
+        EXPECT_EQ(cs.chunks_executed, executed);
+        EXPECT_GT(cs.refused_fallback, 0u);
+        EXPECT_EQ(cs.fallback_executed, 0u);
+        EXPECT_EQ(s.w.state(), ExecState::kHold);
+        EXPECT_TRUE(contains(s.events_of(EventKind::kChunkRefused), "no-eoa")) << s.events_of(EventKind::kChunkRefused);
+        s.fallback = false;
+        ASSERT_TRUE(s.w.run_until([&] { return s.w.state() == ExecState::kRunning; }, 2000));
+        EXPECT_EQ(s.w.checker->violations(), 0);
+    }
+    {
+        Scenario s;
+        ExecutiveConfig c = sim_config();
+        c.execute_fallback_chunks = true;
+        ASSERT_TRUE(make(s, c).ok());
+        s.fallback = true;
+        get_running(s);
+        const auto& cs = s.w.ex->controller().stats();
+        EXPECT_GE(cs.fallback_executed, 3u);
+        EXPECT_EQ(cs.refused_fallback, 0u);
+        EXPECT_EQ(s.w.checker->violations(), 0);
+    }
 }
 
 TEST(ExecutiveFaults, PolicyLateIsReportedAndHolds) {
