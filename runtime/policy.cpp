@@ -212,6 +212,7 @@ Status Policy::Impl::load_fast(const ModelImage& image) {
     SVLA_ASSIGN_OR_RETURN(pc.bounds, fast::parse_norm_stats(blob_text(stats_json), config.norm_stats_key));
     pc.gripper = config.gripper;
     pc.late_close_steps = config.late_close_steps;
+    pc.float32_bounds = config.norm_stats_float32;
     SVLA_ASSIGN_OR_RETURN(fast::ActionPostprocessor post, fast::ActionPostprocessor::create(pc, static_cast<uint32_t>(dim)));
     postprocess.emplace(std::move(post));
     if (options.decoding == PolicyDecoding::kGrammar) {
@@ -257,6 +258,15 @@ Status Policy::Impl::load_vision(const ModelImage& image) {
         fc.height = h;
         fc.max_input_width = std::max(options.max_frame_width, w);
         fc.max_input_height = std::max(options.max_frame_height, h);
+        if (config.resize_width[v] > 0 && (config.resize_width[v] != w || config.resize_height[v] != h)) {
+            fc.pre_width = config.resize_width[v];
+            fc.pre_height = config.resize_height[v];
+        }
+        const int* cb = config.crop[v];
+        if (cb[0] || cb[1] || cb[2] || cb[3]) {
+            fc.has_crop = true;
+            for (int k = 0; k < 4; k++) fc.crop[k] = cb[k];
+        }
         SVLA_ASSIGN_OR_RETURN(image::FramePreprocessor fp, image::FramePreprocessor::create(fc));
         frames.push_back(std::move(fp));
         // The block's "T*H*W" text, with T = 1: each observation is its own one-frame video block.
@@ -583,7 +593,8 @@ Result<PolicyStep> Policy::Impl::step(const PolicyObservation& obs) {
     for (int i = 0; i < kept; i++) {
         const int slot = (head + count - kept + i) % slots;
         for (int v = 0; v < config.n_views; v++) window[i].codes[v] = slot_codes(slot, v);
-        window[i].generated = {slot_actions(slot), static_cast<size_t>(action_len[slot])};
+        // use_action_history = False: the window repeats only the observations.
+        window[i].generated = {slot_actions(slot), config.action_history ? static_cast<size_t>(action_len[slot]) : size_t{0}};
     }
     for (int v = 0; v < config.n_views; v++) window[kept].codes[v] = slot_codes(new_slot, v);
     const std::span<const PromptObservation> win(window, static_cast<size_t>(kept + 1));

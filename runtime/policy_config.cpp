@@ -13,14 +13,16 @@ const char* gripper_rule_name(fast::GripperRule r) {
         case fast::GripperRule::kNone: return "none";
         case fast::GripperRule::kSign: return "sign";
         case fast::GripperRule::kBridgeLateClose: return "bridge_late_close";
+        case fast::GripperRule::kOpenAboveHalf: return "open_above_half";
     }
     return "?";
 }
 
 Result<fast::GripperRule> parse_gripper_rule(std::string_view name) {
-    for (fast::GripperRule r : {fast::GripperRule::kNone, fast::GripperRule::kSign, fast::GripperRule::kBridgeLateClose})
+    for (fast::GripperRule r : {fast::GripperRule::kNone, fast::GripperRule::kSign, fast::GripperRule::kBridgeLateClose,
+                                fast::GripperRule::kOpenAboveHalf})
         if (name == gripper_rule_name(r)) return r;
-    return Error::make(ErrorCode::kCorrupt, "%s is '%.*s', not none, sign or bridge_late_close", keys::kPolicyGripper,
+    return Error::make(ErrorCode::kCorrupt, "%s is '%.*s', not none, sign, bridge_late_close or open_above_half", keys::kPolicyGripper,
                        static_cast<int>(name.size()), name.data());
 }
 
@@ -50,6 +52,21 @@ Status PolicyConfig::validate() const {
     if (int64_t{horizon} * action_dim > fast::kMaxChunkValues)
         return Error::make(ErrorCode::kCorrupt, "a %d×%d chunk is larger than %u values", horizon, action_dim, fast::kMaxChunkValues);
     if (norm_stats_key.empty()) return Error::make(ErrorCode::kCorrupt, "%s is empty", keys::kNormStatsKey);
+    for (int v = 0; v < n_views; v++) {
+        if ((resize_width[v] > 0) != (resize_height[v] > 0) || resize_width[v] < 0 || resize_width[v] > kPolicyMaxImageSide ||
+            resize_height[v] > kPolicyMaxImageSide)
+            return Error::make(ErrorCode::kCorrupt, "%s/%s of view %d is %d×%d", keys::kPolicyViewResizeWidth, keys::kPolicyViewResizeHeight, v,
+                               resize_width[v], resize_height[v]);
+        const int* c = crop[v];
+        const bool none = c[0] == 0 && c[1] == 0 && c[2] == 0 && c[3] == 0;
+        if (!none && (c[0] < 0 || c[1] < 0 || c[2] <= c[0] || c[3] <= c[1]))
+            return Error::make(ErrorCode::kCorrupt, "%s of view %d is %d,%d,%d,%d: right/bottom must be greater than left/top",
+                               keys::kPolicyViewCrop, v, c[0], c[1], c[2], c[3]);
+    }
+    if (execute_actions < 0 || execute_actions > horizon)
+        return Error::make(ErrorCode::kCorrupt, "%s = %d is outside 0..K (%d)", keys::kPolicyExecuteActions, execute_actions, horizon);
+    if (stepping != "sync" && stepping != "async")
+        return Error::make(ErrorCode::kCorrupt, "%s is '%s', not sync or async", keys::kPolicyStepping, stepping.c_str());
     return {};
 }
 
@@ -85,6 +102,43 @@ Result<PolicyConfig> PolicyConfig::from_image(const ModelImage& img) {
         c.view_width[v] = widths->i32_at(v);
         c.view_height[v] = heights->i32_at(v);
     }
+    if (img.has(keys::kPolicyViewResizeWidth) || img.has(keys::kPolicyViewResizeHeight)) {
+        SVLA_ASSIGN_OR_RETURN(const MetaEntry* rw, img.get_array(keys::kPolicyViewResizeWidth, MetaType::kI32));
+        SVLA_ASSIGN_OR_RETURN(const MetaEntry* rh, img.get_array(keys::kPolicyViewResizeHeight, MetaType::kI32));
+        if (rw->count != names->count || rh->count != names->count)
+            return Error::make(ErrorCode::kCorrupt, "%s and %s need one entry per view", keys::kPolicyViewResizeWidth, keys::kPolicyViewResizeHeight);
+        for (int v = 0; v < c.n_views; v++) {
+            c.resize_width[v] = rw->i32_at(v);
+            c.resize_height[v] = rh->i32_at(v);
+        }
+    }
+    if (img.has(keys::kPolicyViewCrop)) {
+        SVLA_ASSIGN_OR_RETURN(const MetaEntry* cr, img.get_array(keys::kPolicyViewCrop, MetaType::kI32));
+        if (cr->count != names->count * 4)
+            return Error::make(ErrorCode::kCorrupt, "%s has %llu entries; 4 per view are %llu", keys::kPolicyViewCrop,
+                               static_cast<unsigned long long>(cr->count), static_cast<unsigned long long>(names->count * 4));
+        for (int v = 0; v < c.n_views; v++)
+            for (int k = 0; k < 4; k++) c.crop[v][k] = cr->i32_at(v * 4 + k);
+    }
+    if (img.has(keys::kPolicyMinPixels)) {
+        SVLA_ASSIGN_OR_RETURN(c.min_pixels, img.get_u32(keys::kPolicyMinPixels));
+    }
+    if (img.has(keys::kPolicyMaxPixels)) {
+        SVLA_ASSIGN_OR_RETURN(c.max_pixels, img.get_u32(keys::kPolicyMaxPixels));
+    }
+    if (img.has(keys::kPolicyActionHistory)) {
+        SVLA_ASSIGN_OR_RETURN(c.action_history, img.get_bool(keys::kPolicyActionHistory));
+    }
+    if (img.has(keys::kPolicyExecuteActions)) {
+        SVLA_TRY(read_positive(img, keys::kPolicyExecuteActions, &c.execute_actions));
+    }
+    if (img.has(keys::kPolicyStepping)) {
+        SVLA_ASSIGN_OR_RETURN(std::string_view st, img.get_string(keys::kPolicyStepping));
+        c.stepping = std::string(st);
+    }
+    if (img.has(keys::kNormStatsFloat32)) {
+        SVLA_ASSIGN_OR_RETURN(c.norm_stats_float32, img.get_bool(keys::kNormStatsFloat32));
+    }
     SVLA_TRY(read_positive(img, keys::kPolicyHistory, &c.history));
     SVLA_TRY(read_positive(img, keys::kPolicyHorizon, &c.horizon));
     SVLA_TRY(read_positive(img, keys::kPolicyActionDim, &c.action_dim));
@@ -115,6 +169,21 @@ void PolicyConfig::write_to(ModelImageWriter& w) const {
     w.set_string_array(keys::kPolicyViewNames, names);
     w.set_i32_array(keys::kPolicyViewWidth, std::vector<int32_t>(view_width, view_width + n_views));
     w.set_i32_array(keys::kPolicyViewHeight, std::vector<int32_t>(view_height, view_height + n_views));
+    std::vector<int32_t> rw(n_views), rh(n_views), cr;
+    for (int v = 0; v < n_views; v++) {
+        rw[v] = resize_width[v] > 0 ? resize_width[v] : view_width[v];
+        rh[v] = resize_height[v] > 0 ? resize_height[v] : view_height[v];
+        cr.insert(cr.end(), crop[v], crop[v] + 4);
+    }
+    w.set_i32_array(keys::kPolicyViewResizeWidth, rw);
+    w.set_i32_array(keys::kPolicyViewResizeHeight, rh);
+    w.set_i32_array(keys::kPolicyViewCrop, cr);
+    w.set_u32(keys::kPolicyMinPixels, min_pixels);
+    w.set_u32(keys::kPolicyMaxPixels, max_pixels);
+    w.set_bool(keys::kPolicyActionHistory, action_history);
+    w.set_u32(keys::kPolicyExecuteActions, static_cast<uint32_t>(execute_actions));
+    w.set_string(keys::kPolicyStepping, stepping);
+    w.set_bool(keys::kNormStatsFloat32, norm_stats_float32);
     w.set_u32(keys::kPolicyHistory, static_cast<uint32_t>(history));
     w.set_u32(keys::kPolicyHorizon, static_cast<uint32_t>(horizon));
     w.set_u32(keys::kPolicyActionDim, static_cast<uint32_t>(action_dim));

@@ -24,7 +24,16 @@ inline constexpr char kPolicyProfile[] = "policy.profile";        // [string] "l
 inline constexpr char kPolicyViewNames[] = "policy.view_names";   // [string array] views in prompt order, primary first
 inline constexpr char kPolicyViewWidth[] = "policy.view_width";   // [i32 array] pixels into the VQ encoder, per view
 inline constexpr char kPolicyViewHeight[] = "policy.view_height"; // [i32 array]
+inline constexpr char kPolicyViewResizeWidth[] = "policy.view_resize_width";    // [i32 array] the wrapper's PIL resize, per view (optional: = view_width)
+inline constexpr char kPolicyViewResizeHeight[] = "policy.view_resize_height";  // [i32 array]
+inline constexpr char kPolicyViewCrop[] = "policy.view_crop";     // [i32 array] 4 per view: left, top, right, bottom before the resize; 0,0,0,0: none (optional)
+inline constexpr char kPolicyMinPixels[] = "policy.min_pixels";   // [u32] the Emu3 processor's smart_resize bounds the view sizes were made with (for people)
+inline constexpr char kPolicyMaxPixels[] = "policy.max_pixels";   // [u32]
 inline constexpr char kPolicyHistory[] = "policy.history";        // [u32] observations in the window (StructVLA window_size)
+inline constexpr char kPolicyActionHistory[] = "policy.action_history";  // [bool] earlier generations in the prompt (use_action_history; optional: true)
+inline constexpr char kPolicyExecuteActions[] = "policy.execute_actions";  // [u32] actions the robot runs per chunk in the reference's client (0: all K)
+inline constexpr char kPolicyStepping[] = "policy.stepping";      // [string] "sync": the reference's clients observe → step → execute
+inline constexpr char kNormStatsFloat32[] = "fast.norm_stats_float32";  // [bool] q01/q99 as float32 arrays (the real-robot server)
 inline constexpr char kPolicyHorizon[] = "policy.horizon";        // [u32] K, steps per action chunk
 inline constexpr char kPolicyActionDim[] = "policy.action_dim";   // [u32] D, values per step (7)
 inline constexpr char kPolicyMaxNewTokens[] = "policy.max_new_tokens";  // [u32] the generation limit
@@ -57,6 +66,15 @@ struct PolicyConfig {
     std::string view_names[kPolicyConfigMaxViews];
     int view_width[kPolicyConfigMaxViews] = {};
     int view_height[kPolicyConfigMaxViews] = {};
+    int resize_width[kPolicyConfigMaxViews] = {};   // 0: the wrapper resizes straight to view_width × view_height
+    int resize_height[kPolicyConfigMaxViews] = {};
+    int crop[kPolicyConfigMaxViews][4] = {};        // all 0: no crop
+    uint32_t min_pixels = 80 * 80;                  // UniVLA/StructVLA: image_processor.min_pixels = 80 * 80
+    uint32_t max_pixels = 1024 * 1024;              // Emu3-VisionTokenizer preprocessor_config.json
+    bool action_history = true;
+    int execute_actions = 0;                        // 0: all K
+    std::string stepping = "sync";
+    bool norm_stats_float32 = false;
     int history = 4;
     int horizon = 0;
     int action_dim = 7;

@@ -71,12 +71,21 @@ Status ActionPostprocessor::apply(std::span<double> chunk, ChunkShape shape) {
         double* a = chunk.data() + size_t{t} * dim_;
         if (!b.q01.empty()) {
             // The wrappers' expression, in their order: 0.5 * (a + 1) * (high - low) + low.
-            for (uint32_t d = 0; d < dim_; d++) a[d] = 0.5 * (a[d] + 1) * (b.q99[d] - b.q01[d]) + b.q01[d];
+            for (uint32_t d = 0; d < dim_; d++) {
+                if (config_.float32_bounds) {
+                    const float lo = static_cast<float>(b.q01[d]), hi = static_cast<float>(b.q99[d]);
+                    const float range = hi - lo;  // a float32 subtraction, as numpy's on float32 arrays
+                    a[d] = 0.5 * (a[d] + 1) * static_cast<double>(range) + static_cast<double>(lo);
+                } else {
+                    a[d] = 0.5 * (a[d] + 1) * (b.q99[d] - b.q01[d]) + b.q01[d];
+                }
+            }
         }
         double& g = a[gripper_];
         switch (config_.gripper) {
             case GripperRule::kNone: break;
             case GripperRule::kSign: g = g > 0 ? 1.0 : -1.0; break;
+            case GripperRule::kOpenAboveHalf: g = g > kBridgeOpenThreshold ? 1.0 : 0.0; break;
             case GripperRule::kBridgeLateClose: {
                 bool open = g > kBridgeOpenThreshold;
                 open_run_ = open ? (open_run_ < config_.late_close_steps ? open_run_ + 1 : open_run_) : 0;

@@ -25,6 +25,7 @@ enum class GripperRule : uint8_t {
     kNone,             // leave the gripper value as it is
     kSign,             // LIBERO, CALVIN
     kBridgeLateClose,  // SimplerEnv-Bridge (WidowX)
+    kOpenAboveHalf,    // StructVLA's real Franka: (a > 0.5) → 1 open, 0 closed (real_experiments_server.py)
 };
 
 // The gripper is open above this un-normalised value (Bridge gripper actions are in [0, 1]).
@@ -46,6 +47,9 @@ struct PostprocessConfig {
     GripperRule gripper = GripperRule::kNone;
     int32_t gripper_dim = -1;           // −1: the last dimension
     uint32_t late_close_steps = kStructVlaBridgeLateClose;
+    // real_experiments_server.py holds q01/q99 as float32 arrays: numpy then computes high − low in
+    // float32 and promotes to float64 for the rest. True: the bounds and their difference are rounded so.
+    bool float32_bounds = false;
 };
 
 class ActionPostprocessor {

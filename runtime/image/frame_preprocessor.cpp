@@ -35,9 +35,23 @@ Result<FramePreprocessor> FramePreprocessor::create(const FrameConfig& config) {
     jc.max_height = config.max_input_height;
     jc.backend = config.jpeg_backend;
     SVLA_ASSIGN_OR_RETURN(JpegDecoder decoder, JpegDecoder::create(jc));
-    SVLA_ASSIGN_OR_RETURN(BicubicResizer resizer, BicubicResizer::create(config.max_input_width, config.max_input_height,
-                                                                          config.width, config.height));
+    const bool two_stage = config.pre_width > 0 && (config.pre_width != config.width || config.pre_height != config.height);
+    if (config.pre_width < 0 || config.pre_height < 0 || (config.pre_width > 0) != (config.pre_height > 0))
+        return Error::make(ErrorCode::kInvalidArgument, "frame: first resize %dx%d: give both sides or neither", config.pre_width,
+                           config.pre_height);
+    if (config.has_crop && (config.crop[0] < 0 || config.crop[1] < 0 || config.crop[2] <= config.crop[0] || config.crop[3] <= config.crop[1]))
+        return Error::make(ErrorCode::kInvalidArgument, "frame: crop box %d,%d,%d,%d: right/bottom must be greater than left/top",
+                           config.crop[0], config.crop[1], config.crop[2], config.crop[3]);
+    const int final_in_w = two_stage ? config.pre_width : config.max_input_width;
+    const int final_in_h = two_stage ? config.pre_height : config.max_input_height;
+    SVLA_ASSIGN_OR_RETURN(BicubicResizer resizer, BicubicResizer::create(final_in_w, final_in_h, config.width, config.height));
     FramePreprocessor p(config, std::move(decoder), std::move(resizer));
+    if (two_stage) {
+        SVLA_ASSIGN_OR_RETURN(BicubicResizer first, BicubicResizer::create(config.max_input_width, config.max_input_height,
+                                                                            config.pre_width, config.pre_height));
+        p.pre_resizer_.emplace(std::move(first));
+        p.pre_.assign(packed_rgb_bytes(config.pre_width, config.pre_height), 0);
+    }
     const size_t max_frame = packed_rgb_bytes(config.max_input_width, config.max_input_height);
     p.decoded_.assign(max_frame, 0);
     if (config.rotate_180) p.rotated_.assign(max_frame, 0);
@@ -79,8 +93,22 @@ Status FramePreprocessor::finish(RgbView frame, float* chw, size_t chw_floats) {
         rotate_180(frame, r);
         frame = r;
     }
+    if (config_.has_crop) {
+        // PIL crop of the clamped box; a box that clamps to nothing is no crop (crop_then_resize).
+        auto clamp = [](int v, int hi) { return v < 0 ? 0 : v > hi ? hi : v; };
+        const int l = clamp(config_.crop[0], frame.width), r = clamp(config_.crop[2], frame.width);
+        const int t = clamp(config_.crop[1], frame.height), b = clamp(config_.crop[3], frame.height);
+        if (r > l && b > t) frame = RgbView{frame.row(t) + 3 * l, r - l, b - t, frame.stride};
+    }
     const RgbMutableView out = packed_rgb(resized_.data(), config_.width, config_.height);
-    SVLA_TRY(resizer_.resize(frame, out));
+    if (pre_resizer_) {
+        // The server's resize, then the processor's smart_resize to the factor-8 grid.
+        const RgbMutableView mid = packed_rgb(pre_.data(), config_.pre_width, config_.pre_height);
+        SVLA_TRY(pre_resizer_->resize(frame, mid));
+        SVLA_TRY(resizer_.resize(RgbView{mid.data, mid.width, mid.height, mid.stride}, out));
+    } else {
+        SVLA_TRY(resizer_.resize(frame, out));
+    }
     timing_.resize_ms = ms_since(t0);
     t0 = std::chrono::steady_clock::now();
     emu3_normalize_chw(out, chw);

@@ -1,14 +1,19 @@
 // svla runtime — one camera frame to the Emu3 VQ encoder's input, in fixed memory.
 //
 //   JPEG bytes ─► decode (libjpeg-turbo) ─┐
-//   raw RGB frame ────────────────────────┴► [rotate 180°] ─► Pillow bicubic resize ─► [−1, 1] CHW float
+//   raw RGB frame ────────────────────────┴► [rotate 180°] ─► [crop] ─► Pillow bicubic resize
+//                                            ─► [second Pillow bicubic resize] ─► [−1, 1] CHW float
 //
 // This is UniVLA's path (PIL Image.resize((W, H)) then Emu3VisionVQImageProcessor), value for value.
+// StructVLA's real-robot server adds an optional crop box before its resize, and resizes to a size
+// (240×135) that the Emu3 processor's smart_resize then resizes again to its factor-8 grid (240×136):
+// pre_width × pre_height is the server's resize, width × height the processor's.
 // Everything is reserved by create(); from_jpeg / from_rgb allocate nothing.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "kernels/base/status.h"
@@ -25,6 +30,14 @@ struct FrameConfig {
     int max_input_height = 1200;
     // LIBERO renders upside down; UniVLA's wrapper flips img[::-1, ::-1] before the resize.
     bool rotate_180 = false;
+    // real_experiments_server.py crop_then_resize: crop (left, top, right, bottom) before the resize,
+    // each clamped to the frame; no crop when the clamped box is empty.
+    bool has_crop = false;
+    int crop[4] = {0, 0, 0, 0};
+    // The wrapper's own PIL resize when the processor's smart_resize changes its size (0: the wrapper
+    // resizes straight to width × height, as LIBERO and Bridge do).
+    int pre_width = 0;
+    int pre_height = 0;
     // JPEG only: decode at the smallest DCT scale M/8 that still covers width × height, then resize.
     // Faster, but not bit-identical to UniVLA's full-size decode (docs/vision.md has the deviation).
     bool dct_prescale = false;
@@ -60,7 +73,9 @@ private:
 
     FrameConfig config_;
     JpegDecoder decoder_;
-    BicubicResizer resizer_;
+    BicubicResizer resizer_;      // to width × height (from pre_ when there is a second resize)
+    std::optional<BicubicResizer> pre_resizer_;  // to pre_width × pre_height
+    std::vector<uint8_t> pre_;    // pre_width × pre_height
     std::vector<uint8_t> decoded_;  // max_input frame
     std::vector<uint8_t> rotated_;  // max_input frame, used when rotate_180
     std::vector<uint8_t> resized_;  // width × height

@@ -36,7 +36,8 @@ void usage() {
                  "       svla-convert --gguf FILE.gguf -o OUT.svm\n"
                  "       svla-convert --hf DIR [--lora ADAPTER_DIR] -o OUT.svm\n"
                  "       svla-convert --hf DIR [--lora ADAPTER_DIR] --policy PROFILE --vq VQDIR --norm-stats FILE\n"
-                 "                    [--tiktoken FILE] [--fast DIR] -o OUT.svm   (a StructVLA policy; profiles: %s;\n"
+                 "                    [--tiktoken FILE] [--fast DIR] [--norm-stats-key KEY] [--view-size WxH]...\n"
+                 "                    -o OUT.svm   (a StructVLA policy; profiles: %s;\n"
                  "                    tokenizers default to the bundled copies under --data)\n"
                  "       svla-convert --vq DIR -o OUT.svm     (Emu3-VisionTokenizer: VQ encoder, quant_conv, codebook)\n"
                  "       svla-convert --image IN.svm --quant SCHEME [--smooth PROMPTS [--alpha A]] -o OUT.svm\n"
@@ -60,6 +61,7 @@ std::string default_data_dir() {
 int main(int argc, char** argv) {
     std::string llama2c, tokenizer, gguf, hf, vq, synthetic, image, out, quant, data_dir = default_data_dir();
     std::string policy, tiktoken, fast_dir, norm_stats;
+    svla::tools::PolicyOverrides overrides;
     std::string smooth;
     float alpha = svla::tools::kDefaultSmoothAlpha;
     uint64_t seed = 1;
@@ -92,6 +94,16 @@ int main(int argc, char** argv) {
         else if (a == "--tiktoken") tiktoken = value();
         else if (a == "--fast") fast_dir = value();
         else if (a == "--norm-stats") norm_stats = value();
+        else if (a == "--norm-stats-key") overrides.norm_stats_key = value();
+        else if (a == "--view-size") {
+            int w = 0, h = 0;
+            const std::string v = value();
+            if (std::sscanf(v.c_str(), "%dx%d", &w, &h) != 2 || w < 8 || h < 8) {
+                std::fprintf(stderr, "svla-convert: --view-size %s is not WxH\n", v.c_str());
+                return 2;
+            }
+            overrides.view_sizes.push_back({w, h});
+        }
         else if (a == "-h" || a == "--help") { usage(); return 0; }
         else {
             std::fprintf(stderr, "svla-convert: unknown argument %s\n", a.c_str());
@@ -119,6 +131,10 @@ int main(int argc, char** argv) {
             return 2;
         }
         profile = *p;
+        if (svla::Status s = svla::tools::apply_overrides(profile, overrides); !s.ok()) {
+            std::fprintf(stderr, "svla-convert: %s\n", s.message());
+            return 2;
+        }
         assets = svla::tools::PolicyAssets::bundled(data_dir, profile);
         if (!tiktoken.empty()) assets.tiktoken = tiktoken;
         if (!fast_dir.empty()) assets.fast_dir = fast_dir;
@@ -165,7 +181,7 @@ int main(int argc, char** argv) {
             s = smooth_then_quantize(*src, smooth, alpha, options.int8_group, out);
         }
     } else if (svla::tools::is_policy_preset(synthetic)) {
-        s = svla::tools::write_policy_synthetic(synthetic, scheme, seed, data_dir, out);
+        s = svla::tools::write_policy_synthetic(synthetic, scheme, seed, data_dir, out, overrides);
     } else if (!synthetic.empty()) {
         auto config = svla::tools::synthetic_preset(synthetic);
         if (!config.ok()) {

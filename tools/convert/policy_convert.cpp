@@ -9,6 +9,7 @@
 
 #include "runtime/fast/action_postprocess.h"
 #include "runtime/fast/fast_tokenizer.h"
+#include "runtime/image/emu3_pixels.h"
 #include "runtime/llama_config.h"
 #include "runtime/text/emu3_vocab.h"
 #include "runtime/text/qwen_tokenizer.h"
@@ -21,7 +22,19 @@ namespace svla::tools {
 
 using namespace svla::runtime;
 
-const char* policy_profile_names() { return "libero, bridge"; }
+const char* policy_profile_names() { return "libero, bridge, real-franka"; }
+
+Status set_view_resize(PolicyConfig& c, int view, int width, int height) {
+    // The wrapper's PIL resize, then the Emu3 processor's own smart_resize to the factor-8 grid with
+    // the wrappers' min_pixels = 80·80 and the processor's max_pixels.
+    SVLA_ASSIGN_OR_RETURN(image::ImageSize s, image::emu3_smart_resize(width, height, 8, static_cast<int>(c.min_pixels),
+                                                                       static_cast<int>(c.max_pixels)));
+    c.resize_width[view] = width;
+    c.resize_height[view] = height;
+    c.view_width[view] = s.width;
+    c.view_height[view] = s.height;
+    return {};
+}
 
 Result<PolicyProfile> policy_profile(std::string_view name) {
     PolicyProfile p;
@@ -35,7 +48,8 @@ Result<PolicyProfile> policy_profile(std::string_view name) {
         c.n_views = 2;
         c.view_names[0] = "agentview";
         c.view_names[1] = "wrist";
-        c.view_width[0] = c.view_height[0] = c.view_width[1] = c.view_height[1] = 200;
+        SVLA_TRY(set_view_resize(c, 0, 200, 200));
+        SVLA_TRY(set_view_resize(c, 1, 200, 200));
         c.horizon = 10;
         c.max_new_tokens = 80;
         c.gripper = fast::GripperRule::kSign;
@@ -47,7 +61,7 @@ Result<PolicyProfile> policy_profile(std::string_view name) {
         // transform_action with late_close_gripper = 1; pretrain/fast_bridge_t5_s50.
         c.n_views = 1;
         c.view_names[0] = "primary";
-        c.view_width[0] = c.view_height[0] = 256;
+        SVLA_TRY(set_view_resize(c, 0, 256, 256));
         c.horizon = 5;
         c.max_new_tokens = 100;
         c.gripper = fast::GripperRule::kBridgeLateClose;
@@ -55,6 +69,26 @@ Result<PolicyProfile> policy_profile(std::string_view name) {
         c.norm_stats_key = "bridge_robot";
         p.fast_tokenizer = "fast_bridge_t5_s50";
         p.norm_stats = "bridge.json";
+    } else if (name == "real-franka") {
+        // tools/real_world/real_experiments_server.py, build_inferencer(): front 256×144 and wrist
+        // 240×135 (W×H) by PIL bicubic after an optional crop (crop_box_full/_wrist "": none), then the
+        // processor's smart_resize (240×135 → 240×136); window_size 2 with use_action_history; K 5
+        // (predict_action_frames); max_new_tokens 100; FAST+ (pretrain/fast); gripper (a > 0.5) → 1/0;
+        // q01/q99 float32 arrays, from a file given at conversion (the server hard-codes them).
+        c.history = 2;
+        c.n_views = 2;
+        c.view_names[0] = "front";
+        c.view_names[1] = "wrist";
+        SVLA_TRY(set_view_resize(c, 0, 256, 144));
+        SVLA_TRY(set_view_resize(c, 1, 240, 135));
+        c.horizon = 5;
+        c.max_new_tokens = 100;
+        c.gripper = fast::GripperRule::kOpenAboveHalf;
+        c.norm_stats_key = "real_franka";
+        c.norm_stats_float32 = true;
+        c.execute_actions = 2;  // the real-robot client runs the first 2 actions of a chunk (paper, appendix)
+        p.fast_tokenizer = "fast";
+        p.norm_stats = "real_franka.json";
     } else {
         return Error::make(ErrorCode::kNotFound, "no policy profile '%.*s' (%s)", static_cast<int>(name.size()), name.data(),
                            policy_profile_names());
@@ -197,6 +231,7 @@ struct PolicyPreset {
 constexpr PolicyPreset kPresets[] = {
     {"libero-tiny", "libero", false},
     {"bridge-tiny", "bridge", false},
+    {"real-franka-tiny", "real-franka", false},
     {"libero-8b", "libero", true},
     {"bridge-8b", "bridge", true},
 };
@@ -246,16 +281,29 @@ vq::VqConfig tiny_vq() {
 }  // namespace
 
 bool is_policy_preset(std::string_view name) { return find_preset(name) != nullptr; }
-const char* policy_preset_names() { return "libero-tiny, bridge-tiny, libero-8b, bridge-8b"; }
+const char* policy_preset_names() { return "libero-tiny, bridge-tiny, real-franka-tiny, libero-8b, bridge-8b"; }
+
+Status apply_overrides(PolicyProfile& profile, const PolicyOverrides& o) {
+    PolicyConfig& c = profile.config;
+    if (!o.view_sizes.empty()) {
+        if (static_cast<int>(o.view_sizes.size()) != c.n_views)
+            return Error::make(ErrorCode::kInvalidArgument, "--view-size given %zu times; profile %s has %d views", o.view_sizes.size(),
+                               c.profile.c_str(), c.n_views);
+        for (int v = 0; v < c.n_views; v++) SVLA_TRY(set_view_resize(c, v, o.view_sizes[v].first, o.view_sizes[v].second));
+    }
+    if (!o.norm_stats_key.empty()) c.norm_stats_key = o.norm_stats_key;
+    return c.validate();
+}
 
 Status write_policy_synthetic(std::string_view preset_name, quant::Scheme scheme, uint64_t seed, const std::string& data_dir,
-                              const std::string& out) {
+                              const std::string& out, const PolicyOverrides& overrides) {
     const PolicyPreset* preset = find_preset(preset_name);
     if (!preset)
         return Error::make(ErrorCode::kNotFound, "no synthetic policy preset '%.*s' (%s)", static_cast<int>(preset_name.size()),
                            preset_name.data(), policy_preset_names());
     SVLA_ASSIGN_OR_RETURN(PolicyProfile profile, policy_profile(preset->profile));
     profile.config.synthetic = true;
+    SVLA_TRY(apply_overrides(profile, overrides));
     const PolicyAssets assets = PolicyAssets::bundled(data_dir, profile);
     SyntheticModel m;
     m.preset = preset->name;

@@ -16,6 +16,8 @@
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <utility>
+#include <vector>
 
 #include "kernels/base/status.h"
 #include "quant/int8.h"
@@ -30,7 +32,13 @@ struct PolicyProfile {
     std::string fast_tokenizer;  // the folder name under fast_tokenizers/ ("fast", "fast_bridge_t5_s50")
     std::string norm_stats;      // the file under fast_tokenizers/norm_stats/ ("libero.json", "bridge.json")
 };
+//   real-franka  front 256×144 and wrist 240×135 (VQ input 240×136 after Emu3's smart_resize), history 2
+//            with action history, K 5, max_new_tokens 100, FAST+, gripper open_above_half, norm stats
+//            "real_franka" (float32) from --norm-stats (required), 2 actions executed per chunk
 Result<PolicyProfile> policy_profile(std::string_view name);
+// Sets view `view` of a profile to the wrapper's resize width × height; the VQ input size follows
+// from Emu3's smart_resize (min_pixels, max_pixels of the config). svla-convert --view-size.
+Status set_view_resize(runtime::PolicyConfig& c, int view, int width, int height);
 const char* policy_profile_names();  // "libero, bridge"
 
 // The files the policy parts are built from.
@@ -54,10 +62,18 @@ Status add_random_vq(runtime::ModelImageWriter& w, const runtime::vq::VqConfig& 
 
 // Synthetic policy presets: "libero-tiny", "bridge-tiny" (a small LM and VQ encoder, for tests and
 // the demo) and "libero-8b", "bridge-8b" (Emu3-8B's LM and the full Emu3 VQ encoder, random).
+// Conversion-time changes to a profile: --view-size WxH (per view, in view order: the wrapper's
+// resize; the VQ input follows by smart_resize) and --norm-stats-key KEY (the entry of the stats file).
+struct PolicyOverrides {
+    std::vector<std::pair<int, int>> view_sizes;
+    std::string norm_stats_key;
+};
+Status apply_overrides(PolicyProfile& profile, const PolicyOverrides& o);
+
 bool is_policy_preset(std::string_view name);
 const char* policy_preset_names();
 // Writes the preset to `out`; `data_dir` holds the bundled tokenizers (tests/data).
 Status write_policy_synthetic(std::string_view preset, quant::Scheme scheme, uint64_t seed, const std::string& data_dir,
-                              const std::string& out);
+                              const std::string& out, const PolicyOverrides& overrides = {});
 
 }  // namespace svla::tools

@@ -3,7 +3,8 @@
 // Pillow and PyTorch (tests/peers/) and for timing.
 //
 //   svla-vision decode [--scale M] [--backend arena|turbojpeg] OUT.rgb FILE.jpg...
-//   svla-vision frames --size WxH [--dct-prescale] [--rotate-180] [--out-rgb OUT.rgb] [--out-chw OUT.f32] INPUT...
+//   svla-vision frames --size WxH [--pre-size WxH] [--crop L,T,R,B] [--dct-prescale] [--rotate-180]
+//                      [--out-rgb OUT.rgb] [--out-chw OUT.f32] INPUT...
 //   svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--int8] [--clip] [--repeat N]
 //                      [--out-codes OUT.i32] [--out-latent OUT.f32] INPUT...
 //   svla-vision bench  [--threads N] [--size S] [--quick] [--model M.svm] [--jpeg FILE] [--json FILE]
@@ -90,7 +91,8 @@ Status preprocess_input(FramePreprocessor& pre, const char* input, float* chw, s
 int usage() {
     std::fprintf(stderr,
                  "usage: svla-vision decode [--scale M] [--backend arena|turbojpeg] OUT.rgb FILE.jpg...\n"
-                 "       svla-vision frames --size WxH [--dct-prescale] [--rotate-180] [--out-rgb OUT.rgb]\n"
+                 "       svla-vision frames --size WxH [--pre-size WxH] [--crop L,T,R,B] [--dct-prescale] [--rotate-180]\n"
+                 "                          [--out-rgb OUT.rgb]\n"
                  "                          [--out-chw OUT.f32] INPUT...\n"
                  "       svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--int8] [--clip] [--repeat N]\n"
                  "                          [--out-codes OUT.i32] [--out-latent OUT.f32] INPUT...\n"
@@ -138,6 +140,11 @@ int cmd_frames(Args& a) {
         if (opt == "--size") { if (!parse_size(a.next(), &fc.width, &fc.height)) return usage(); }
         else if (opt == "--dct-prescale") fc.dct_prescale = true;
         else if (opt == "--rotate-180") fc.rotate_180 = true;
+        else if (opt == "--pre-size") { if (!parse_size(a.next(), &fc.pre_width, &fc.pre_height)) return usage(); }
+        else if (opt == "--crop") {
+            if (std::sscanf(a.next(), "%d,%d,%d,%d", &fc.crop[0], &fc.crop[1], &fc.crop[2], &fc.crop[3]) != 4) return usage();
+            fc.has_crop = true;
+        }
         else if (opt == "--out-rgb") out_rgb = a.next();
         else if (opt == "--out-chw") out_chw = a.next();
         else return usage();
