@@ -59,7 +59,7 @@ Status PolicyConfig::validate() const {
                                resize_width[v], resize_height[v]);
         const int* c = crop[v];
         const bool none = c[0] == 0 && c[1] == 0 && c[2] == 0 && c[3] == 0;
-        if (!none && (c[0] < 0 || c[1] < 0 || c[2] <= c[0] || c[3] <= c[1]))
+        if (!none && (c[2] <= c[0] || c[3] <= c[1]))  // parse_crop_box; clamped to each frame
             return Error::make(ErrorCode::kCorrupt, "%s of view %d is %d,%d,%d,%d: right/bottom must be greater than left/top",
                                keys::kPolicyViewCrop, v, c[0], c[1], c[2], c[3]);
     }

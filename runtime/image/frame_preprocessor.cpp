@@ -39,7 +39,8 @@ Result<FramePreprocessor> FramePreprocessor::create(const FrameConfig& config) {
     if (config.pre_width < 0 || config.pre_height < 0 || (config.pre_width > 0) != (config.pre_height > 0))
         return Error::make(ErrorCode::kInvalidArgument, "frame: first resize %dx%d: give both sides or neither", config.pre_width,
                            config.pre_height);
-    if (config.has_crop && (config.crop[0] < 0 || config.crop[1] < 0 || config.crop[2] <= config.crop[0] || config.crop[3] <= config.crop[1]))
+    // parse_crop_box's rule; the box is clamped to each frame later.
+    if (config.has_crop && (config.crop[2] <= config.crop[0] || config.crop[3] <= config.crop[1]))
         return Error::make(ErrorCode::kInvalidArgument, "frame: crop box %d,%d,%d,%d: right/bottom must be greater than left/top",
                            config.crop[0], config.crop[1], config.crop[2], config.crop[3]);
     const int final_in_w = two_stage ? config.pre_width : config.max_input_width;

@@ -1,6 +1,6 @@
 """svla-policy against a Python implementation of StructVLA's step functions (structvla_reference.py).
 
-For each synthetic profile preset, one svla-policy process runs STEPS observations (real BridgeData
+For each synthetic profile preset (libero-tiny, bridge-tiny, real-franka-tiny), one svla-policy process runs STEPS observations (real BridgeData
 JPEGs through --history, so the window fills and slides) with --force-tokens: the test chooses every
 step's generated ids — well-formed FAST sequences and, in at least a third of the steps, malformed
 ones of every kind the reference meets (no eoa by max_new_tokens, eoa first, too few / too many
@@ -40,6 +40,10 @@ CASES = [
     ("bridge-tiny", ReferenceProfile("bridge", 4, True, 5, 100, os.path.join(FT, "fast_bridge_t5_s50"),
                                      os.path.join(FT, "norm_stats", "bridge.json"), "bridge_robot", "bridge_late_close"),
      1, [(32, 32)]),
+    ("real-franka-tiny", ReferenceProfile("real-franka", 2, True, 5, 100, os.path.join(FT, "fast"),
+                                          os.path.join(FT, "norm_stats", "real_franka.json"), "real_franka",
+                                          "open_above_half", stats_float32=True),
+     2, [(18, 32), (17, 30)]),
 ]
 
 
