@@ -258,6 +258,7 @@ Status Policy::Impl::load_vision(const ModelImage& image) {
         fc.height = h;
         fc.max_input_width = std::max(options.max_frame_width, w);
         fc.max_input_height = std::max(options.max_frame_height, h);
+        fc.rotate_180 = options.raw_simulator_frames && config.source_rotate_180;
         if (config.resize_width[v] > 0 && (config.resize_width[v] != w || config.resize_height[v] != h)) {
             fc.pre_width = config.resize_width[v];
             fc.pre_height = config.resize_height[v];

@@ -86,6 +86,9 @@ struct PolicyOptions {
     // The image copied once into huge pages (decode streams the weights ~2x faster than from a
     // 4 KiB-page mmap on the development VM); Residency::kMapped keeps the mmap.
     Residency residency = Residency::kHugePages;
+    // The frames are the simulator's raw renders: rotate them 180° first when the profile's client
+    // does (policy.source_rotate_180: LIBERO's get_libero_image). Default: frames as the wrapper gets them.
+    bool raw_simulator_frames = false;
 };
 
 // One view's camera frame: JPEG bytes, or a packed RGB image. Borrowed for the duration of step().

@@ -136,6 +136,9 @@ Result<PolicyConfig> PolicyConfig::from_image(const ModelImage& img) {
         SVLA_ASSIGN_OR_RETURN(std::string_view st, img.get_string(keys::kPolicyStepping));
         c.stepping = std::string(st);
     }
+    if (img.has(keys::kPolicySourceRotate180)) {
+        SVLA_ASSIGN_OR_RETURN(c.source_rotate_180, img.get_bool(keys::kPolicySourceRotate180));
+    }
     if (img.has(keys::kNormStatsFloat32)) {
         SVLA_ASSIGN_OR_RETURN(c.norm_stats_float32, img.get_bool(keys::kNormStatsFloat32));
     }
@@ -184,6 +187,7 @@ void PolicyConfig::write_to(ModelImageWriter& w) const {
     w.set_u32(keys::kPolicyExecuteActions, static_cast<uint32_t>(execute_actions));
     w.set_string(keys::kPolicyStepping, stepping);
     w.set_bool(keys::kNormStatsFloat32, norm_stats_float32);
+    w.set_bool(keys::kPolicySourceRotate180, source_rotate_180);
     w.set_u32(keys::kPolicyHistory, static_cast<uint32_t>(history));
     w.set_u32(keys::kPolicyHorizon, static_cast<uint32_t>(horizon));
     w.set_u32(keys::kPolicyActionDim, static_cast<uint32_t>(action_dim));

@@ -33,6 +33,8 @@ inline constexpr char kPolicyHistory[] = "policy.history";        // [u32] obser
 inline constexpr char kPolicyActionHistory[] = "policy.action_history";  // [bool] earlier generations in the prompt (use_action_history; optional: true)
 inline constexpr char kPolicyExecuteActions[] = "policy.execute_actions";  // [u32] actions the robot runs per chunk in the reference's client (0: all K)
 inline constexpr char kPolicyStepping[] = "policy.stepping";      // [string] "sync": the reference's clients observe → step → execute
+inline constexpr char kPolicySourceRotate180[] = "policy.source_rotate_180";  // [bool] the reference's client rotates simulator renders 180° before the wrapper (LIBERO)
+inline constexpr char kFastTokenizerName[] = "fast.tokenizer_name";  // [string] the FAST folder the blobs came from ("fast", "fast_bridge_t5_s50"; for people)
 inline constexpr char kNormStatsFloat32[] = "fast.norm_stats_float32";  // [bool] q01/q99 as float32 arrays (the real-robot server)
 inline constexpr char kPolicyHorizon[] = "policy.horizon";        // [u32] K, steps per action chunk
 inline constexpr char kPolicyActionDim[] = "policy.action_dim";   // [u32] D, values per step (7)
@@ -75,6 +77,7 @@ struct PolicyConfig {
     int execute_actions = 0;                        // 0: all K
     std::string stepping = "sync";
     bool norm_stats_float32 = false;
+    bool source_rotate_180 = false;
     int history = 4;
     int horizon = 0;
     int action_dim = 7;

@@ -50,6 +50,7 @@ Result<PolicyProfile> policy_profile(std::string_view name) {
         c.view_names[1] = "wrist";
         SVLA_TRY(set_view_resize(c, 0, 200, 200));
         SVLA_TRY(set_view_resize(c, 1, 200, 200));
+        c.source_rotate_180 = true;  // libero_utils.py get_libero_image / get_libero_wrist_image: img[::-1, ::-1]
         c.horizon = 10;
         c.max_new_tokens = 80;
         c.gripper = fast::GripperRule::kSign;
@@ -144,6 +145,9 @@ Status add_policy_parts(ModelImageWriter& w, const PolicyConfig& config, const P
     vocab.write_to(w);
     config.write_to(w);
     w.set_bool(keys::kFastCleanUpSpaces, clean_up_spaces);
+    std::filesystem::path fast_path(assets.fast_dir);
+    if (fast_path.filename().empty()) fast_path = fast_path.parent_path();  // "DIR/"
+    w.set_string(keys::kFastTokenizerName, fast_path.filename().string());
     SVLA_TRY(w.add_blob(kTiktokenBlob, ranks.data(), ranks.size()));
     SVLA_TRY(w.add_blob(kFastTokenizerBlob, tokenizer_json.data(), tokenizer_json.size()));
     SVLA_TRY(w.add_blob(kFastProcessorBlob, processor_json.data(), processor_json.size()));

@@ -43,6 +43,8 @@ void usage() {
                  "                    error, the chunk is clipped to [q01, q99]; the default is the reference's decoding,\n"
                  "                    which decodes every generation as StructVLA does and flags it (\"fallback\")\n"
                  "  --relaxed         strict, but with the reference's FAST pad/truncate and no clipping\n"
+                 "  --raw-render      the frames are simulator renders: rotate 180 degrees first when the profile's\n"
+                 "                    client does (LIBERO)\n"
                  "  --force-tokens F  testing hook: step i takes line i of F (LM ids, space-separated) as its generated\n"
                  "                    ids instead of running the model; a line \"-\" runs the model\n"
                  "  --no-kv-reuse     re-prefill the whole prompt every step (same results, slower)\n");
@@ -157,6 +159,7 @@ int main(int argc, char** argv) {
         else if (a == "--grammar") options.decoding = svla::runtime::PolicyDecoding::kGrammar;
         else if (a == "--relaxed") options.lengths = svla::fast::LengthPolicy::kRelaxed;
         else if (a == "--strict") options.lengths = svla::fast::LengthPolicy::kStrict;
+        else if (a == "--raw-render") options.raw_simulator_frames = true;
         else if (a == "--force-tokens") force_file = value();
         else if (a == "--no-kv-reuse") options.reuse_kv_cache = false;
         else if (a == "--threads") threads = std::atoi(value().c_str());
