@@ -71,7 +71,10 @@ constexpr GripperEncoding kGrippers[] = {GripperEncoding::kOpenFraction, Gripper
 bool read_control(Reader& r, const YAML::Node& v, ExecutiveConfig& c) {
     return r.each(v, "control", [&](const std::string& k, const YAML::Node& x) -> bool {
         if (k == "rate_hz") return r.number(x, "control.rate_hz", 100, 4000, c.control_rate_hz);
-        if (k == "chunk_execute") return r.integer(x, "control.chunk_execute", 1, 64, c.chunk_execute);
+        if (k == "chunk_execute") {
+            c.chunk_execute_given = true;
+            return r.integer(x, "control.chunk_execute", 1, 64, c.chunk_execute);
+        }
         if (k == "action_period_ms") return r.number(x, "control.action_period_ms", 5, 5000, c.action_period_ms);
         if (k == "realtime") return r.boolean(x, "control.realtime", c.realtime);
         if (k == "priority") return r.integer(x, "control.priority", 1, 99, c.realtime_priority);
@@ -111,6 +114,13 @@ bool read_policy(Reader& r, const YAML::Node& v, ExecutiveConfig& c) {
             if (d != "auto" && d != "reference" && d != "grammar")
                 return r.fail(x, "policy.decoding: '%s' is not auto, reference or grammar", d.c_str());
             c.policy_decoding = d;
+            return true;
+        }
+        if (k == "stepping") {
+            std::string v;
+            if (!r.scalar(x, "policy.stepping", v)) return false;
+            if (v != "sync" && v != "async") return r.fail(x, "policy.stepping: '%s' is not sync or async", v.c_str());
+            c.stepping_sync = v == "sync";
             return true;
         }
         if (k == "on_fallback_chunk") {

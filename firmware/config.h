@@ -75,7 +75,11 @@ struct ExecutiveConfig {
 
     // control:
     double control_rate_hz = 1000.0;   // servo rate (the HAL's SYNC period follows it)
-    int chunk_execute = 2;             // k: actions executed from each chunk
+    int chunk_execute = 2;             // k: actions executed from each chunk (local: the profile's unless given)
+    bool chunk_execute_given = false;  // control.chunk_execute was in the file
+    // policy.stepping: sync (the reference's clients: observe → step → execute k → observe; the
+    // default) or async (svla's pipeline: the policy steps while the arm executes; a departure).
+    bool stepping_sync = true;
     double action_period_ms = 200.0;   // time one action step takes (Bridge 5 Hz)
     bool realtime = true;              // SCHED_FIFO + mlockall when permitted (warns when not)
     int realtime_priority = 80;        // SCHED_FIFO priority of the control thread

@@ -100,7 +100,13 @@ bool Controller::quiescent() const {
     return (s == ExecState::kHold || s == ExecState::kReady) && filter_.settled();
 }
 
+void Controller::settle(std::uint64_t chunk_id, std::int64_t now) {
+    if (chunk_id > settled_chunk_id_) settled_chunk_id_ = chunk_id;
+    settled_ns_ = now;
+}
+
 void Controller::refuse(std::uint64_t* counter, std::int64_t now, std::uint64_t chunk_id, const char* fmt, ...) {
+    settle(chunk_id, now);  // a refused chunk is done with: a sync policy worker observes again
     ++*counter;
     Event e;
     e.t_ns = now;
@@ -193,6 +199,7 @@ bool Controller::start_plan(std::int64_t now) {
         for (int d = 0; d < kActionDims; ++d) plan_.points[i].action[d] = c.actions[i][d];
     if (!plan_next(now)) {
         ++stats_.refused_ik;
+        settle(c.chunk_id, now);
         return false;
     }
     ++stats_.chunks_executed;
@@ -236,6 +243,7 @@ Status Controller::run_plan(std::int64_t now) {
         begin_segment(now);
         return s;
     }
+    settle(p.chunk_id, now);  // its k actions are done
     if (has_pending_ && start_plan(now)) return s;
     ++stats_.holds;
     const double since = last_chunk_ns_ ? (now - last_chunk_ns_) * 1e-6 : 0.0;
@@ -267,6 +275,8 @@ void Controller::publish(std::int64_t now) {
         r.q = arm_state_.robot.q;
         r.O_T_EE = arm_state_.robot.O_T_EE;
         r.gripper_width = arm_state_.gripper.width;
+        r.settled_chunk_id = settled_chunk_id_;
+        r.settled_ns = settled_ns_;
         io_.robot->publish();
     }
     if (io_.trace && stats_.cycles % static_cast<std::uint64_t>(config_.trace_every) == 0) {

@@ -153,6 +153,7 @@ private:
     Status run_plan(std::int64_t now);
     Status run_homing(std::int64_t now);
     void publish(std::int64_t now);
+    void settle(std::uint64_t chunk_id, std::int64_t now);
     void refuse(std::uint64_t* counter, std::int64_t now, std::uint64_t chunk_id, const char* fmt, ...) __attribute__((format(printf, 5, 6)));
 
     const ExecutiveConfig& config_;
@@ -168,6 +169,8 @@ private:
     std::int64_t period_ns_;
     std::int64_t action_period_ns_;
     int execute_ = 2;
+    std::uint64_t settled_chunk_id_ = 0;  // the newest chunk executed or refused (RobotSnapshot)
+    std::int64_t settled_ns_ = 0;
     hal::arm::ArmState arm_state_;
     ActionChunk pending_;
     bool has_pending_ = false;

@@ -87,6 +87,9 @@ Result<std::unique_ptr<Executive>> Executive::create(const ExecutiveConfig& conf
             return Error::make(ErrorCode::kInvalidArgument, "action.convention from_model needs policy.backend local; set bridge or libero");
         SVLA_ASSIGN_OR_RETURN(ex->backend_, make_backend(c, c.backend, dds));
     }
+    // The reference's count of actions per chunk, unless the configuration gives one.
+    if (!c.chunk_execute_given && ex->backend_->reference_execute_actions() > 0)
+        ex->config_.chunk_execute = ex->backend_->reference_execute_actions();
     ControllerIo io;
     io.chunks = &ex->chunks_;
     io.robot = &ex->robot_;
@@ -112,8 +115,10 @@ Status Executive::boot() {
     if (!options_.quiet) {
         std::fprintf(out, "svla-run: %s; robot %s limits\n", config_.source.c_str(), hal::arm::robot_model_name(config_.robot_model));
         std::fprintf(out, "  hal      %s\n", hal_->description());
-        std::fprintf(out, "  policy   %s backend, K = %d, executing k = %d per chunk, action period %.0f ms, a step every >= %.0f ms\n",
-                     backend_->name(), backend_->chunk_steps(), config_.chunk_execute, config_.action_period_ms,
+        std::fprintf(out, "  policy   %s backend, K = %d, executing k = %d per chunk, %s stepping, action period %.0f ms, a step every >= %.0f ms\n",
+                     backend_->name(), backend_->chunk_steps(), config_.chunk_execute,
+                     config_.stepping_sync ? "sync (observe, step, execute k, observe)" : "async (pipelined; not the reference's)",
+                     config_.action_period_ms,
                      worker_->step_period_ns() * 1e-6);
         if (*backend_->instruction()) std::fprintf(out, "  task     \"%s\"\n", backend_->instruction());
         for (int i = 0; cameras_ && i < cameras_->views(); ++i) {

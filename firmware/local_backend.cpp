@@ -47,6 +47,7 @@ public:
         SVLA_ASSIGN_OR_RETURN(policy_, runtime::Policy::create(c.model, c.instruction, o));
         n_views_ = pc.n_views;
         steps_ = pc.horizon;
+        execute_ = pc.execute_actions > 0 ? pc.execute_actions : pc.horizon;  // 0: all K (LIBERO, Simpler)
         std::snprintf(description_, sizeof description_, "local%s (%s decoding)", synthetic_ ? ", SYNTHETIC model: no skill" : "",
                       runtime::policy_decoding_name(o.decoding));
         return Status();
@@ -54,6 +55,7 @@ public:
 
     const char* name() const override { return description_; }
     int chunk_steps() const override { return steps_; }
+    int reference_execute_actions() const override { return execute_; }
     const char* instruction() const override { return instruction_.c_str(); }
 
     Status step(const Observation& obs, ActionChunk* out) override {
@@ -94,7 +96,7 @@ private:
     std::unique_ptr<runtime::Policy> policy_;
     runtime::PolicyFrame frames_[kMaxViews];
     std::string instruction_;
-    int n_views_ = 0, steps_ = 0;
+    int n_views_ = 0, steps_ = 0, execute_ = 0;
     bool synthetic_ = false;
     std::uint64_t chunk_id_ = 0;
     char description_[64] = "local";

@@ -56,6 +56,10 @@ struct RobotSnapshot {
     hal::arm::JointVector q{};
     hal::arm::Pose16 O_T_EE{};
     double gripper_width = 0;
+    // The newest chunk the control thread is done with (its actions executed, or refused), and when:
+    // the policy worker's sync stepping observes only after it (policy.stepping: sync).
+    std::uint64_t settled_chunk_id = 0;
+    std::int64_t settled_ns = 0;
 };
 
 // The newest frame of every view, handed from the camera thread. A view whose source failed carries
@@ -88,6 +92,9 @@ public:
     virtual Status step(const Observation& obs, ActionChunk* out) = 0;
     // The task instruction it runs (for status and requests).
     virtual const char* instruction() const { return ""; }
+    // How many actions of a chunk the reference's client executes (the model image's
+    // policy.execute_actions; 0: the backend does not say). control.chunk_execute defaults to it.
+    virtual int reference_execute_actions() const { return 0; }
 };
 
 inline void ActionChunk::add_stage(const char* name, double ms) {

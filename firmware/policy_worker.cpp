@@ -13,7 +13,15 @@ PolicyWorker::PolicyWorker(const ExecutiveConfig& c, PolicyBackend& backend, Eve
                            hal::dds::LatestValue<RobotSnapshot>& robot, hal::dds::LatestValue<ActionChunk>& chunks,
                            SpscRing<ActionChunk>* published)
     : backend_(backend), log_(log), frames_(frames), robot_(robot), chunks_(chunks), published_(published) {
-    const double period_ms = c.min_step_period_ms > 0 ? c.min_step_period_ms : 0.9 * c.chunk_execute * c.action_period_ms;
+    // Sync: the next observation follows the chunk's execution, no pacing of its own; async: at most
+    // one step per 0.9 k action periods, while the arm executes.
+    const double period_ms = c.min_step_period_ms > 0 ? c.min_step_period_ms
+                             : c.stepping_sync       ? 0.0
+                                                     : 0.9 * c.chunk_execute * c.action_period_ms;
+    sync_ = c.stepping_sync;
+    // A chunk the control thread never settles (it faulted, or the chunk was lost) does not stall
+    // the worker forever: after k action periods plus the chunk age limit plus 1 s it steps again.
+    sync_timeout_ns_ = static_cast<std::int64_t>((c.chunk_execute * c.action_period_ms + c.chunk_max_age_ms + 1000.0) * 1e6);
     step_period_ns_ = static_cast<std::int64_t>(period_ms * 1e6);
     camera_timeout_ns_ = static_cast<std::int64_t>(c.camera_timeout_ms * 1e6);
     for (Histogram& h : stats_.stage_ms) h = Histogram(0.001);
@@ -46,6 +54,20 @@ void PolicyWorker::record_stages(const ActionChunk& c) {
 
 bool PolicyWorker::poll(std::int64_t now) {
     if (const RobotSnapshot* r = robot_.take()) robot_state_ = *r;
+    if (sync_ && awaiting_chunk_) {
+        // Sync stepping: wait until the control thread is done with the last chunk.
+        if (robot_state_.settled_chunk_id >= awaiting_chunk_) {
+            settled_ns_ = robot_state_.settled_ns;
+            awaiting_chunk_ = 0;
+        } else if (now - awaiting_since_ns_ < sync_timeout_ns_) {
+            return false;
+        } else {
+            ++stats_.sync_timeouts;
+            report(EventKind::kPolicyError, now, "sync stepping: chunk %llu not executed after %.0f ms; stepping again",
+                   (unsigned long long)awaiting_chunk_, (now - awaiting_since_ns_) * 1e-6);
+            awaiting_chunk_ = 0;
+        }
+    }
     const FrameSet* set = nullptr;
     if (frames_) {
         if (const FrameSet* f = frames_->take()) {
@@ -57,7 +79,8 @@ bool PolicyWorker::poll(std::int64_t now) {
                     return false;
                 }
             }
-            fresh_frames_ = true;
+            // Sync: an observation from before the last chunk finished is not the one after it.
+            fresh_frames_ = !(sync_ && settled_ns_ && f->newest_arrival_ns < settled_ns_);
             last_frame_ns_ = f->newest_arrival_ns;
             camera_silent_ = false;
         }
@@ -115,6 +138,10 @@ bool PolicyWorker::poll(std::int64_t now) {
     record_stages(out);
     if (published_) published_->push(out);
     chunks_.publish();
+    if (sync_) {
+        awaiting_chunk_ = out.chunk_id;
+        awaiting_since_ns_ = now;
+    }
     return true;
 }
 

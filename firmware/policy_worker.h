@@ -26,6 +26,7 @@ struct PolicyStats {
     std::uint64_t timeouts = 0;        // … of which kTimeout (a late or missing remote reply)
     std::uint64_t frame_errors = 0;    // frame sets refused (a view failed)
     std::uint64_t camera_silences = 0; // times a camera went quiet past the timeout
+    std::uint64_t sync_timeouts = 0;   // sync stepping: a chunk never settled, stepped again
     Histogram total_ms{0.001};         // observation → chunk
     int n_stages = 0;
     char stage_names[kMaxStages][16] = {};
@@ -66,6 +67,11 @@ private:
     std::int64_t last_report_ns_ = 0;
     std::uint64_t unreported_ = 0;
     RobotSnapshot robot_state_;
+    bool sync_ = true;                    // policy.stepping: sync
+    std::uint64_t awaiting_chunk_ = 0;    // sync: the chunk published and not yet settled
+    std::int64_t awaiting_since_ns_ = 0;
+    std::int64_t settled_ns_ = 0;         // sync: when the last chunk was settled
+    std::int64_t sync_timeout_ns_ = 0;
     PolicyStats stats_;
 };
 

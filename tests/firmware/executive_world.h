@@ -36,6 +36,9 @@ inline ExecutiveConfig sim_config(hal::arm::RobotModel model = hal::arm::RobotMo
     c.workspace_min = {0.20, -0.35, 0.10};
     c.workspace_max = {0.75, 0.35, 0.70};
     c.chunk_max_age_ms = 1500;
+    // These tests are of the pipelined executive (the policy steps while the arm executes); sync
+    // stepping, the reference's and the default, has its own (faults_test SyncStepping…).
+    c.stepping_sync = false;
     return c;
 }
 

@@ -141,6 +141,24 @@ TEST(ExecutiveFaults, FallbackChunksHoldByDefaultAndRunWhenAskedTo) {
     }
 }
 
+// policy.stepping: sync, as the reference's clients step: every observation after the previous
+// chunk's k actions are done — no chunk is superseded, each runs all its k actions.
+TEST(ExecutiveFaults, SyncSteppingObservesOnlyAfterTheChunkIsExecuted) {
+    Scenario s;
+    ExecutiveConfig c = sim_config();
+    c.stepping_sync = true;
+    ASSERT_TRUE(make(s, c).ok());
+    ASSERT_TRUE(s.w.run_until([&] { return s.w.ex->controller().stats().chunks_executed >= 8; }, 20000))
+        << firmware::exec_state_name(s.w.state());
+    const auto& cs = s.w.ex->controller().stats();
+    EXPECT_EQ(cs.chunks_superseded, 0u);
+    EXPECT_GE(cs.actions_executed, (cs.chunks_executed - 1) * 2);
+    // At most one step ahead of the arm: the one whose chunk runs now.
+    EXPECT_LE(static_cast<std::uint64_t>(s.steps), cs.chunks_executed + 1);
+    EXPECT_EQ(s.w.ex->worker().stats().sync_timeouts, 0u);
+    EXPECT_EQ(s.w.checker->violations(), 0);
+}
+
 TEST(ExecutiveFaults, PolicyLateIsReportedAndHolds) {
     Scenario s;
     ASSERT_TRUE(make(s, sim_config()).ok());
