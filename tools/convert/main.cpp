@@ -2,6 +2,7 @@
 // Face folder. See docs/cli.md.
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <optional>
 #include <string>
 
@@ -136,7 +137,17 @@ int main(int argc, char** argv) {
             return 2;
         }
         assets = svla::tools::PolicyAssets::bundled(data_dir, profile);
-        if (!tiktoken.empty()) assets.tiktoken = tiktoken;
+        if (!tiktoken.empty()) {
+            assets.tiktoken = tiktoken;
+        } else if (std::ifstream(hf + "/emu3.tiktoken").good()) {
+            // The checkpoint's own ranks (Emu3Tokenizer's vocab_file) before the bundled Qwen copy.
+            assets.tiktoken = hf + "/emu3.tiktoken";
+            std::fprintf(stderr, "svla-convert: text ranks from the checkpoint's %s\n", assets.tiktoken.c_str());
+        } else {
+            std::fprintf(stderr, "svla-convert: %s has no emu3.tiktoken; using the bundled %s (the same count of ranks; "
+                         "byte identity with emu3.tiktoken not shown, docs/tokenizers.md) — give --tiktoken to choose\n",
+                         hf.c_str(), assets.tiktoken.c_str());
+        }
         if (!fast_dir.empty()) assets.fast_dir = fast_dir;
         assets.norm_stats = norm_stats;
         auto ckpt = svla::tools::HfCheckpoint::open(vq);

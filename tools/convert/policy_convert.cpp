@@ -11,6 +11,7 @@
 #include "runtime/fast/fast_tokenizer.h"
 #include "runtime/image/emu3_pixels.h"
 #include "runtime/llama_config.h"
+#include "runtime/sha256.h"
 #include "runtime/text/emu3_vocab.h"
 #include "runtime/text/qwen_tokenizer.h"
 #include "runtime/vocab.h"
@@ -119,6 +120,24 @@ Result<bool> read_clean_up_spaces(const std::string& fast_dir) {
     return it->get<bool>();
 }
 
+// The ranks' identity, independent of line endings: sha256 over the file with every '\r' removed
+// (the bundled qwen.tiktoken ends its lines in CRLF; a file with the same ranks in LF gives the same).
+std::string ranks_content_sha256(const std::string& ranks) {
+    Sha256 h;
+    size_t start = 0;
+    for (size_t i = 0; i <= ranks.size(); i++) {
+        if (i == ranks.size() || ranks[i] == '\r') {
+            h.update(ranks.data() + start, i - start);
+            start = i + 1;
+        }
+    }
+    uint8_t d[Sha256::kDigestSize];
+    h.finish(d);
+    char hex[65];
+    sha256_hex(d, hex);
+    return hex;
+}
+
 Status add_policy_parts(ModelImageWriter& w, const PolicyConfig& config, const PolicyAssets& assets) {
     SVLA_TRY(config.validate());
     SVLA_ASSIGN_OR_RETURN(std::string ranks, read_text_file(assets.tiktoken));
@@ -145,6 +164,9 @@ Status add_policy_parts(ModelImageWriter& w, const PolicyConfig& config, const P
     vocab.write_to(w);
     config.write_to(w);
     w.set_bool(keys::kFastCleanUpSpaces, clean_up_spaces);
+    // Which text ranks the image holds: the checkpoint's emu3.tiktoken or the bundled qwen.tiktoken.
+    w.set_string("tokenizer.ranks_file", std::filesystem::path(assets.tiktoken).filename().string());
+    w.set_string("tokenizer.ranks_content_sha256", ranks_content_sha256(ranks));
     std::filesystem::path fast_path(assets.fast_dir);
     if (fast_path.filename().empty()) fast_path = fast_path.parent_path();  // "DIR/"
     w.set_string(keys::kFastTokenizerName, fast_path.filename().string());
