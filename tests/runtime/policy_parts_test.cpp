@@ -188,6 +188,60 @@ TEST(PolicyConfig, RoundTripsAndRefusesWhatThePolicyCannotRun) {
     EXPECT_FALSE(parse_gripper_rule("sticky").ok());
 }
 
+// The real-franka settings as data: the wrapper's resize apart from the VQ size, crop, window 2,
+// execute 2, float32 statistics, the 0/1 gripper — written, read back, and their refusals.
+TEST(PolicyConfig, RealFrankaSettingsRoundTrip) {
+    PolicyConfig c;
+    c.profile = "real-franka";
+    c.n_views = 2;
+    c.view_names[0] = "front";
+    c.view_names[1] = "wrist";
+    c.view_width[0] = 256, c.view_height[0] = 144, c.resize_width[0] = 256, c.resize_height[0] = 144;
+    c.view_width[1] = 240, c.view_height[1] = 136, c.resize_width[1] = 240, c.resize_height[1] = 135;
+    const int crop[4] = {50, 20, 590, 430};
+    for (int k = 0; k < 4; k++) c.crop[1][k] = crop[k];
+    c.history = 2;
+    c.horizon = 5;
+    c.max_new_tokens = 100;
+    c.gripper = fast::GripperRule::kOpenAboveHalf;
+    c.norm_stats_key = "real_franka";
+    c.norm_stats_float32 = true;
+    c.execute_actions = 2;
+    ASSERT_TRUE(c.validate().ok()) << c.validate().message();
+    ModelImageWriter w;
+    c.write_to(w);
+    auto bytes = w.write_to_memory();
+    ASSERT_TRUE(bytes.ok());
+    auto img = ModelImage::from_memory(bytes->data(), bytes->size());
+    ASSERT_TRUE(img.ok());
+    auto back = PolicyConfig::from_image(*img);
+    ASSERT_TRUE(back.ok()) << back.message();
+    EXPECT_EQ(back->resize_height[1], 135);
+    EXPECT_EQ(back->view_height[1], 136);
+    EXPECT_EQ(back->crop[1][2], 590);
+    EXPECT_EQ(back->crop[0][2], 0);
+    EXPECT_EQ(back->history, 2);
+    EXPECT_EQ(back->execute_actions, 2);
+    EXPECT_EQ(back->stepping, "sync");
+    EXPECT_TRUE(back->norm_stats_float32);
+    EXPECT_TRUE(back->action_history);
+    EXPECT_EQ(back->gripper, fast::GripperRule::kOpenAboveHalf);
+    EXPECT_EQ(std::string(gripper_rule_name(back->gripper)), "open_above_half");
+
+    PolicyConfig bad = c;
+    bad.crop[0][2] = 10, bad.crop[0][0] = 20;  // right before left
+    EXPECT_FALSE(bad.validate().ok());
+    bad = c;
+    bad.execute_actions = 6;  // more than K
+    EXPECT_FALSE(bad.validate().ok());
+    bad = c;
+    bad.stepping = "eventually";
+    EXPECT_FALSE(bad.validate().ok());
+    bad = c;
+    bad.resize_width[0] = 0;  // one side only
+    EXPECT_FALSE(bad.validate().ok());
+}
+
 // The seed of tests/fuzz/policy_image_fuzz.cpp: the keys of a LIBERO policy image (no blobs or
 // tensors). The committed file must be what the writers make now; SVLA_WRITE_FUZZ_SEEDS=1 rewrites it.
 TEST(PolicyConfig, FuzzSeedIsWhatTheWritersWrite) {

@@ -1,6 +1,7 @@
 // FAST decode: golden sequences, every malformed kind with its own fault (and nothing written), the relaxed
 // pad/truncate of UniVLA reproduced against an independent inverse DCT, and no heap allocation per step.
 #include "runtime/fast/fast_decoder.h"
+#include "runtime/fast/byte_level.h"
 
 #include <gtest/gtest.h>
 
@@ -260,6 +261,63 @@ TEST(FastDecoder, RejectsBadShapes) {
     EXPECT_FALSE(FastDecoder::create(tok, {0, 7}).ok());
     EXPECT_FALSE(FastDecoder::create(tok, {10, 0}).ok());
     EXPECT_FALSE(FastDecoder::create(tok, {1000, 1000}).ok());
+}
+
+// The reference decode (LengthPolicy::kReference): what StructVLA's decode gives for sequences the
+// strict decoder refuses, with the flags. Expected values worked out by hand from the reference's rules.
+uint32_t id_of(const FastTokenizer& tok, std::string_view text) {
+    for (uint32_t i = 0; i < tok.vocab_size(); i++)
+        if (tok.token_text(i) == text) return i;
+    ADD_FAILURE() << "no token " << text;
+    return 0;
+}
+
+TEST(FastDecoder, ReferenceDecodeFallsBackAsTheReferenceDoes) {
+    const FastTokenizer tok = load("fast");  // scale 10, min_token −354
+    const ChunkShape shape{2, 2};
+    auto d = FastDecoder::create(tok, shape, LengthPolicy::kReference, 16);
+    ASSERT_TRUE(d.ok());
+    std::vector<double> chunk(4, 7.0);
+    // No ids: all-zero coefficients, the zero chunk.
+    auto r = d->decode_reference({}, chunk);
+    ASSERT_TRUE(r.ok());
+    EXPECT_EQ(*r, uint32_t{kFallbackEmpty});
+    for (double v : chunk) EXPECT_EQ(v, 0.0);
+    // Only the id V (no token): skipped, then padded — zeros again.
+    const std::vector<uint32_t> unknown = {tok.vocab_size()};
+    r = d->decode_reference(unknown, chunk);
+    ASSERT_TRUE(r.ok());
+    EXPECT_EQ(*r, uint32_t{kFallbackUnknownId | kFallbackPadded});
+    for (double v : chunk) EXPECT_EQ(v, 0.0);
+    // A lone continuation byte 0x80 becomes U+FFFD: coefficient 65533 − 354, the rest padded.
+    const char32_t c80 = byte_level_char(0x80);  // U+0100 + its rank among the non-printable bytes
+    const char utf8_c80[3] = {static_cast<char>(0xC0 | (c80 >> 6)), static_cast<char>(0x80 | (c80 & 0x3F)), 0};
+    const std::vector<uint32_t> lone = {id_of(tok, utf8_c80)};
+    r = d->decode_reference(lone, chunk);
+    ASSERT_TRUE(r.ok());
+    EXPECT_EQ(*r, uint32_t{kFallbackInvalidUtf8 | kFallbackPadded});
+    EXPECT_EQ(d->coefficients()[0], 0xFFFD - 354);
+    EXPECT_EQ(d->coefficients()[1], 0);
+    // "Ġ." (space, dot) with clean_up_tokenization_spaces: the space is dropped, one code point left.
+    d->set_clean_up_spaces(true);
+    const std::vector<uint32_t> space_dot = {id_of(tok, "\xC4\xA0"), id_of(tok, ".")};
+    r = d->decode_reference(space_dot, chunk);
+    ASSERT_TRUE(r.ok());
+    EXPECT_EQ(*r, uint32_t{kFallbackCleanUpSpaces | kFallbackPadded});
+    EXPECT_EQ(d->decoded_count(), 1u);
+    EXPECT_EQ(d->coefficients()[0], '.' - 354);
+    d->set_clean_up_spaces(false);
+    r = d->decode_reference(space_dot, chunk);
+    ASSERT_TRUE(r.ok());
+    EXPECT_EQ(*r, uint32_t{kFallbackPadded});
+    EXPECT_EQ(d->decoded_count(), 2u);
+    char names[96];
+    fallback_names(kFallbackNoEndOfAction | kFallbackTruncated, names, sizeof names);
+    EXPECT_STREQ(names, "no-eoa,truncated");
+    // Other length policies do not take the reference decode.
+    auto strict = FastDecoder::create(tok, shape);
+    ASSERT_TRUE(strict.ok());
+    EXPECT_FALSE(strict->decode_reference(space_dot, chunk).ok());
 }
 
 }  // namespace
