@@ -100,7 +100,13 @@ bool Controller::quiescent() const {
     return (s == ExecState::kHold || s == ExecState::kReady) && filter_.settled();
 }
 
+void Controller::settle(std::uint64_t chunk_id, std::int64_t now) {
+    if (chunk_id > settled_chunk_id_) settled_chunk_id_ = chunk_id;
+    settled_ns_ = now;
+}
+
 void Controller::refuse(std::uint64_t* counter, std::int64_t now, std::uint64_t chunk_id, const char* fmt, ...) {
+    settle(chunk_id, now);  // a refused chunk is done with: a sync policy worker observes again
     ++*counter;
     Event e;
     e.t_ns = now;
@@ -124,6 +130,14 @@ void Controller::receive(const ActionChunk& c, std::int64_t now) {
             if (!std::isfinite(c.actions[s][d]))
                 return refuse(&stats_.refused_nonfinite, now, c.chunk_id, "chunk %llu: step %d dim %d is %g", (unsigned long long)c.chunk_id,
                               s, d, static_cast<double>(c.actions[s][d]));
+    if (c.fallback) {
+        // The reference decode fell back (no eoa, undecodable FAST, …): the chunk is what StructVLA
+        // would have executed, but not a well-formed generation. The executive's choice.
+        if (!config_.execute_fallback_chunks)
+            return refuse(&stats_.refused_fallback, now, c.chunk_id, "chunk %llu: the policy's decode fell back (%s); "
+                          "policy.on_fallback_chunk hold", (unsigned long long)c.chunk_id, c.fallback_reason);
+        ++stats_.fallback_executed;
+    }
     if (c.chunk_id <= last_chunk_id_)
         return refuse(&stats_.refused_order, now, c.chunk_id, "chunk %llu: not newer than chunk %llu", (unsigned long long)c.chunk_id,
                       (unsigned long long)last_chunk_id_);
@@ -185,6 +199,7 @@ bool Controller::start_plan(std::int64_t now) {
         for (int d = 0; d < kActionDims; ++d) plan_.points[i].action[d] = c.actions[i][d];
     if (!plan_next(now)) {
         ++stats_.refused_ik;
+        settle(c.chunk_id, now);
         return false;
     }
     ++stats_.chunks_executed;
@@ -228,6 +243,7 @@ Status Controller::run_plan(std::int64_t now) {
         begin_segment(now);
         return s;
     }
+    settle(p.chunk_id, now);  // its k actions are done
     if (has_pending_ && start_plan(now)) return s;
     ++stats_.holds;
     const double since = last_chunk_ns_ ? (now - last_chunk_ns_) * 1e-6 : 0.0;
@@ -259,6 +275,8 @@ void Controller::publish(std::int64_t now) {
         r.q = arm_state_.robot.q;
         r.O_T_EE = arm_state_.robot.O_T_EE;
         r.gripper_width = arm_state_.gripper.width;
+        r.settled_chunk_id = settled_chunk_id_;
+        r.settled_ns = settled_ns_;
         io_.robot->publish();
     }
     if (io_.trace && stats_.cycles % static_cast<std::uint64_t>(config_.trace_every) == 0) {

@@ -83,13 +83,17 @@ struct ControlStats {
     std::uint64_t chunks_superseded = 0; // replaced by a newer one before they started
     std::uint64_t refused_shape = 0, refused_nonfinite = 0, refused_order = 0, refused_stale = 0, refused_future = 0,
                   refused_ik = 0, refused_stopping = 0;
+    // Chunks the policy made by the reference decode's fallback (ActionChunk::fallback):
+    // refused under policy.on_fallback_chunk hold (the default), executed and counted under execute.
+    std::uint64_t refused_fallback = 0, fallback_executed = 0;
     std::uint64_t actions_executed = 0;
     std::uint64_t ik_failures = 0;
     std::uint64_t holds = 0;             // RUNNING → HOLD (no fresh chunk)
     std::uint64_t hal_errors = 0;
     char fault[200] = {};                // the reason of FAULT / ESTOP
     std::uint64_t refused() const {
-        return refused_shape + refused_nonfinite + refused_order + refused_stale + refused_future + refused_ik + refused_stopping;
+        return refused_shape + refused_nonfinite + refused_order + refused_stale + refused_future + refused_ik + refused_stopping +
+               refused_fallback;
     }
 };
 
@@ -149,6 +153,7 @@ private:
     Status run_plan(std::int64_t now);
     Status run_homing(std::int64_t now);
     void publish(std::int64_t now);
+    void settle(std::uint64_t chunk_id, std::int64_t now);
     void refuse(std::uint64_t* counter, std::int64_t now, std::uint64_t chunk_id, const char* fmt, ...) __attribute__((format(printf, 5, 6)));
 
     const ExecutiveConfig& config_;
@@ -164,6 +169,8 @@ private:
     std::int64_t period_ns_;
     std::int64_t action_period_ns_;
     int execute_ = 2;
+    std::uint64_t settled_chunk_id_ = 0;  // the newest chunk executed or refused (RobotSnapshot)
+    std::int64_t settled_ns_ = 0;
     hal::arm::ArmState arm_state_;
     ActionChunk pending_;
     bool has_pending_ = false;

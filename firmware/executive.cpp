@@ -37,6 +37,7 @@ public:
     int chunk_steps() const override { return inner_->chunk_steps(); }
     bool needs_frames() const override { return inner_->needs_frames(); }
     const char* instruction() const override { return inner_->instruction(); }
+    int reference_execute_actions() const override { return inner_->reference_execute_actions(); }
     Status step(const Observation& obs, ActionChunk* out) override {
         if (dead_.load(std::memory_order_acquire))
             return Error(ErrorCode::kTimeout, "no reply: the policy is dead (fault schedule: policy_dead)");
@@ -116,6 +117,9 @@ Result<std::unique_ptr<Executive>> Executive::create(const ExecutiveConfig& conf
             return Error::make(ErrorCode::kInvalidArgument, "action.convention from_model needs policy.backend local; set bridge or libero");
         SVLA_ASSIGN_OR_RETURN(ex->backend_, make_backend(c, c.backend, dds));
     }
+    // The reference's count of actions per chunk, unless the configuration gives one.
+    if (!c.chunk_execute_given && ex->backend_->reference_execute_actions() > 0)
+        ex->config_.chunk_execute = ex->backend_->reference_execute_actions();
     if (!ex->options_.fault_schedule.empty()) {
         for (const ScheduledFault& f : ex->options_.fault_schedule)
             if (f.kind == FaultKind::kFramesCorrupt && !ex->cameras_)
@@ -149,8 +153,10 @@ Status Executive::boot() {
     if (!options_.quiet) {
         std::fprintf(out, "svla-run: %s; robot %s limits\n", config_.source.c_str(), hal::arm::robot_model_name(config_.robot_model));
         std::fprintf(out, "  hal      %s\n", hal_->description());
-        std::fprintf(out, "  policy   %s backend, K = %d, executing k = %d per chunk, action period %.0f ms, a step every >= %.0f ms\n",
-                     backend_->name(), backend_->chunk_steps(), config_.chunk_execute, config_.action_period_ms,
+        std::fprintf(out, "  policy   %s backend, K = %d, executing k = %d per chunk, %s stepping, action period %.0f ms, a step every >= %.0f ms\n",
+                     backend_->name(), backend_->chunk_steps(), config_.chunk_execute,
+                     config_.stepping_sync ? "sync (observe, step, execute k, observe)" : "async (pipelined; not the reference's)",
+                     config_.action_period_ms,
                      worker_->step_period_ns() * 1e-6);
         if (*backend_->instruction()) std::fprintf(out, "  task     \"%s\"\n", backend_->instruction());
         for (int i = 0; cameras_ && i < cameras_->views(); ++i) {
@@ -394,12 +400,16 @@ void Executive::print_summary(std::FILE* out) const {
         std::fprintf(out, "           stage %-12s p50 %8.3f ms  p99 %8.3f ms  max %8.3f ms\n", ps.stage_names[i], ps.stage_ms[i].percentile(0.5),
                      ps.stage_ms[i].percentile(0.99), ps.stage_ms[i].max());
     std::fprintf(out, "chunks     %llu received, %llu executed, %llu superseded, %llu refused (%llu non-finite, %llu stale, %llu out of order, "
-                      "%llu future, %llu shape, %llu IK); %llu actions executed, %llu IK failures, %llu holds for want of a chunk\n",
+                      "%llu future, %llu shape, %llu IK, %llu fallback); %llu actions executed, %llu IK failures, %llu holds for want of a chunk\n",
                  (unsigned long long)cs.chunks_received, (unsigned long long)cs.chunks_executed, (unsigned long long)cs.chunks_superseded,
                  (unsigned long long)cs.refused(), (unsigned long long)cs.refused_nonfinite, (unsigned long long)cs.refused_stale,
                  (unsigned long long)cs.refused_order, (unsigned long long)cs.refused_future, (unsigned long long)cs.refused_shape,
-                 (unsigned long long)cs.refused_ik, (unsigned long long)cs.actions_executed, (unsigned long long)cs.ik_failures,
+                 (unsigned long long)cs.refused_ik, (unsigned long long)cs.refused_fallback, (unsigned long long)cs.actions_executed, (unsigned long long)cs.ik_failures,
                  (unsigned long long)cs.holds);
+    std::fprintf(out, "fallbacks  %llu chunks from the reference decode's fallback: %llu refused, %llu executed "
+                      "(policy.on_fallback_chunk %s)\n",
+                 (unsigned long long)(cs.refused_fallback + cs.fallback_executed), (unsigned long long)cs.refused_fallback,
+                 (unsigned long long)cs.fallback_executed, config_.execute_fallback_chunks ? "execute" : "hold");
     std::fprintf(out, "safety     clamps: %lld translation, %lld rotation, %lld workspace (target), %lld joint targets, %lld workspace brakes, "
                       "%lld gripper; %lld commands sent, %lld refused by the arm, %lld violations, %lld quick stops\n",
                  (long long)as.clamped_translation, (long long)as.clamped_rotation, (long long)as.clamped_workspace, (long long)ss.clamped_targets,

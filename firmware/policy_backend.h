@@ -42,6 +42,10 @@ struct ActionChunk {
     double total_ms = 0;                  // observation in → chunk out
     int n_tokens = 0;                     // action tokens decoded (0 when not a model)
     char source[40] = {};                 // "replay ep17 t3", "local", "remote"
+    // Nonzero: the policy's reference decode fell back (runtime fast::ReferenceFallback bits) and
+    // fallback_reason names how ("no-eoa,truncated"); policy.on_fallback_chunk decides what runs.
+    std::uint32_t fallback = 0;
+    char fallback_reason[64] = {};
 
     void add_stage(const char* name, double ms);
 };
@@ -52,6 +56,10 @@ struct RobotSnapshot {
     hal::arm::JointVector q{};
     hal::arm::Pose16 O_T_EE{};
     double gripper_width = 0;
+    // The newest chunk the control thread is done with (its actions executed, or refused), and when:
+    // the policy worker's sync stepping observes only after it (policy.stepping: sync).
+    std::uint64_t settled_chunk_id = 0;
+    std::int64_t settled_ns = 0;
 };
 
 // The newest frame of every view, handed from the camera thread. A view whose source failed carries
@@ -84,6 +92,9 @@ public:
     virtual Status step(const Observation& obs, ActionChunk* out) = 0;
     // The task instruction it runs (for status and requests).
     virtual const char* instruction() const { return ""; }
+    // How many actions of a chunk the reference's client executes (the model image's
+    // policy.execute_actions; 0: the backend does not say). control.chunk_execute defaults to it.
+    virtual int reference_execute_actions() const { return 0; }
 };
 
 inline void ActionChunk::add_stage(const char* name, double ms) {

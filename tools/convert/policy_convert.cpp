@@ -3,11 +3,15 @@
 
 #include <cmath>
 #include <cstring>
+#include <filesystem>
+#include <nlohmann/json.hpp>
 #include <vector>
 
 #include "runtime/fast/action_postprocess.h"
 #include "runtime/fast/fast_tokenizer.h"
+#include "runtime/image/emu3_pixels.h"
 #include "runtime/llama_config.h"
+#include "runtime/sha256.h"
 #include "runtime/text/emu3_vocab.h"
 #include "runtime/text/qwen_tokenizer.h"
 #include "runtime/vocab.h"
@@ -19,7 +23,19 @@ namespace svla::tools {
 
 using namespace svla::runtime;
 
-const char* policy_profile_names() { return "libero, bridge"; }
+const char* policy_profile_names() { return "libero, bridge, real-franka"; }
+
+Status set_view_resize(PolicyConfig& c, int view, int width, int height) {
+    // The wrapper's PIL resize, then the Emu3 processor's own smart_resize to the factor-8 grid with
+    // the wrappers' min_pixels = 80·80 and the processor's max_pixels.
+    SVLA_ASSIGN_OR_RETURN(image::ImageSize s, image::emu3_smart_resize(width, height, 8, static_cast<int>(c.min_pixels),
+                                                                       static_cast<int>(c.max_pixels)));
+    c.resize_width[view] = width;
+    c.resize_height[view] = height;
+    c.view_width[view] = s.width;
+    c.view_height[view] = s.height;
+    return {};
+}
 
 Result<PolicyProfile> policy_profile(std::string_view name) {
     PolicyProfile p;
@@ -33,7 +49,9 @@ Result<PolicyProfile> policy_profile(std::string_view name) {
         c.n_views = 2;
         c.view_names[0] = "agentview";
         c.view_names[1] = "wrist";
-        c.view_width[0] = c.view_height[0] = c.view_width[1] = c.view_height[1] = 200;
+        SVLA_TRY(set_view_resize(c, 0, 200, 200));
+        SVLA_TRY(set_view_resize(c, 1, 200, 200));
+        c.source_rotate_180 = true;  // libero_utils.py get_libero_image / get_libero_wrist_image: img[::-1, ::-1]
         c.horizon = 10;
         c.max_new_tokens = 80;
         c.gripper = fast::GripperRule::kSign;
@@ -45,7 +63,7 @@ Result<PolicyProfile> policy_profile(std::string_view name) {
         // transform_action with late_close_gripper = 1; pretrain/fast_bridge_t5_s50.
         c.n_views = 1;
         c.view_names[0] = "primary";
-        c.view_width[0] = c.view_height[0] = 256;
+        SVLA_TRY(set_view_resize(c, 0, 256, 256));
         c.horizon = 5;
         c.max_new_tokens = 100;
         c.gripper = fast::GripperRule::kBridgeLateClose;
@@ -53,6 +71,26 @@ Result<PolicyProfile> policy_profile(std::string_view name) {
         c.norm_stats_key = "bridge_robot";
         p.fast_tokenizer = "fast_bridge_t5_s50";
         p.norm_stats = "bridge.json";
+    } else if (name == "real-franka") {
+        // tools/real_world/real_experiments_server.py, build_inferencer(): front 256×144 and wrist
+        // 240×135 (W×H) by PIL bicubic after an optional crop (crop_box_full/_wrist "": none), then the
+        // processor's smart_resize (240×135 → 240×136); window_size 2 with use_action_history; K 5
+        // (predict_action_frames); max_new_tokens 100; FAST+ (pretrain/fast); gripper (a > 0.5) → 1/0;
+        // q01/q99 float32 arrays, from a file given at conversion (the server hard-codes them).
+        c.history = 2;
+        c.n_views = 2;
+        c.view_names[0] = "front";
+        c.view_names[1] = "wrist";
+        SVLA_TRY(set_view_resize(c, 0, 256, 144));
+        SVLA_TRY(set_view_resize(c, 1, 240, 135));
+        c.horizon = 5;
+        c.max_new_tokens = 100;
+        c.gripper = fast::GripperRule::kOpenAboveHalf;
+        c.norm_stats_key = "real_franka";
+        c.norm_stats_float32 = true;
+        c.execute_actions = 2;  // the real-robot client runs the first 2 actions of a chunk (paper, appendix)
+        p.fast_tokenizer = "fast";
+        p.norm_stats = "real_franka.json";
     } else {
         return Error::make(ErrorCode::kNotFound, "no policy profile '%.*s' (%s)", static_cast<int>(name.size()), name.data(),
                            policy_profile_names());
@@ -66,6 +104,38 @@ PolicyAssets PolicyAssets::bundled(const std::string& data_dir, const PolicyProf
     a.fast_dir = data_dir + "/fast_tokenizers/" + profile.fast_tokenizer;
     a.norm_stats = data_dir + "/fast_tokenizers/norm_stats/" + profile.norm_stats;
     return a;
+}
+
+// tokenizer_config.json's clean_up_tokenization_spaces, which the reference decode applies (true for
+// FAST+). Without the file: transformers 4.44's default, true.
+Result<bool> read_clean_up_spaces(const std::string& fast_dir) {
+    const std::string path = fast_dir + "/tokenizer_config.json";
+    if (!std::filesystem::exists(path)) return true;
+    SVLA_ASSIGN_OR_RETURN(std::string text, read_text_file(path));
+    const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+    if (j.is_discarded() || !j.is_object()) return Error::make(ErrorCode::kCorrupt, "%s is not a JSON object", path.c_str());
+    auto it = j.find("clean_up_tokenization_spaces");
+    if (it == j.end()) return true;
+    if (!it->is_boolean()) return Error::make(ErrorCode::kCorrupt, "%s: clean_up_tokenization_spaces is not a boolean", path.c_str());
+    return it->get<bool>();
+}
+
+// The ranks' identity, independent of line endings: sha256 over the file with every '\r' removed
+// (the bundled qwen.tiktoken ends its lines in CRLF; a file with the same ranks in LF gives the same).
+std::string ranks_content_sha256(const std::string& ranks) {
+    Sha256 h;
+    size_t start = 0;
+    for (size_t i = 0; i <= ranks.size(); i++) {
+        if (i == ranks.size() || ranks[i] == '\r') {
+            h.update(ranks.data() + start, i - start);
+            start = i + 1;
+        }
+    }
+    uint8_t d[Sha256::kDigestSize];
+    h.finish(d);
+    char hex[65];
+    sha256_hex(d, hex);
+    return hex;
 }
 
 Status add_policy_parts(ModelImageWriter& w, const PolicyConfig& config, const PolicyAssets& assets) {
@@ -87,10 +157,19 @@ Status add_policy_parts(ModelImageWriter& w, const PolicyConfig& config, const P
         return Error::make(ErrorCode::kCorrupt, "%s: '%s' has %zu dimensions; the policy's actions have %d", assets.norm_stats.c_str(),
                            config.norm_stats_key.c_str(), bounds->q01.size(), config.action_dim);
 
+    SVLA_ASSIGN_OR_RETURN(bool clean_up_spaces, read_clean_up_spaces(assets.fast_dir));
+
     const VocabLayout vocab = VocabLayout::emu3(fast_tok->vocab_size());
     SVLA_TRY(vocab.validate());
     vocab.write_to(w);
     config.write_to(w);
+    w.set_bool(keys::kFastCleanUpSpaces, clean_up_spaces);
+    // Which text ranks the image holds: the checkpoint's emu3.tiktoken or the bundled qwen.tiktoken.
+    w.set_string("tokenizer.ranks_file", std::filesystem::path(assets.tiktoken).filename().string());
+    w.set_string("tokenizer.ranks_content_sha256", ranks_content_sha256(ranks));
+    std::filesystem::path fast_path(assets.fast_dir);
+    if (fast_path.filename().empty()) fast_path = fast_path.parent_path();  // "DIR/"
+    w.set_string(keys::kFastTokenizerName, fast_path.filename().string());
     SVLA_TRY(w.add_blob(kTiktokenBlob, ranks.data(), ranks.size()));
     SVLA_TRY(w.add_blob(kFastTokenizerBlob, tokenizer_json.data(), tokenizer_json.size()));
     SVLA_TRY(w.add_blob(kFastProcessorBlob, processor_json.data(), processor_json.size()));
@@ -178,6 +257,7 @@ struct PolicyPreset {
 constexpr PolicyPreset kPresets[] = {
     {"libero-tiny", "libero", false},
     {"bridge-tiny", "bridge", false},
+    {"real-franka-tiny", "real-franka", false},
     {"libero-8b", "libero", true},
     {"bridge-8b", "bridge", true},
 };
@@ -227,16 +307,29 @@ vq::VqConfig tiny_vq() {
 }  // namespace
 
 bool is_policy_preset(std::string_view name) { return find_preset(name) != nullptr; }
-const char* policy_preset_names() { return "libero-tiny, bridge-tiny, libero-8b, bridge-8b"; }
+const char* policy_preset_names() { return "libero-tiny, bridge-tiny, real-franka-tiny, libero-8b, bridge-8b"; }
+
+Status apply_overrides(PolicyProfile& profile, const PolicyOverrides& o) {
+    PolicyConfig& c = profile.config;
+    if (!o.view_sizes.empty()) {
+        if (static_cast<int>(o.view_sizes.size()) != c.n_views)
+            return Error::make(ErrorCode::kInvalidArgument, "--view-size given %zu times; profile %s has %d views", o.view_sizes.size(),
+                               c.profile.c_str(), c.n_views);
+        for (int v = 0; v < c.n_views; v++) SVLA_TRY(set_view_resize(c, v, o.view_sizes[v].first, o.view_sizes[v].second));
+    }
+    if (!o.norm_stats_key.empty()) c.norm_stats_key = o.norm_stats_key;
+    return c.validate();
+}
 
 Status write_policy_synthetic(std::string_view preset_name, quant::Scheme scheme, uint64_t seed, const std::string& data_dir,
-                              const std::string& out) {
+                              const std::string& out, const PolicyOverrides& overrides) {
     const PolicyPreset* preset = find_preset(preset_name);
     if (!preset)
         return Error::make(ErrorCode::kNotFound, "no synthetic policy preset '%.*s' (%s)", static_cast<int>(preset_name.size()),
                            preset_name.data(), policy_preset_names());
     SVLA_ASSIGN_OR_RETURN(PolicyProfile profile, policy_profile(preset->profile));
     profile.config.synthetic = true;
+    SVLA_TRY(apply_overrides(profile, overrides));
     const PolicyAssets assets = PolicyAssets::bundled(data_dir, profile);
     SyntheticModel m;
     m.preset = preset->name;
