@@ -283,3 +283,28 @@ help:
 	@sed -n '2,20p' Makefile | sed 's/^# \{0,1\}//'
 
 -include $(shell find $(OBJ) -name '*.d' 2>/dev/null)
+
+# The trained miniature StructVLA (docs/mini-model.md, tools/train/). `make mini-model` converts the
+# shipped checkpoint (models/mini-bridge/) into the int8 and f32 policy images and trains nothing;
+# `make train-mini` retrains both models from scratch into build/mini-train/ (deterministic, one thread)
+# and packages them as models/mini-bridge/ is packaged, for comparison or to replace the shipped files.
+MINI_SHIP  := models/mini-bridge
+MINI_HF    := $(BUILD)/models/mini-bridge-hf
+MINI_TRAIN := build/mini-train
+MINI_CONVERT = $(BUILD)/bin/svla-convert --hf $(MINI_HF) --policy bridge --vq $(MINI_SHIP)/vq \
+               --norm-stats $(MINI_SHIP)/norm_stats.json --view-size 80x80
+
+mini-model: $(BUILD)/bin/svla-convert
+	@mkdir -p $(MINI_HF)
+	cp $(MINI_SHIP)/lm/config.json $(MINI_SHIP)/lm/generation_config.json $(MINI_HF)/
+	gzip -dc $(MINI_SHIP)/lm/model.safetensors.gz > $(MINI_HF)/model.safetensors
+	$(MINI_CONVERT) --quant int8 -o $(BUILD)/models/mini-bridge.svm
+	$(MINI_CONVERT) --quant f32 -o $(BUILD)/models/mini-bridge-f32.svm
+
+train-mini: $(BUILD)/bin/svla-keysteps
+	/usr/bin/python3 tools/train/train_vq.py --out $(MINI_TRAIN)/vq $(VQ_ARGS)
+	/usr/bin/python3 tools/train/train_lm.py --vq $(MINI_TRAIN)/vq --keysteps-bin $(BUILD)/bin/svla-keysteps \
+	    --out $(MINI_TRAIN)/lm $(LM_ARGS)
+	/usr/bin/python3 tools/train/package.py --vq $(MINI_TRAIN)/vq --lm $(MINI_TRAIN)/lm --out $(MINI_TRAIN)/package
+
+.PHONY: mini-model train-mini

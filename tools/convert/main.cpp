@@ -37,7 +37,8 @@ void usage() {
                  "       svla-convert --hf DIR [--lora ADAPTER_DIR] -o OUT.svm\n"
                  "       svla-convert --hf DIR [--lora ADAPTER_DIR] --policy PROFILE --vq VQDIR --norm-stats FILE\n"
                  "                    [--tiktoken FILE] [--fast DIR] -o OUT.svm   (a StructVLA policy; profiles: %s;\n"
-                 "                    tokenizers default to the bundled copies under --data)\n"
+                 "                    [--view-size WxH]   tokenizers default to the bundled copies under --data;\n"
+                 "                    --view-size replaces the profile's view size (the trained mini model: 80x80))\n"
                  "       svla-convert --vq DIR -o OUT.svm     (Emu3-VisionTokenizer: VQ encoder, quant_conv, codebook)\n"
                  "       svla-convert --image IN.svm --quant SCHEME [--smooth PROMPTS [--alpha A]] -o OUT.svm\n"
                  "                   re-quantise an image; --smooth: SmoothQuant first, calibrated on PROMPTS\n"
@@ -61,6 +62,7 @@ int main(int argc, char** argv) {
     std::string llama2c, tokenizer, gguf, hf, vq, synthetic, image, out, quant, data_dir = default_data_dir();
     std::string policy, tiktoken, fast_dir, norm_stats;
     std::string smooth;
+    std::string view_size;  // --view-size WxH: the policy profile's view size, replaced (a departure, named)
     float alpha = svla::tools::kDefaultSmoothAlpha;
     uint64_t seed = 1;
     svla::tools::ConvertOptions options;
@@ -92,6 +94,7 @@ int main(int argc, char** argv) {
         else if (a == "--tiktoken") tiktoken = value();
         else if (a == "--fast") fast_dir = value();
         else if (a == "--norm-stats") norm_stats = value();
+        else if (a == "--view-size") view_size = value();
         else if (a == "-h" || a == "--help") { usage(); return 0; }
         else {
             std::fprintf(stderr, "svla-convert: unknown argument %s\n", a.c_str());
@@ -119,6 +122,19 @@ int main(int argc, char** argv) {
             return 2;
         }
         profile = *p;
+        if (!view_size.empty()) {
+            int w = 0, h = 0;
+            char tail = 0;
+            if (std::sscanf(view_size.c_str(), "%dx%d%c", &w, &h, &tail) != 2) {
+                std::fprintf(stderr, "svla-convert: --view-size takes WxH (e.g. 80x80), not '%s'\n", view_size.c_str());
+                return 2;
+            }
+            // Every view of the profile gets this size; PolicyConfig::validate (in add_policy_parts) bounds it.
+            for (int v = 0; v < profile.config.n_views; v++) {
+                profile.config.view_width[v] = w;
+                profile.config.view_height[v] = h;
+            }
+        }
         assets = svla::tools::PolicyAssets::bundled(data_dir, profile);
         if (!tiktoken.empty()) assets.tiktoken = tiktoken;
         if (!fast_dir.empty()) assets.fast_dir = fast_dir;

@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# The trained miniature StructVLA (models/mini-bridge/, docs/mini-model.md): converts the shipped
+# checkpoint as `make mini-model` does (int8 and f32 images), then
+#   - tools/train/vq_parity.py: svla's VQ codes = PyTorch's on the 250 Bridge frames;
+#   - tools/train/parity.py: svla-policy vs the Python reference inference of the Bridge wrapper over every
+#     step of the 25 episodes (codes identical, fp32 ≥ 99 % token-identical steps; int8 reported).
+# Host only (PyTorch). Skips (77) without Debian's python3-torch / python3-pil / python3-numpy, fails
+# under CI=true.
+set -uo pipefail
+root=$(cd "$(dirname "$0")/../.." && pwd)
+build=${SVLA_BUILD:-$root/build}
+if ! /usr/bin/python3 -c 'import torch, PIL, numpy, scipy' 2>/dev/null; then
+    [[ ${CI:-} == true ]] && { echo "python3-torch / python3-pil / python3-numpy / python3-scipy missing under CI"; exit 1; }
+    echo "python3-torch / python3-pil / python3-numpy / python3-scipy not installed: skipped"; exit 77
+fi
+for b in svla-vision svla-convert svla-policy; do [[ -x $build/bin/$b ]] || { echo "missing $build/bin/$b"; exit 1; }; done
+ship=$root/models/mini-bridge
+work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
+mkdir -p "$work/hf"
+cp "$ship/lm/config.json" "$work/hf/"
+gzip -dc "$ship/lm/model.safetensors.gz" > "$work/hf/model.safetensors"
+for q in int8 f32; do
+    "$build/bin/svla-convert" --hf "$work/hf" --policy bridge --vq "$ship/vq" --norm-stats "$ship/norm_stats.json" \
+        --view-size 80x80 --quant $q -o "$work/mini-bridge-$q.svm" 2>/dev/null || { echo "svla-convert --quant $q failed"; exit 1; }
+done
+vq=$(/usr/bin/python3 "$root/tools/train/vq_parity.py" --bin "$build/bin" --vq "$ship/vq")
+echo "$vq" | head -n -1
+pol=$(/usr/bin/python3 "$root/tools/train/parity.py" --bin "$build/bin" --lm "$work/hf" --vq "$ship/vq" \
+      --model "$work/mini-bridge-f32.svm" --model "$work/mini-bridge-int8.svm")
+echo "$pol" | head -n -1
+# Counted: the VQ check and the f32 parity check; the int8 line is a measurement, printed above.
+p=0; f=0
+echo "$vq" | grep -q '^PASS' && p=$((p+1)) || f=$((f+1))
+echo "$pol" | grep -q '^PASS  mini-bridge-f32.svm' && p=$((p+1)) || f=$((f+1))
+echo "$p passed, $f failed"

@@ -1,0 +1,101 @@
+"""StructVLA's token layout (MODEL-FORMATS §1.3, §1.4(b), §3.1): Qwen text ids, Emu3's specials, visual ids
+151854 + code, FAST ids 151642 − fast_id; the image block; the FAST codec of the Bridge tokenizer
+(fast_bridge_t5_s50: scale 50, min_token −112, 1 024 BPE ids); action normalisation."""
+import json
+import os
+import subprocess
+
+import numpy as np
+from scipy.fft import dct, idct
+
+import common
+
+BOS, PAD, BOI, IMG, EOF, EOI, BOA, EOA = 151849, 151643, 151852, 151851, 151847, 151853, 151844, 151845
+VISUAL_BASE = 151854
+LAST_TEXT_ID = PAD - 1  # 151642: FAST id f is the LM id 151642 − f
+QWEN_DIGIT_0, QWEN_STAR = 15, 9
+FAST_SCALE, FAST_MIN_TOKEN, FAST_VOCAB = 50, -112, 1024
+K, D = 5, 7  # the Bridge wrapper: predict_action_frames 5, action_dim 7
+
+
+def meta_ids(h, w):
+    return [QWEN_STAR if ch == "*" else QWEN_DIGIT_0 + int(ch) for ch in f"1*{h}*{w}"]
+
+
+def image_block(codes, h, w):
+    """boi "1*H*W" img <H·W visual ids, row-major> eof eoi."""
+    assert len(codes) == h * w
+    return [BOI] + meta_ids(h, w) + [IMG] + [VISUAL_BASE + int(c) for c in codes] + [EOF, EOI]
+
+
+def norm_bounds(path=os.path.join(common.HERE, "norm_stats.json"), key="bridge_robot"):
+    s = json.load(open(path))["norm_stats"][key]
+    return np.array(s["q01"], dtype=np.float64), np.array(s["q99"], dtype=np.float64)
+
+
+def normalise(a, q01, q99):
+    """UniVLA / StructVLA: clip(2 (a − q01) / (q99 − q01 + 1e-8) − 1, −1, 1)."""
+    return np.clip(2 * (a - q01) / (q99 - q01 + 1e-8) - 1, -1, 1)
+
+
+def unnormalise(a, q01, q99):
+    """The Bridge wrapper's unormalize_action: 0.5 (a + 1)(high − low) + low."""
+    return 0.5 * (a + 1) * (q99 - q01) + q01
+
+
+def fast_codepoints(chunk):
+    """[K, D] in [-1, 1] -> FAST code points: DCT-II (orthonormal) along time, × scale, rounded, − min_token."""
+    q = np.around(dct(chunk, axis=0, norm="ortho") * FAST_SCALE)
+    return np.maximum(q.flatten() - FAST_MIN_TOKEN, 0).astype(int).tolist()
+
+
+def fast_encode(chunks):
+    """The BPE stage by @huggingface/tokenizers (npm, tests/peers/fast_tokenizers_js.mjs) -> FAST ids."""
+    lines = [json.dumps({"encode": fast_codepoints(c)}) for c in chunks]
+    p = subprocess.run(["node", os.path.join(common.PEERS, "fast_tokenizers_js.mjs"), common.FAST_DIR],
+                       input="\n".join(lines) + "\n", capture_output=True, text=True, check=True)
+    out = [json.loads(l)["ids"] for l in p.stdout.splitlines() if l.strip()]
+    assert len(out) == len(chunks), p.stderr
+    return out
+
+
+def instruction_ids(texts):
+    """Qwen/Emu3 text ids (tiktoken, npm: tests/peers/emu3_tiktoken.mjs), without bos."""
+    p = subprocess.run(["node", os.path.join(common.PEERS, "emu3_tiktoken.mjs"), *texts], capture_output=True, text=True, check=True)
+    return [json.loads(l) for l in p.stdout.splitlines()[:len(texts)]]
+
+
+class FastDecoder:
+    """The UniVLA action tokenizer's decode (UniversalActionProcessor.decode) for one chunk: the BPE ids
+    decoded by the ByteLevel decoder (Rust rule: a token whose characters are all in GPT-2's byte table gives
+    those bytes, any other its own UTF-8), the text's code points + min_token reshaped to [−1, D], and the
+    inverse DCT / scale. Returns None where the reference's try/except would give its fallback."""
+
+    def __init__(self, tokdir=common.FAST_DIR):
+        vocab = json.load(open(os.path.join(tokdir, "tokenizer.json")))["model"]["vocab"]
+        self.token = {i: t for t, i in vocab.items()}
+        bs = list(range(33, 127)) + list(range(161, 173)) + list(range(174, 256))
+        cs = bs[:]
+        n = 0
+        for b in range(256):
+            if b not in bs:
+                bs.append(b)
+                cs.append(256 + n)
+                n += 1
+        self.byte_of = {chr(c): b for b, c in zip(bs, cs)}
+
+    def decode(self, fast_ids, horizon=K, dim=D):
+        data = bytearray()
+        for i in fast_ids:
+            t = self.token.get(int(i))
+            if t is None:
+                continue
+            if all(ch in self.byte_of for ch in t):
+                data += bytes(self.byte_of[ch] for ch in t)
+            else:
+                data += t.encode("utf-8")
+        text = data.decode("utf-8", errors="replace")
+        coeff = np.array([ord(c) for c in text], dtype=np.float64) + FAST_MIN_TOKEN
+        if coeff.size != horizon * dim:
+            return None
+        return idct(coeff.reshape(horizon, dim) / FAST_SCALE, axis=0, norm="ortho")

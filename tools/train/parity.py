@@ -1,0 +1,109 @@
+#!/usr/bin/python3
+"""svla-policy against the Python reference (reference_policy.py) on the 25 Bridge episodes, frames
+replayed in order, one observation per step; and the policy's skill on the same steps.
+
+  parity.py --bin build/bin --lm LMDIR --vq VQDIR --model M.svm [--model M2.svm ...] [--episodes N] [--json OUT]
+
+Per image: VQ codes identical (svla's --dump-tokens codes vs PyTorch's encode), prompts identical, generated
+ids identical (token-identical steps), max |action| difference on token-identical steps; skill of svla's
+and the reference's chunks: the first action vs the recorded action (mean absolute error over the six arm
+dimensions) against the dataset-mean baseline, and gripper agreement (the gripper output > 0, i.e. open,
+vs the recorded command > 0.5). Last line: "N passed, N failed" (a check per image: codes all identical,
+≥ 99 % token-identical steps).
+"""
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+from PIL import Image
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import common  # noqa: E402
+from reference_policy import BridgeReference  # noqa: E402
+
+
+def svla_episode(bin_dir, model, ep, work):
+    hist = os.path.join(work, "history")
+    shutil.rmtree(hist, ignore_errors=True)
+    os.makedirs(hist)
+    for f in ep["frames"][:-1]:
+        shutil.copy(f, hist)
+    cmd = [os.path.join(bin_dir, "svla-policy"), "--model", model, "--instruction", ep["instruction"], "--front", ep["frames"][-1],
+           "--history", hist, "--dump-tokens", "--threads", "1"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    out = json.loads(r.stdout) if r.stdout.strip().startswith("{") else {"error": r.stderr}
+    return out
+
+
+def skill(first_actions, eps):
+    pred = np.array([a for a, _ in first_actions])
+    rec = np.array([ep["action"][t] for ep in eps for t in range(len(ep["frames"]))])
+    mean = rec[:, :6].mean(0)
+    mae = np.abs(pred[:, :6] - rec[:, :6]).mean()
+    base = np.abs(mean - rec[:, :6]).mean()
+    grip = np.mean([(g > 0) == (r[6] > 0.5) for (_, g), r in zip(first_actions, rec)])
+    return {"first_action_mae": round(float(mae), 6), "mean_baseline_mae": round(float(base), 6),
+            "ratio": round(float(mae / base), 3), "gripper_agreement": round(float(grip), 4)}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bin", required=True)
+    ap.add_argument("--lm", required=True)
+    ap.add_argument("--vq", required=True)
+    ap.add_argument("--model", action="append", required=True)
+    ap.add_argument("--episodes", type=int, default=25)
+    ap.add_argument("--json")
+    args = ap.parse_args()
+    eps = common.episodes()[:args.episodes]
+    ref = BridgeReference(args.lm, args.vq)
+    ref_steps = []
+    for ep in eps:
+        ref.reset()
+        ref_steps.append([ref.step(Image.open(f).convert("RGB"), ep["instruction"]) for f in ep["frames"]])
+    ref_first = [(s["raw_actions"][0], s["actions"][0][6]) for steps in ref_steps for s in steps]
+    report = {"reference": skill(ref_first, eps), "images": {}}
+    results = []
+    with tempfile.TemporaryDirectory() as work:
+        for model in args.model:
+            codes_same = prompts_same = tokens_same = n = 0
+            errors, max_diff, first = [], 0.0, []
+            for ep, rsteps in zip(eps, ref_steps):
+                out = svla_episode(args.bin, model, ep, work)
+                if "steps" not in out:
+                    errors.append(f"{ep['name']}: {out.get('error', '')[:300]}")
+                    continue
+                for s, r in zip(out["steps"], rsteps):
+                    n += 1
+                    codes_same += s["codes"][0] == r["codes"]
+                    prompts_same += s["prompt"] == r["prompt"]
+                    same = s["generated"] == r["generated"]
+                    tokens_same += same
+                    if same:
+                        max_diff = max(max_diff, float(np.abs(np.array(s["actions"]) - np.array(r["actions"])).max()))
+                    first.append((s["actions"][0], s["actions"][0][6]))
+            entry = {"steps": n, "codes_identical": codes_same, "prompts_identical": prompts_same, "token_identical": tokens_same,
+                     "token_identical_share": round(tokens_same / max(n, 1), 4), "max_action_diff_when_identical": max_diff,
+                     "errors": errors}
+            if len(first) == sum(len(ep["frames"]) for ep in eps):
+                entry["skill"] = skill(first, eps)
+            report["images"][os.path.basename(model)] = entry
+            ok = not errors and codes_same == n and tokens_same >= 0.99 * n
+            results.append((os.path.basename(model), ok, json.dumps(entry)))
+    print(json.dumps({"reference": report["reference"]}))
+    for name, ok, detail in results:
+        print(f"{'PASS' if ok else 'FAIL'}  {name}: {detail}")
+    if args.json:
+        json.dump(report, open(args.json, "w"), indent=1)
+    passed = sum(ok for _, ok, _ in results)
+    print(f"{passed} passed, {len(results) - passed} failed")
+    return 0 if passed == len(results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
