@@ -23,6 +23,9 @@ for q in int8 f32; do
     "$build/bin/svla-convert" --hf "$work/hf" --policy bridge --vq "$ship/vq" --norm-stats "$ship/norm_stats.json" \
         --view-size 80x80 --quant $q -o "$work/mini-bridge-$q.svm" 2>/dev/null || { echo "svla-convert --quant $q failed"; exit 1; }
 done
+# A malformed --view-size is refused (usage error), not guessed.
+"$build/bin/svla-convert" --hf "$work/hf" --policy bridge --vq "$ship/vq" --norm-stats "$ship/norm_stats.json" \
+    --view-size 80 -o "$work/bad.svm" 2>/dev/null; bad=$?
 vq=$(/usr/bin/python3 "$root/tools/train/vq_parity.py" --bin "$build/bin" --vq "$ship/vq")
 echo "$vq" | head -n -1
 pol=$(/usr/bin/python3 "$root/tools/train/parity.py" --bin "$build/bin" --lm "$work/hf" --vq "$ship/vq" \
@@ -30,6 +33,7 @@ pol=$(/usr/bin/python3 "$root/tools/train/parity.py" --bin "$build/bin" --lm "$w
 echo "$pol" | head -n -1
 # Counted: the VQ check and the f32 parity check; the int8 line is a measurement, printed above.
 p=0; f=0
+[[ $bad == 2 && ! -e $work/bad.svm ]] && { echo "PASS  --view-size 80 refused (exit 2)"; p=$((p+1)); } || { echo "FAIL  --view-size 80: exit $bad"; f=$((f+1)); }
 echo "$vq" | grep -q '^PASS' && p=$((p+1)) || f=$((f+1))
 echo "$pol" | grep -q '^PASS  mini-bridge-f32.svm' && p=$((p+1)) || f=$((f+1))
 echo "$p passed, $f failed"

@@ -78,8 +78,12 @@ def main():
                 if "steps" not in out:
                     errors.append(f"{ep['name']}: {out.get('error', '')[:300]}")
                     continue
-                for s, r in zip(out["steps"], rsteps):
+                for t, (s, r) in enumerate(zip(out["steps"], rsteps)):
                     n += 1
+                    if "error" in s:  # svla refused the step (and stopped the episode)
+                        errors.append(f"{ep['name']} step {t}: {s['error']} (reference generated {len(r['generated'])} ids, "
+                                      f"eoa {'yes' if r['generated'][-1] == 151845 else 'no'})")
+                        break
                     codes_same += s["codes"][0] == r["codes"]
                     prompts_same += s["prompt"] == r["prompt"]
                     same = s["generated"] == r["generated"]
@@ -87,6 +91,7 @@ def main():
                     if same:
                         max_diff = max(max_diff, float(np.abs(np.array(s["actions"]) - np.array(r["actions"])).max()))
                     first.append((s["actions"][0], s["actions"][0][6]))
+            n = sum(len(ep["frames"]) for ep in eps)  # steps svla did not reach count as not identical
             entry = {"steps": n, "codes_identical": codes_same, "prompts_identical": prompts_same, "token_identical": tokens_same,
                      "token_identical_share": round(tokens_same / max(n, 1), 4), "max_action_diff_when_identical": max_diff,
                      "errors": errors}

@@ -78,12 +78,12 @@ def flat_latents(model, x):
 
 def psnr(model, frames):
     with torch.no_grad():
-        rec = torch.cat([model.decode(model.encode(frames[i:i + 25])) for i in range(0, len(frames), 25)])
+        codes = torch.cat([model.encode(frames[i:i + 25]) for i in range(0, len(frames), 25)])
+        rec = torch.cat([model.decode(codes[i:i + 25]) for i in range(0, len(frames), 25)])
         a = ((frames.clamp(-1, 1) + 1) * 127.5).round()
         b = ((rec.clamp(-1, 1) + 1) * 127.5).round()
         mse = ((a - b) ** 2).mean(dim=(1, 2, 3))
         per = 10 * torch.log10(255.0 ** 2 / mse.clamp_min(1e-10))
-        codes = torch.cat([model.encode(frames[i:i + 25]) for i in range(0, len(frames), 25)])
     return per.mean().item(), (10 * torch.log10(255.0 ** 2 / mse.mean())).item(), codes
 
 
