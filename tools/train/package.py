@@ -120,6 +120,23 @@ q01/q99) and tokenized with tests/data/fast_tokenizers/fast_bridge_t5_s50.
 ## Files
 {table(lm_out, lm_files)}
 """)
+    open(os.path.join(args.out, "README.md"), "w").write(f"""# models/mini-bridge — svla's trained miniature StructVLA (Bridge)
+
+A small StructVLA of the real architecture and token layout, trained from scratch by `make train-mini`
+(tools/train/) on the 25 BridgeData episodes of tests/data/bridge_v1_octo_debug/. `make mini-model` converts
+it into build/models/mini-bridge.svm (int8) and mini-bridge-f32.svm. What it can do and what was measured:
+docs/mini-model.md.
+
+- `vq/`: the Emu3-VisionTokenizer directory (its README);
+- `lm/`: the Emu3ForCausalLM checkpoint (its README);
+- `norm_stats.json`: the action q01/q99 of StructVLA's Bridge wrapper (reference/RoboVLMs/eval/simpler/
+  model_wrapper.py, its hard-coded Bridge set), key `bridge_robot`; used for training and by svla-convert.
+
+{LICENCE}
+
+## Files
+{table(args.out, ["norm_stats.json"])}
+""")
     print(f"packaged into {args.out}")
 
 

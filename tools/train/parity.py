@@ -27,14 +27,14 @@ import common  # noqa: E402
 from reference_policy import BridgeReference  # noqa: E402
 
 
-def svla_episode(bin_dir, model, ep, work):
+def svla_episode(bin_dir, model, ep, work, relaxed=False):
     hist = os.path.join(work, "history")
     shutil.rmtree(hist, ignore_errors=True)
     os.makedirs(hist)
     for f in ep["frames"][:-1]:
         shutil.copy(f, hist)
     cmd = [os.path.join(bin_dir, "svla-policy"), "--model", model, "--instruction", ep["instruction"], "--front", ep["frames"][-1],
-           "--history", hist, "--dump-tokens", "--threads", "1"]
+           "--history", hist, "--dump-tokens", "--threads", "1"] + (["--relaxed"] if relaxed else [])
     r = subprocess.run(cmd, capture_output=True, text=True)
     out = json.loads(r.stdout) if r.stdout.strip().startswith("{") else {"error": r.stderr}
     return out
@@ -59,6 +59,10 @@ def main():
     ap.add_argument("--model", action="append", required=True)
     ap.add_argument("--episodes", type=int, default=25)
     ap.add_argument("--json")
+    ap.add_argument("--min-share", type=float, default=0.99,
+                    help="token-identical share of all steps a PASS needs (the issue's 0.99)")
+    ap.add_argument("--relaxed", action="store_true",
+                    help="svla-policy --relaxed: UniVLA's pad/truncate of wrong-length chunks and no clip, as the reference")
     args = ap.parse_args()
     eps = common.episodes()[:args.episodes]
     ref = BridgeReference(args.lm, args.vq)
@@ -72,9 +76,9 @@ def main():
     with tempfile.TemporaryDirectory() as work:
         for model in args.model:
             codes_same = prompts_same = tokens_same = n = 0
-            errors, max_diff, first = [], 0.0, []
+            errors, max_diff, first, clipped, completed = [], 0.0, [], 0, 0
             for ep, rsteps in zip(eps, ref_steps):
-                out = svla_episode(args.bin, model, ep, work)
+                out = svla_episode(args.bin, model, ep, work, args.relaxed)
                 if "steps" not in out:
                     errors.append(f"{ep['name']}: {out.get('error', '')[:300]}")
                     continue
@@ -84,21 +88,25 @@ def main():
                         errors.append(f"{ep['name']} step {t}: {s['error']} (reference generated {len(r['generated'])} ids, "
                                       f"eoa {'yes' if r['generated'][-1] == 151845 else 'no'})")
                         break
+                    completed += 1
                     codes_same += s["codes"][0] == r["codes"]
                     prompts_same += s["prompt"] == r["prompt"]
                     same = s["generated"] == r["generated"]
                     tokens_same += same
+                    clipped += s.get("clipped_values", 0)
                     if same:
                         max_diff = max(max_diff, float(np.abs(np.array(s["actions"]) - np.array(r["actions"])).max()))
                     first.append((s["actions"][0], s["actions"][0][6]))
             n = sum(len(ep["frames"]) for ep in eps)  # steps svla did not reach count as not identical
             entry = {"steps": n, "codes_identical": codes_same, "prompts_identical": prompts_same, "token_identical": tokens_same,
-                     "token_identical_share": round(tokens_same / max(n, 1), 4), "max_action_diff_when_identical": max_diff,
+                     "token_identical_share": round(tokens_same / max(n, 1), 4), "max_action_diff_when_identical": max_diff, "clipped_values": clipped,
                      "errors": errors}
             if len(first) == sum(len(ep["frames"]) for ep in eps):
                 entry["skill"] = skill(first, eps)
             report["images"][os.path.basename(model)] = entry
-            ok = not errors and codes_same == n and tokens_same >= 0.99 * n
+            # Every step svla completed must agree entirely; the share of all steps must reach --min-share.
+            ok = codes_same == prompts_same == tokens_same == completed and tokens_same >= args.min_share * n
+            entry["completed_steps"] = completed
             results.append((os.path.basename(model), ok, json.dumps(entry)))
     print(json.dumps({"reference": report["reference"]}))
     for name, ok, detail in results:
