@@ -107,7 +107,7 @@ int main(int argc, char** argv) {
     const int inputs =
         !llama2c.empty() + !gguf.empty() + !hf.empty() + (!vq.empty() && !policy_image) + !synthetic.empty() + !image.empty();
     if (inputs != 1 || out.empty() || (!llama2c.empty() && tokenizer.empty()) || (policy_image && hf.empty()) ||
-        (!options.lora_dir.empty() && hf.empty())) {
+        (!options.lora_dir.empty() && hf.empty()) || (!view_size.empty() && !policy_image)) {
         usage();
         return 2;
     }
