@@ -297,7 +297,7 @@ help:
 # `make train-mini` retrains both models from scratch into build/mini-train/ (deterministic, one thread)
 # and packages them as tools/train/mini-bridge/ is packaged, for comparison or to replace the shipped files.
 MINI_SHIP  := tools/train/mini-bridge
-MINI_HF    := $(BUILD)/tools/train/mini-bridge-hf
+MINI_HF    := $(BUILD)/models/mini-bridge-hf
 MINI_TRAIN := build/mini-train
 MINI_CONVERT = $(BUILD)/bin/svla-convert --hf $(MINI_HF) --policy bridge --vq $(MINI_SHIP)/vq \
                --norm-stats $(MINI_SHIP)/norm_stats.json --view-size 80x80
@@ -306,8 +306,8 @@ mini-model: $(BUILD)/bin/svla-convert
 	@mkdir -p $(MINI_HF)
 	cp $(MINI_SHIP)/lm/config.json $(MINI_SHIP)/lm/generation_config.json $(MINI_HF)/
 	gzip -dc $(MINI_SHIP)/lm/model.safetensors.gz > $(MINI_HF)/model.safetensors
-	$(MINI_CONVERT) --quant int8 -o $(BUILD)/tools/train/mini-bridge.svm
-	$(MINI_CONVERT) --quant f32 -o $(BUILD)/tools/train/mini-bridge-f32.svm
+	$(MINI_CONVERT) --quant int8 -o $(BUILD)/models/mini-bridge.svm
+	$(MINI_CONVERT) --quant f32 -o $(BUILD)/models/mini-bridge-f32.svm
 
 train-mini: $(BUILD)/bin/svla-keysteps
 	/usr/bin/python3 tools/train/train_vq.py --out $(MINI_TRAIN)/vq $(VQ_ARGS)

@@ -124,7 +124,7 @@ q01/q99) and tokenized with tests/data/fast_tokenizers/fast_bridge_t5_s50.
 
 A small StructVLA of the real architecture and token layout, trained from scratch by `make train-mini`
 (tools/train/) on the 25 BridgeData episodes of tests/data/bridge_v1_octo_debug/. `make mini-model` converts
-it into build/tools/train/mini-bridge.svm (int8) and mini-bridge-f32.svm. What it can do and what was measured:
+it into build/models/mini-bridge.svm (int8) and mini-bridge-f32.svm. What it can do and what was measured:
 docs/mini-model.md.
 
 - `vq/`: the Emu3-VisionTokenizer directory (its README);
