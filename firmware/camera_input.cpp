@@ -76,13 +76,18 @@ void CameraInput::poll(std::int64_t now) {
     if (!changed) return;
     FrameSet& set = frames_.back();
     set.id = next_set_id_++;
-    set.newest_arrival_ns = 0;
+    set.oldest_arrival_ns = 0;
+    set.oldest_view = -1;
     for (int i = 0; i < n_; ++i) {
         set.status[i] = status_[i];
+        set.names[i] = names_[i];
         if (have_[i]) {
             (void)set.views[i].assign(current_[i].data(), current_[i].size(), current_[i].info.origin);
             set.views[i].info = current_[i].info;
-            set.newest_arrival_ns = std::max(set.newest_arrival_ns, current_[i].info.arrival_ns);
+            if (set.oldest_view < 0 || current_[i].info.arrival_ns < set.oldest_arrival_ns) {
+                set.oldest_arrival_ns = current_[i].info.arrival_ns;
+                set.oldest_view = i;
+            }
         } else {
             set.views[i].set_size(0);
             if (status_[i].ok()) set.status[i] = Error::make(ErrorCode::kNotFound, "camera '%s': no frame yet", names_[i]);

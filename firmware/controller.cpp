@@ -36,7 +36,7 @@ Controller::Controller(const ExecutiveConfig& config, hal::arm::Arm& arm, hal::c
       machine_(log),
       adapter_(config.convention, box_of(config), config.max_translation_per_action, config.max_rotation_per_action,
                hal::arm::kHandMaxWidth),
-      filter_(arm, config.robot_model, box_of(config), hal::arm::kHandMaxWidth, config.gripper_speed),
+      filter_(arm, config.robot_model, 1.0 / config.control_rate_hz, box_of(config), hal::arm::kHandMaxWidth, config.gripper_speed),
       period_ns_(static_cast<std::int64_t>(std::llround(1e9 / config.control_rate_hz))),
       action_period_ns_(static_cast<std::int64_t>(std::llround(config.action_period_ms * 1e6))),
       execute_(std::min(config.chunk_execute, kMaxExecute)) {
@@ -44,18 +44,50 @@ Controller::Controller(const ExecutiveConfig& config, hal::arm::Arm& arm, hal::c
     ik_options_.max_iterations = 50;
 }
 
-void Controller::fault(ExecState to, std::int64_t now, const char* fmt, ...) {
+void Controller::fault(ExecState to, std::int64_t now, Stop stop, const char* fmt, ...) {
     const ExecState s = machine_.state();
-    if (s == ExecState::kFault || s == ExecState::kEstop) {
+    const bool stopped = s == ExecState::kFault || s == ExecState::kEstop;
+    if (stopped && braking_ && stop == Stop::kQuickStop) {
+        braking_ = false;  // the drives stopped following while braking: their own ramp now
+        (void)filter_.quick_stop();
+    }
+    if (stopped) {
         if (to != ExecState::kEstop || s == ExecState::kEstop) return;
     }
     va_list ap;
     va_start(ap, fmt);
     std::vsnprintf(stats_.fault, sizeof stats_.fault, fmt, ap);
     va_end(ap);
-    (void)filter_.quick_stop();
     has_pending_ = false;
+    const bool drives_follow = hal_ok_ && arm_state_.robot_mode == hal::arm::RobotMode::kMove && filter_.started();
+    if (stopped) {
+        // Already stopping (FAULT → ESTOP): a braking run goes on; a quick stop is repeated.
+        if (!braking_) (void)filter_.quick_stop();
+    } else if (stop == Stop::kBrake && drives_follow && !filter_.at_rest()) {
+        braking_ = true;
+        braking_deadline_ns_ = now + static_cast<std::int64_t>(kMaxBrakeSeconds * 1e9);
+    } else {
+        (void)filter_.quick_stop();
+    }
     machine_.transition(to, now, "%s", stats_.fault);
+}
+
+// One cycle of a FAULT / ESTOP braking stop: the filter's braking step (each is the next state of a
+// braking run the filter already proved inside the limits and the box), then, at rest, the drives'
+// quick stop. If the drives stop following, or rest is not reached in the brake bound, quick stop.
+Status Controller::continue_braking(std::int64_t now) {
+    if (!hal_ok_ || arm_state_.robot_mode != hal::arm::RobotMode::kMove || now > braking_deadline_ns_) {
+        if (now > braking_deadline_ns_) ++stats_.braking_overruns;
+        braking_ = false;
+        return filter_.quick_stop();
+    }
+    Status s = filter_.hold();
+    if (!s.ok() || filter_.at_rest()) {
+        braking_ = false;
+        if (s.ok()) ++stats_.braking_stops;
+        (void)filter_.quick_stop();
+    }
+    return s;
 }
 
 Status Controller::boot() {
@@ -71,7 +103,7 @@ Status Controller::boot() {
     }
     const std::int64_t now = clock_.now_ns();
     if (!s.ok()) {
-        fault(ExecState::kFault, now, "boot: %s", s.message());
+        fault(ExecState::kFault, now, Stop::kQuickStop, "boot: %s", s.message());
         return s;
     }
     last_cycle_ns_ = now;
@@ -96,7 +128,8 @@ Status Controller::boot() {
 
 bool Controller::quiescent() const {
     const ExecState s = machine_.state();
-    if (s == ExecState::kFault || s == ExecState::kEstop || s == ExecState::kBoot) return true;
+    if (s == ExecState::kFault || s == ExecState::kEstop) return !braking_;
+    if (s == ExecState::kBoot) return true;
     return (s == ExecState::kHold || s == ExecState::kReady) && filter_.settled();
 }
 
@@ -246,7 +279,7 @@ Status Controller::run_homing(std::int64_t now) {
     if (f >= 1.0 && filter_.settled()) {
         machine_.transition(ExecState::kReady, now, "at home; waiting for the first chunk");
     } else if (now > homing_deadline_ns_) {
-        fault(ExecState::kFault, now, "homing: not at home 10 s after the planned time (the workspace box or the limits stand in the way)");
+        fault(ExecState::kFault, now, Stop::kBrake, "homing: not at home 10 s after the planned time (the workspace box or the limits stand in the way)");
     }
     return s;
 }
@@ -317,15 +350,24 @@ void Controller::cycle() {
     last_cycle_ns_ = now;
     arm_.read_state(arm_state_);
 
-    if (io_.estop && io_.estop->load(std::memory_order_relaxed)) fault(ExecState::kEstop, now, "e-stop input");
+    hal_ok_ = hal.ok();
+    const ExecState before = machine_.state();
+    const bool moving = before != ExecState::kFault && before != ExecState::kEstop && before != ExecState::kBoot;
     if (!hal.ok()) {
         ++stats_.hal_errors;
         log_.post(EventLog::kControl, EventKind::kHalError, now, 0, "%s", hal.message());
-        fault(ExecState::kFault, now, "HAL: %s", hal.message());
-    } else if (arm_state_.robot_mode != hal::arm::RobotMode::kMove && machine_.state() != ExecState::kFault &&
-               machine_.state() != ExecState::kEstop && machine_.state() != ExecState::kBoot) {
-        fault(ExecState::kFault, now, "HAL: the arm left move mode (%s)", hal::arm::robot_mode_name(arm_state_.robot_mode));
+        fault(ExecState::kFault, now, Stop::kQuickStop, "HAL: %s", hal.message());
+    } else if (arm_state_.robot_mode != hal::arm::RobotMode::kMove && moving) {
+        fault(ExecState::kFault, now, Stop::kQuickStop, "HAL: the arm left move mode (%s)", hal::arm::robot_mode_name(arm_state_.robot_mode));
+    } else if (moving) {
+        // The arm as it really stands, not only as commanded, must keep the hand inside the box.
+        Status m = filter_.check_measured(arm_state_.robot.q);
+        if (!m.ok()) {
+            ++stats_.measured_breaches;
+            fault(ExecState::kFault, now, Stop::kBrake, "%s", m.message());
+        }
     }
+    if (io_.estop && io_.estop->load(std::memory_order_relaxed)) fault(ExecState::kEstop, now, Stop::kBrake, "e-stop input");
     if (io_.chunks) {
         if (const ActionChunk* c = io_.chunks->take()) {
             const ExecState st = machine_.state();
@@ -336,9 +378,12 @@ void Controller::cycle() {
     Status cmd;
     switch (machine_.state()) {
         case ExecState::kBoot:
+            break;  // nothing is commanded: the drives are not up yet
         case ExecState::kFault:
         case ExecState::kEstop:
-            break;  // nothing is commanded: the drives are quick-stopped (or not up yet)
+            // Braking to rest while the drives follow; after that nothing is commanded (quick-stopped).
+            if (braking_) cmd = continue_braking(now);
+            break;
         case ExecState::kHoming:
             cmd = run_homing(now);
             break;
@@ -355,7 +400,7 @@ void Controller::cycle() {
             cmd = run_plan(now);
             break;
     }
-    if (!cmd.ok()) fault(ExecState::kFault, now, "safety: %s", cmd.message());
+    if (!cmd.ok()) fault(ExecState::kFault, now, Stop::kQuickStop, "safety: %s", cmd.message());
     publish(now);
     stats_.work_us.record(static_cast<double>(clock_.now_ns() - now) * 1e-3);
 }

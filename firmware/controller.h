@@ -87,6 +87,9 @@ struct ControlStats {
     std::uint64_t ik_failures = 0;
     std::uint64_t holds = 0;             // RUNNING → HOLD (no fresh chunk)
     std::uint64_t hal_errors = 0;
+    std::uint64_t measured_breaches = 0; // the measured hand left the workspace box: stopped
+    std::uint64_t braking_stops = 0;     // FAULT / ESTOP stops braked to rest along the filter's profile
+    std::uint64_t braking_overruns = 0;  // … that did not reach rest in time (then quick-stopped)
     char fault[200] = {};                // the reason of FAULT / ESTOP
     std::uint64_t refused() const {
         return refused_shape + refused_nonfinite + refused_order + refused_stale + refused_future + refused_ik + refused_stopping;
@@ -113,8 +116,11 @@ public:
     void cycle();
     // Stop taking chunks; the current one is finished, then the arm holds.
     void request_stop() { stopping_ = true; }
-    // True when nothing moves any more (holding at rest, or in FAULT / ESTOP).
+    // True when nothing moves any more (holding at rest, or in FAULT / ESTOP once braked).
     bool quiescent() const;
+    // FAULT / ESTOP with the drives still following commands: braking to rest along the filter's
+    // braking profile (then the drives are quick-stopped at rest).
+    bool braking() const { return braking_; }
 
     ExecState state() const { return machine_.state(); }
     const StateMachine& machine() const { return machine_; }
@@ -141,7 +147,12 @@ private:
         Waypoint points[kMaxExecute];
     };
 
-    void fault(ExecState to, std::int64_t now, const char* fmt, ...) __attribute__((format(printf, 4, 5)));
+    // How a FAULT / ESTOP stops the arm. kBrake: when the drives still follow commands (HAL fine, in
+    // move mode), the filter's braking run — the profile it proved keeps limits and box — then a
+    // quick stop at rest; otherwise, and for kQuickStop, the drives' own quick stop at once.
+    enum class Stop : std::uint8_t { kBrake, kQuickStop };
+    void fault(ExecState to, std::int64_t now, Stop stop, const char* fmt, ...) __attribute__((format(printf, 5, 6)));
+    Status continue_braking(std::int64_t now);
     void receive(const ActionChunk& c, std::int64_t now);
     bool start_plan(std::int64_t now);
     bool plan_next(std::int64_t now);
@@ -171,6 +182,9 @@ private:
     std::int64_t last_chunk_ns_ = 0;
     Plan plan_;
     bool stopping_ = false;
+    bool hal_ok_ = false;       // the last Arm::cycle() succeeded
+    bool braking_ = false;      // a FAULT / ESTOP stop braking along the filter's profile
+    std::int64_t braking_deadline_ns_ = 0;
     std::int64_t last_cycle_ns_ = 0;
     std::int64_t homing_deadline_ns_ = 0;
     std::int64_t next_status_ns_ = 0;

@@ -24,6 +24,9 @@ class Participant {};  // never made without DDS; complete so that unique_ptr ca
 namespace svla::firmware {
 namespace {
 
+// How often the e-stop file is looked at (a stat() call).
+constexpr std::int64_t kEstopPollNs = 10'000'000;
+
 void sleep_ms(double ms) { std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long>(ms * 1000))); }
 
 }  // namespace
@@ -138,6 +141,7 @@ Status Executive::boot() {
 
 void Executive::step_simulated() {
     const std::int64_t now = now_ns();
+    poll_estop_file(now);
     if (cameras_) cameras_->poll(now);
     worker_->poll(now);
     controller_->cycle();
@@ -160,7 +164,7 @@ void Executive::print_status(const ControlStatus& s) {
     double err = 0;
     for (int j = 0; j < 7; ++j) err = std::max(err, std::abs(s.arm.robot.q[j] - s.arm.q_followed[j]));
     const double since_chunk = s.last_chunk_ns ? (s.t_ns - s.last_chunk_ns) * 1e-6 : -1;
-    const PolicyStats& p = worker_->stats();
+    const PolicyStats& p = observed_policy_stats();
     std::fprintf(options_.out,
                  "[%8.3f s] %-7s cycles %llu  jitter max %.0f us  misses %llu  chunks %llu in / %llu run / %llu refused  "
                  "policy %llu steps p50 %.1f ms%s  ee (%.3f %.3f %.3f)  grip %.3f  track err %.2f mrad  HAL %s\n",
@@ -170,6 +174,11 @@ void Executive::print_status(const ControlStatus& s) {
                  p.total_ms.percentile(0.5), since_chunk > 2000 ? "  (no chunk for >2 s)" : "", s.ee_cmd[0], s.ee_cmd[1], s.ee_cmd[2],
                  s.arm.gripper.width, err * 1e3, hal::arm::robot_mode_name(s.arm.robot_mode));
     std::fflush(options_.out);
+}
+
+const PolicyStats& Executive::observed_policy_stats() {
+    (void)worker_->shared_stats().take();  // the newest copy, if the worker published one
+    return worker_->shared_stats().front();
 }
 
 void Executive::observe(std::int64_t now) {
@@ -201,16 +210,21 @@ void Executive::observe(std::int64_t now) {
         if (!first && last_status_.cycles > 0) {
             print_status(last_status_);
             if (telemetry_)
-                telemetry_->status(last_status_, worker_->stats().last_error, worker_->stats().total_ms.percentile(0.5),
+                telemetry_->status(last_status_, observed_policy_stats().last_error, observed_policy_stats().total_ms.percentile(0.5),
                                    last_status_.jitter_max_us_window);
         }
         trace_.flush();
     }
-    if (!config_.estop_file.empty() && now >= next_estop_poll_ns_) {
-        next_estop_poll_ns_ = now + 10'000'000;
-        struct stat st;
-        if (::stat(config_.estop_file.c_str(), &st) == 0) estop_.store(true, std::memory_order_release);
-    }
+}
+
+// The e-stop file is polled on its own path (its own thread in real time, before the control cycle
+// in simulated time), never behind the observer's trace and console I/O: a slow disk or a blocked
+// terminal must not delay an e-stop.
+void Executive::poll_estop_file(std::int64_t now) {
+    if (config_.estop_file.empty() || now < next_estop_poll_ns_) return;
+    next_estop_poll_ns_ = now + kEstopPollNs;
+    struct stat st;
+    if (::stat(config_.estop_file.c_str(), &st) == 0) estop_.store(true, std::memory_order_release);
 }
 
 Status Executive::run() {
@@ -249,6 +263,15 @@ Status Executive::run() {
             }
         });
     }
+    std::thread estop;
+    if (!config_.estop_file.empty()) {
+        estop = std::thread([&] {
+            while (!threads_stop.load(std::memory_order_acquire)) {
+                poll_estop_file(now_ns());
+                sleep_ms(kEstopPollNs * 1e-6 / 2);
+            }
+        });
+    }
     std::thread worker([&] {
         while (!threads_stop.load(std::memory_order_acquire)) {
             if (!worker_->poll(now_ns())) sleep_ms(1);
@@ -271,6 +294,7 @@ Status Executive::run() {
     control.join();
     worker.join();
     if (camera.joinable()) camera.join();
+    if (estop.joinable()) estop.join();
     run_seconds_ = static_cast<double>(now_ns() - start) * 1e-9;
     // Bring the drives down cleanly when nothing went wrong.
     const ExecState s = controller_->state();

@@ -80,6 +80,9 @@ private:
     Executive(const ExecutiveConfig& config, ExecutiveOptions options);
     void print_event(const Event& e);
     void print_status(const ControlStatus& s);
+    // The policy worker's counters as the observer thread may read them (a published copy).
+    const PolicyStats& observed_policy_stats();
+    void poll_estop_file(std::int64_t now_ns);
 
     ExecutiveConfig config_;
     ExecutiveOptions options_;

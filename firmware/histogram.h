@@ -15,7 +15,8 @@ namespace svla::firmware {
 class Histogram {
 public:
     static constexpr int kBins = 2400;           // lo·1.01^2400 ≈ lo·2.3e10
-    explicit Histogram(double lo = 1e-3) : lo_(lo) {}
+    Histogram() = default;  // lo = 1e-3 (not explicit: arrays of histograms value-initialise)
+    explicit Histogram(double lo) : lo_(lo) {}
 
     void record(double v) {
         if (!(v >= 0)) v = 0;  // NaN and negatives count as zero
@@ -56,7 +57,7 @@ public:
 private:
     static constexpr double kLogRatio = 0.00995033085316808;  // ln 1.01
     static constexpr double kInvLogRatio = 1.0 / kLogRatio;
-    double lo_;
+    double lo_ = 1e-3;
     std::array<std::uint32_t, kBins> bins_{};
     std::uint64_t count_ = 0;
     double sum_ = 0;

@@ -33,7 +33,7 @@ struct StageTime {
 struct ActionChunk {
     std::uint64_t chunk_id = 0;           // increasing per backend
     std::uint64_t observation_id = 0;     // the observation it was computed from
-    std::int64_t observation_ns = 0;      // when that observation's newest frame arrived (steady clock)
+    std::int64_t observation_ns = 0;      // when that observation's oldest frame arrived (steady clock)
     std::int64_t produced_ns = 0;         // when the chunk was ready (steady clock)
     int steps = 0;                        // K
     float actions[kMaxChunkSteps][kActionDims] = {};
@@ -61,7 +61,11 @@ struct FrameSet {
     hal::camera::Frame views[kMaxViews];
     Status status[kMaxViews];
     std::uint64_t id = 0;              // increasing per frame set
-    std::int64_t newest_arrival_ns = 0;
+    // The age of a set is the age of its OLDEST view: a camera that froze while another kept
+    // streaming must not make the set look fresh (the observation's stamp is this, too).
+    std::int64_t oldest_arrival_ns = 0;
+    int oldest_view = -1;              // which view that is (−1: no view has a frame)
+    const char* names[kMaxViews] = {}; // the cameras' names, for messages
     void reserve(int views, std::size_t frame_bytes);
 };
 

@@ -28,6 +28,7 @@ void PolicyWorker::report(EventKind kind, std::int64_t now, const char* fmt, ...
     std::vsnprintf(e.text, sizeof e.text, fmt, ap);
     va_end(ap);
     std::snprintf(stats_.last_error, sizeof stats_.last_error, "%s", e.text);
+    stats_changed_ = true;
     log_.post(EventLog::kPolicy, e);
 }
 
@@ -45,6 +46,17 @@ void PolicyWorker::record_stages(const ActionChunk& c) {
 }
 
 bool PolicyWorker::poll(std::int64_t now) {
+    const std::uint64_t failures = stats_.failures;
+    const bool produced = poll_once(now);
+    if (produced || stats_changed_ || stats_.failures != failures) {
+        shared_stats_.back() = stats_;  // a fixed-size copy (the histograms), no allocation
+        shared_stats_.publish();
+        stats_changed_ = false;
+    }
+    return produced;
+}
+
+bool PolicyWorker::poll_once(std::int64_t now) {
     if (const RobotSnapshot* r = robot_.take()) robot_state_ = *r;
     const FrameSet* set = nullptr;
     if (frames_) {
@@ -57,9 +69,22 @@ bool PolicyWorker::poll(std::int64_t now) {
                     return false;
                 }
             }
+            last_frame_ns_ = f->oldest_arrival_ns;
             fresh_frames_ = true;
-            last_frame_ns_ = f->newest_arrival_ns;
-            camera_silent_ = false;
+        }
+        // A set is only as fresh as its oldest view: one camera may have frozen while the others
+        // stream on (and a set waiting for its step may grow old).
+        const FrameSet& front = frames_->front();
+        if (fresh_frames_ && now - front.oldest_arrival_ns > camera_timeout_ns_) {
+            fresh_frames_ = false;
+            if (!camera_silent_) {
+                camera_silent_ = true;
+                ++stats_.camera_silences;
+                const char* name = front.oldest_view >= 0 && front.names[front.oldest_view] ? front.names[front.oldest_view] : "?";
+                report(EventKind::kPolicyError, now, "camera '%s': its newest frame is %.0f ms old (limit %.0f ms); no steps on old frames",
+                       name, (now - front.oldest_arrival_ns) * 1e-6, camera_timeout_ns_ * 1e-6);
+            }
+            return false;
         }
         if (!fresh_frames_) {
             const std::int64_t since = now - (last_frame_ns_ ? last_frame_ns_ : last_step_ns_);
@@ -70,6 +95,7 @@ bool PolicyWorker::poll(std::int64_t now) {
             }
             return false;
         }
+        camera_silent_ = false;
         set = &frames_->front();
     }
     if (last_step_ns_ != 0 && now - last_step_ns_ < step_period_ns_) return false;
@@ -78,7 +104,7 @@ bool PolicyWorker::poll(std::int64_t now) {
 
     Observation obs;
     obs.id = next_observation_id_++;
-    obs.stamp_ns = set ? set->newest_arrival_ns : now;
+    obs.stamp_ns = set ? set->oldest_arrival_ns : now;
     obs.frames = set;
     obs.robot = robot_state_;
     ActionChunk& out = chunks_.back();

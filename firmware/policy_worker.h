@@ -42,10 +42,15 @@ public:
     // One iteration at time now_ns (the executive's clock). True when it produced a chunk.
     bool poll(std::int64_t now_ns);
     std::int64_t step_period_ns() const { return step_period_ns_; }
+    // The worker's own counters: read them on the worker's thread, or once it has stopped.
     const PolicyStats& stats() const { return stats_; }
+    // A copy of the counters for another thread (the observer): published after every poll that
+    // changed them (lock-free, newest wins); take() it there, then read front().
+    hal::dds::LatestValue<PolicyStats>& shared_stats() { return shared_stats_; }
     PolicyBackend& backend() { return backend_; }
 
 private:
+    bool poll_once(std::int64_t now_ns);
     void record_stages(const ActionChunk& c);
     void report(EventKind kind, std::int64_t now, const char* fmt, ...) __attribute__((format(printf, 4, 5)));
 
@@ -67,6 +72,8 @@ private:
     std::uint64_t unreported_ = 0;
     RobotSnapshot robot_state_;
     PolicyStats stats_;
+    bool stats_changed_ = false;
+    hal::dds::LatestValue<PolicyStats> shared_stats_;
 };
 
 }  // namespace svla::firmware

@@ -10,40 +10,83 @@ using hal::arm::JointPositions;
 using hal::arm::JointVector;
 using hal::arm::kNumJoints;
 
-// A braking run from full speed lasts about 600 cycles on either arm; this bounds the simulation.
-constexpr int kMaxBrakeCycles = 4000;
-
 // How far joint j can still travel while braking from (v, a): the generator's own excursion bound
 // (speed never above |v| + a²/2J, at rest within a ramp-hold-ramp time).
 double brake_excursion(const TrajectoryLimits& l, std::size_t j, double v, double a) {
     if (v == 0.0 && a == 0.0) return 0.0;
     const double A = l.ddq_max[j], J = l.dddq_max[j];
     const double v_peak = std::abs(v) + a * a / (2 * J);
-    const double t_stop = (std::abs(a) + 2 * A) / J + v_peak / A + 4 * hal::arm::kDeltaT;
+    const double t_stop = (std::abs(a) + 2 * A) / J + v_peak / A + 4 * l.dt;
     return 1.5 * v_peak * t_stop + 1e-9;
 }
 
 }  // namespace
 
-SafetyFilter::SafetyFilter(hal::arm::Arm& arm, hal::arm::RobotModel model, const WorkspaceBox& box, double gripper_max_width,
-                           double gripper_speed)
+SafetyFilter::SafetyFilter(hal::arm::Arm& arm, hal::arm::RobotModel model, double dt, const WorkspaceBox& box,
+                           double gripper_max_width, double gripper_speed)
     : arm_(arm),
       model_(model),
       box_(box),
+      measured_box_(box),
       gripper_max_width_(gripper_max_width),
       gripper_speed_(gripper_speed),
-      generator_(model),
-      candidate_(model),
-      brake_run_(model) {}
+      generator_(model, dt),
+      candidate_(model, dt),
+      brake_run_(model, dt),
+      max_brake_cycles_(max_brake_cycles(dt)) {
+    measured_box_.min -= Eigen::Vector3d::Constant(kMeasuredTolerance);
+    measured_box_.max += Eigen::Vector3d::Constant(kMeasuredTolerance);
+    hand_offsets_[0] = Eigen::Vector3d::Zero();
+    hand_offsets_[1] = model_.F_T_EE().inverse().translation();
+    hand_offsets_[2] = Eigen::Vector3d(0, hal::arm::kHandMaxWidth / 2, 0);
+    hand_offsets_[3] = Eigen::Vector3d(0, -hal::arm::kHandMaxWidth / 2, 0);
+}
+
+void SafetyFilter::hand_points(const JointVector& q, Eigen::Vector3d (&points)[kHandPoints]) const {
+    const Eigen::Isometry3d O_T_EE = model_.forward(hal::arm::to_vector7(q));
+    for (int i = 0; i < kHandPoints; ++i) points[i] = O_T_EE * hand_offsets_[i];
+}
+
+double SafetyFilter::hand_depth(const JointVector& q, const WorkspaceBox& box, int* worst) const {
+    Eigen::Vector3d p[kHandPoints];
+    hand_points(q, p);
+    double depth = box.depth(p[0]);
+    if (worst) *worst = 0;
+    for (int i = 1; i < kHandPoints; ++i) {
+        const double d = box.depth(p[i]);
+        if (d < depth) {
+            depth = d;
+            if (worst) *worst = i;
+        }
+    }
+    return depth;
+}
+
+Status SafetyFilter::check_measured(const JointVector& q) const {
+    for (std::size_t j = 0; j < kNumJoints; ++j)
+        if (!std::isfinite(q[j])) return Error::make(ErrorCode::kInvalidArgument, "safety: measured joint %zu is %g", j + 1, q[j]);
+    int worst = 0;
+    if (hand_depth(q, measured_box_, &worst) >= 0) return Status();
+    Eigen::Vector3d p[kHandPoints];
+    hand_points(q, p);
+    return Error::make(ErrorCode::kState,
+                       "safety: the measured %s is at (%.3f, %.3f, %.3f) m, outside the workspace box [%.2f..%.2f, %.2f..%.2f, "
+                       "%.2f..%.2f] by more than %.0f mm",
+                       kHandPointNames[worst], p[worst][0], p[worst][1], p[worst][2], box_.min[0], box_.max[0], box_.min[1], box_.max[1],
+                       box_.min[2], box_.max[2], kMeasuredTolerance * 1e3);
+}
 
 Status SafetyFilter::start(const JointVector& q) {
     SVLA_TRY(generator_.start(q));
-    const Eigen::Vector3d p = model_.forward(hal::arm::to_vector7(q)).translation();
-    if (!box_.contains(p)) {
+    int worst = 0;
+    if (hand_depth(q, box_, &worst) < 0) {
+        Eigen::Vector3d p[kHandPoints];
+        hand_points(q, p);
         return Error::make(ErrorCode::kState,
-                           "safety: the end effector is at (%.3f, %.3f, %.3f) m, outside the workspace box [%.2f..%.2f, %.2f..%.2f, "
+                           "safety: the %s is at (%.3f, %.3f, %.3f) m, outside the workspace box [%.2f..%.2f, %.2f..%.2f, "
                            "%.2f..%.2f]; bring the arm inside first",
-                           p[0], p[1], p[2], box_.min[0], box_.max[0], box_.min[1], box_.max[1], box_.min[2], box_.max[2]);
+                           kHandPointNames[worst], p[worst][0], p[worst][1], p[worst][2], box_.min[0], box_.max[0], box_.min[1],
+                           box_.max[1], box_.min[2], box_.max[2]);
     }
     last_.q = q;
     last_.motion_finished = false;
@@ -58,21 +101,28 @@ bool SafetyFilter::settled() const {
 }
 
 bool SafetyFilter::admissible(const JointTrajectoryGenerator& g, const JointPositions& command) {
-    const Eigen::Vector3d p = model_.forward(hal::arm::to_vector7(command.q)).translation();
-    if (!box_.contains(p)) return false;
+    const double depth = hand_depth(command.q, box_);
+    if (depth < 0) return false;
     double reach = 0;
     for (std::size_t j = 0; j < kNumJoints; ++j) reach += brake_excursion(g.limits(), j, g.velocity()[j], g.acceleration()[j]);
-    if (box_.depth(p) > kLeverBound * reach) return true;
+    if (depth > kLeverBound * reach) return true;
     // Near a wall: simulate the brake run and look at every command of it.
     ++stats_.workspace_checks;
     brake_run_ = g;
     brake_run_.hold();
     JointPositions c;
-    for (int k = 0; k < kMaxBrakeCycles && !brake_run_.at_rest(); ++k) {
+    const int budget = std::min(max_brake_cycles_, kMaxCheckSteps);
+    int k = 0;
+    for (; k < budget && !brake_run_.at_rest(); ++k) {
         (void)brake_run_.step(&c);
-        if (!box_.contains(model_.forward(hal::arm::to_vector7(c.q)).translation())) return false;
+        if (hand_depth(c.q, box_) < 0) return false;
     }
-    return brake_run_.at_rest();
+    stats_.max_check_steps = std::max<std::int64_t>(stats_.max_check_steps, k);
+    if (!brake_run_.at_rest()) {
+        ++stats_.check_budget_holds;
+        return false;
+    }
+    return true;
 }
 
 Status SafetyFilter::send(const JointTrajectoryGenerator& next, const JointPositions& command) {

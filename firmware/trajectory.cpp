@@ -12,9 +12,6 @@ using hal::arm::command_joint_limits;
 using hal::arm::joint_velocity_lower;
 using hal::arm::joint_velocity_upper;
 
-// A braking run from full speed lasts well under a second (≤ 600 cycles on either arm); a run that
-// has not come to rest after this many cycles is treated as inadmissible.
-constexpr int kMaxBrakeCycles = 4000;
 // Joint targets closer than this to the braking stop point count as reached (rad).
 constexpr double kTargetTolerance = 1e-10;
 // Regula-falsi iterations for the tracking acceleration.
@@ -24,9 +21,11 @@ constexpr double kBoundLookahead = 10;
 
 }  // namespace
 
-TrajectoryLimits trajectory_limits(RobotModel model) {
+int max_brake_cycles(double dt) { return static_cast<int>(std::ceil(kMaxBrakeSeconds / dt)); }
+
+TrajectoryLimits trajectory_limits(RobotModel model, double dt) {
     const hal::arm::JointLimits c = command_joint_limits(model);
-    TrajectoryLimits l{model, c.q_min, c.q_max, c.dq_max, c.ddq_max, c.dddq_max, model == RobotModel::kFr3};
+    TrajectoryLimits l{model, c.q_min, c.q_max, c.dq_max, c.ddq_max, c.dddq_max, model == RobotModel::kFr3, dt};
     if (l.position_dependent_velocity) {
         // Rest at q needs lower(q) ≤ 0 ≤ upper(q): q ≤ b − (c + tol)²/k on the upper side, mirrored below.
         for (std::size_t i = 0; i < kNumJoints; ++i) {
@@ -41,9 +40,11 @@ TrajectoryLimits trajectory_limits(RobotModel model) {
     return l;
 }
 
-JointTrajectoryGenerator::JointTrajectoryGenerator(RobotModel model) : JointTrajectoryGenerator(trajectory_limits(model)) {}
+JointTrajectoryGenerator::JointTrajectoryGenerator(RobotModel model, double dt)
+    : JointTrajectoryGenerator(trajectory_limits(model, dt)) {}
 
-JointTrajectoryGenerator::JointTrajectoryGenerator(const TrajectoryLimits& limits) : limits_(limits) {
+JointTrajectoryGenerator::JointTrajectoryGenerator(const TrajectoryLimits& limits)
+    : limits_(limits), dt_(limits.dt), max_brake_cycles_(max_brake_cycles(limits.dt)) {
     free_lo_.fill(-std::numeric_limits<double>::infinity());
     free_hi_.fill(std::numeric_limits<double>::infinity());
     if (limits_.position_dependent_velocity) {
@@ -181,7 +182,7 @@ JointTrajectoryGenerator::Brake JointTrajectoryGenerator::simulate_brake(std::si
     const double A = limits_.ddq_max[joint], dA = limits_.dddq_max[joint] * dt_;
     const double m_full = std::floor(A / dA);
     const double ramp_from_full = -m_full * A + dA * m_full * (m_full + 1.0) * 0.5;  // S(−A)
-    for (int k = 0; k < kMaxBrakeCycles; ++k) {
+    for (int k = 0; k < max_brake_cycles_; ++k) {
         if (s.v == 0.0 && s.a == 0.0) return {true, s.q};
         const double sign = s.v > 0.0 ? 1.0 : -1.0;
         if (sign * s.a == -A && sign * s.v > 0.0) {

@@ -2,7 +2,7 @@
 //
 // It takes a stream of joint targets (IK of the policy's end-effector actions: possibly
 // discontinuous, NaN, far outside the workspace) and turns it into one joint position command per
-// 1 ms cycle whose backward differences — the velocity, acceleration and jerk Franka Control computes
+// control cycle (Δt = 1 / control.rate_hz, given at construction: 0.25–10 ms) whose backward differences — the velocity, acceleration and jerk Franka Control computes
 // from the commands (libfranka.rst) — never leave the arm's limits, less libfranka's safety margins
 // (hal/arm/franka_limits.h command_joint_limits(), and for the FR3 the position-dependent velocity
 // limits). It starts at rest at the current state and stops smoothly on request (hold()).
@@ -45,11 +45,19 @@ struct TrajectoryLimits {
     JointVector ddq_max;       // rad/s²
     JointVector dddq_max;      // rad/s³
     bool position_dependent_velocity;  // FR3: also q̇ ∈ [joint_velocity_lower(q), joint_velocity_upper(q)]
+    double dt;                 // s: the control period the commands are differentiated at (1 / control.rate_hz)
 };
 
 // command_joint_limits(model) (libfranka margins), with the FR3's position range trimmed to where
-// its position-dependent velocity bounds still allow rest (just inside q_max for joints 1 and 2).
-TrajectoryLimits trajectory_limits(RobotModel model);
+// its position-dependent velocity bounds still allow rest (just inside q_max for joints 1 and 2), for
+// commands every `dt` seconds. There is no default period on purpose: a generator built for 1 ms and
+// stepped at 0.5 ms would command 2×, 4×, 8× the velocity, acceleration and jerk limits.
+TrajectoryLimits trajectory_limits(RobotModel model, double dt);
+
+// A braking run from full speed lasts well under a second on either arm; a run that has not come to
+// rest after this long is treated as inadmissible (the bound on the simulation's work per cycle).
+inline constexpr double kMaxBrakeSeconds = 4.0;
+int max_brake_cycles(double dt);
 
 struct TrajectoryStats {
     std::int64_t cycles = 0;
@@ -62,7 +70,7 @@ struct TrajectoryStats {
 
 class JointTrajectoryGenerator {
 public:
-    explicit JointTrajectoryGenerator(RobotModel model);
+    JointTrajectoryGenerator(RobotModel model, double dt);
     explicit JointTrajectoryGenerator(const TrajectoryLimits& limits);
 
     const TrajectoryLimits& limits() const { return limits_; }
@@ -83,7 +91,7 @@ public:
     void hold();
     bool holding() const { return holding_; }
 
-    // One control cycle (Δt = 1 ms): the next command. kState before start(). motion_finished is set
+    // One control cycle (Δt = limits().dt): the next command. kState before start(). motion_finished is set
     // when every joint is at rest at its target (or held).
     Status step(JointPositions* command);
 
@@ -108,7 +116,8 @@ private:
     double step_joint(std::size_t joint);
 
     TrajectoryLimits limits_;
-    double dt_ = hal::arm::kDeltaT;
+    double dt_;
+    int max_brake_cycles_;
     bool started_ = false;
     bool holding_ = false;
     JointVector q_{}, v_{}, a_{}, target_{};

@@ -181,15 +181,40 @@ public:
     virtual const Error& last_error() const = 0;
 };
 
-// What the arm refuses commands against: joint position limits and the joint velocity a one-cycle
-// step implies. A small interface so that the limit source (hal/arm/franka_limits.h through
-// FrankaLimitCheck, or a test's own) stays outside the CAN code.
+// The last accepted joint command and its backward differences at the cycle period — the velocity
+// and acceleration Franka Control computes from a command stream. At rest after enable().
+struct CommandHistory {
+    JointPositions q;
+    JointVector dq{};   // rad/s
+    JointVector ddq{};  // rad/s²
+
+    void reset(const JointVector& q_rest) {
+        q.q = q_rest;
+        dq = JointVector{};
+        ddq = JointVector{};
+    }
+    void accept(const JointPositions& next, double dt_s) {
+        for (std::size_t j = 0; j < kNumJoints; ++j) {
+            const double v = (next.q[j] - q.q[j]) / dt_s;
+            ddq[j] = (v - dq[j]) / dt_s;
+            dq[j] = v;
+        }
+        q = next;
+    }
+};
+
+// What the arm refuses commands against: joint position limits, and the joint velocity,
+// acceleration and jerk that one more cycle implies (backward differences against `previous`). A
+// small interface so that the limit source (hal/arm/franka_limits.h through FrankaLimitCheck, or a
+// test's own) stays outside the CAN code. It is the HAL's check, independent of the executive's
+// trajectory generator and safety filter: a command stream that would pass the generator's own
+// limits but not this is refused here (target held).
 class JointLimitCheck {
 public:
     virtual ~JointLimitCheck() = default;
-    // ok, or kInvalidArgument naming the joint, the value and the limit. `previous` is the last
-    // accepted command, dt_s the cycle period.
-    virtual Status check(const JointPositions& command, const JointPositions& previous, double dt_s) const = 0;
+    // ok, or kInvalidArgument naming the joint, the value and the limit. `previous` is the history
+    // of accepted commands, dt_s the cycle period (the SYNC period).
+    virtual Status check(const JointPositions& command, const CommandHistory& previous, double dt_s) const = 0;
 };
 
 }  // namespace svla::hal::arm

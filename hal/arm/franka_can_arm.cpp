@@ -59,6 +59,7 @@ Status FrankaCanArm::bring_up() {
     // A few cycles so that the state holds real feedback before anybody looks at it.
     for (int k = 0; k < 3; k++) SVLA_TRY(cycle());
     for (int j = 0; j < kJoints; j++) target_.q[j] = sent_.q[j] = sent_before_.q[j] = state_.robot.q[j];
+    accepted_.reset(target_.q);
     gripper_goal_ = gripper_target_ = state_.gripper.width;
     return {};
 }
@@ -356,6 +357,7 @@ Status FrankaCanArm::enable() {
     }
     for (int j = 0; j < kJoints; j++) target_.q[j] = state_.robot.q[j];
     dq_sent_ = JointVector{};
+    accepted_.reset(target_.q);
     gripper_goal_ = gripper_target_ = state_.gripper.width;
     gripper_speed_ = 0;
     state_.robot_mode = RobotMode::kMove;
@@ -423,7 +425,8 @@ Status FrankaCanArm::write_command(const JointPositions& command) {
             return Error::make(ErrorCode::kInvalidArgument, "write_command: joint %d is not a finite number; target held", j + 1);
         }
     }
-    Status s = check_->check(command, target_, static_cast<double>(config_.sync_period_ns) * 1e-9);
+    const double dt_s = static_cast<double>(config_.sync_period_ns) * 1e-9;
+    Status s = check_->check(command, accepted_, dt_s);
     if (!s.ok()) {
         state_.refused_commands++;
         state_.current_errors.joint_position_limits_violation = true;
@@ -431,6 +434,7 @@ Status FrankaCanArm::write_command(const JointPositions& command) {
         return last_error_;
     }
     target_ = command;
+    accepted_.accept(command, dt_s);
     return {};
 }
 

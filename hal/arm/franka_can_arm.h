@@ -89,6 +89,7 @@ private:
     // became enabled, frozen, so that no feedback sample (real, corrupt or forged) moves it.
     int32_t hold_counts_[canopen::kMaxNodes] = {};
     JointPositions target_;         // last accepted command [rad]
+    CommandHistory accepted_;       // … and its backward differences, for the limit check
     JointPositions sent_;           // targets sent with the last SYNC
     JointPositions sent_before_;    // … and with the SYNC before (what the drives have reached)
     JointVector dq_sent_{};         // backward difference of the sent targets

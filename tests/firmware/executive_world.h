@@ -76,11 +76,12 @@ inline void gentle_chunk(std::mt19937_64& rng, ActionChunk* out, int steps = 5) 
 }
 
 // Checks every command the safety filter sent: position, velocity, acceleration and jerk (backward
-// differences at 1 ms, as Franka Control computes them) within the documented limits of the arm
+// differences at the control period 1 / control.rate_hz, as Franka Control computes them) within the documented limits of the arm
 // (and the FR3's position-dependent velocity bounds), and the end effector inside the box.
 class CommandChecker {
 public:
-    CommandChecker(hal::arm::RobotModel model, const firmware::WorkspaceBox& box) : model_(model), kin_(model), box_(box) {
+    CommandChecker(hal::arm::RobotModel model, double rate_hz, const firmware::WorkspaceBox& box)
+        : model_(model), dt_(1.0 / rate_hz), kin_(model), box_(box) {
         limits_ = hal::arm::joint_limits(model);
     }
     void start(const hal::arm::JointVector& q) {
@@ -91,7 +92,9 @@ public:
     }
     // Returns false (and describes the first violation) when the command breaks a limit.
     bool check(const hal::arm::JointVector& q) {
-        const double dt = hal::arm::kDeltaT;
+        const double dt = dt_;
+        // The rounding of the differences grows as 1/Δt² and 1/Δt³ (relative 1e-9 and 1e-6 at 1 ms).
+        const double ms = 1e-3 / dt, accel_rounding = 1e-9 * ms * ms, jerk_rounding = 1e-6 * ms * ms * ms;
         ++commands_;
         bool ok = true;
         for (int j = 0; j < 7; ++j) {
@@ -108,8 +111,8 @@ public:
             if (!std::isfinite(q[j])) what = "not finite";
             else if (q[j] < limits_.q_min[j] || q[j] > limits_.q_max[j]) what = "position";
             else if (v > v_hi + 1e-9 || v < v_lo - 1e-9) what = "velocity";
-            else if (std::abs(a) > limits_.ddq_max[j] * (1 + 1e-9)) what = "acceleration";
-            else if (std::abs(jerk) > limits_.dddq_max[j] * (1 + 1e-6)) what = "jerk";
+            else if (std::abs(a) > limits_.ddq_max[j] * (1 + accel_rounding)) what = "acceleration";
+            else if (std::abs(jerk) > limits_.dddq_max[j] * (1 + jerk_rounding)) what = "jerk";
             if (what && ok) {
                 ok = false;
                 std::snprintf(first_, sizeof first_, "command %lld joint %d: %s (q %.6f v %.4f a %.3f j %.1f)", (long long)commands_, j + 1,
@@ -137,6 +140,7 @@ public:
 
 private:
     hal::arm::RobotModel model_;
+    double dt_;
     hal::arm::FrankaModel kin_;
     firmware::WorkspaceBox box_;
     hal::arm::JointLimits limits_;
@@ -168,7 +172,7 @@ struct SimExecutive {
         o.quiet = std::getenv("SVLA_TEST_VERBOSE") == nullptr;
         o.backend = std::move(backend);
         SVLA_ASSIGN_OR_RETURN(ex, Executive::create(c, std::move(o)));
-        checker = std::make_unique<CommandChecker>(c.robot_model, box_of(c));
+        checker = std::make_unique<CommandChecker>(c.robot_model, c.control_rate_hz, box_of(c));
         return Status();
     }
     Status boot() {

@@ -66,7 +66,7 @@ Status make(Scenario& s, ExecutiveConfig c, bool scripted = true) {
     o.backend = std::move(backend);
     o.on_event = [&s](const Event& e) { s.events.push_back(e); };
     SVLA_ASSIGN_OR_RETURN(s.w.ex, Executive::create(c, std::move(o)));
-    s.w.checker = std::make_unique<CommandChecker>(c.robot_model, box_of(c));
+    s.w.checker = std::make_unique<CommandChecker>(c.robot_model, c.control_rate_hz, box_of(c));
     return s.w.boot();
 }
 
@@ -198,6 +198,37 @@ TEST(ExecutiveFaults, MissingAndSilentCamerasHold) {
     EXPECT_TRUE(contains(s.transitions_to(ExecState::kHold), "no fresh chunk"));
 }
 
+// Two cameras, one of which freezes (a replay that holds its last frame, as a stuck driver would):
+// the other keeps producing fresh sets, but a set is as old as its oldest view, so the worker stops
+// stepping, says which camera, and the arm holds. (Before: the newest view's age was taken.)
+TEST(ExecutiveFaults, AFrozenCameraAmongLiveOnesStopsTheSteps) {
+    Scenario s;
+    ExecutiveConfig c = sim_config();
+    firmware::CameraConfig live;
+    std::snprintf(live.name, sizeof live.name, "front");
+    live.kind = firmware::CameraKind::kDirectory;
+    live.path = frames_dir("live", std::vector<bool>(8, false));
+    live.fps = 5;
+    live.loop = true;
+    firmware::CameraConfig frozen = live;
+    std::snprintf(frozen.name, sizeof frozen.name, "wrist");
+    frozen.path = frames_dir("frozen", std::vector<bool>(3, false));
+    frozen.loop = false;  // holds its last frame after 0.6 s
+    c.cameras = {live, frozen};
+    c.camera_timeout_ms = 800;
+    ASSERT_TRUE(make(s, c).ok());
+    ASSERT_TRUE(s.w.run_until([&] { return s.w.ex->controller().stats().chunks_executed >= 1; }, 4000));
+    ASSERT_TRUE(s.w.run(6000));  // 6 s: the wrist view is long past the timeout, the front one streams on
+    const int steps = s.steps;
+    ASSERT_TRUE(s.w.run(3000));
+    EXPECT_EQ(s.steps, steps) << "the policy kept stepping on a frozen view";
+    const std::string errors = s.events_of(EventKind::kPolicyError);
+    EXPECT_TRUE(contains(errors, "camera 'wrist'")) << errors;
+    EXPECT_GE(s.w.ex->worker().stats().camera_silences, 1u);
+    EXPECT_EQ(s.w.state(), ExecState::kHold);
+    EXPECT_EQ(s.w.checker->violations(), 0);
+}
+
 // A HAL fault while running: FAULT with the HAL's message, every drive quick-stopped, nothing
 // commanded afterwards.
 void expect_hal_fault(Scenario& s, const char* needle) {
@@ -250,13 +281,23 @@ TEST(ExecutiveFaults, EstopFromTheApi) {
     Scenario s;
     ASSERT_TRUE(make(s, sim_config()).ok());
     get_running(s);
+    const std::int64_t quick_stops = s.w.ex->controller().filter().stats().quick_stops;
     s.w.ex->trigger_estop();
     ASSERT_TRUE(s.w.run_until([&] { return s.w.state() == ExecState::kEstop; }, 5));
     EXPECT_TRUE(contains(s.transitions_to(ExecState::kEstop), "e-stop"));
-    EXPECT_GE(s.w.ex->controller().filter().stats().quick_stops, 1);
+    // The drives still follow: the arm brakes along the filter's profile (every command checked by
+    // the independent checker in step()), and only at rest are the drives quick-stopped.
+    EXPECT_TRUE(s.w.ex->controller().braking());
+    EXPECT_EQ(s.w.ex->controller().filter().stats().quick_stops, quick_stops);
+    ASSERT_TRUE(s.w.run_until([&] { return !s.w.ex->controller().braking(); }, 2000)) << s.w.checker->first_violation();
+    EXPECT_TRUE(s.w.ex->controller().filter().at_rest());
+    EXPECT_EQ(s.w.ex->controller().stats().braking_stops, 1u);
+    EXPECT_EQ(s.w.ex->controller().stats().braking_overruns, 0u);
+    EXPECT_EQ(s.w.ex->controller().filter().stats().quick_stops, quick_stops + 1);
+    EXPECT_EQ(s.w.checker->violations(), 0);
     const std::int64_t n = s.w.ex->controller().filter().stats().commands;
     s.w.run(100);
-    EXPECT_EQ(s.w.ex->controller().filter().stats().commands, n);
+    EXPECT_EQ(s.w.ex->controller().filter().stats().commands, n) << "commands after the braking stop";
     EXPECT_EQ(s.w.ex->exit_code(), 4);
     // Latched: chunks do not bring it back.
     ActionChunk c;
@@ -278,7 +319,9 @@ TEST(ExecutiveFaults, EstopFromTheFile) {
     std::ofstream(c.estop_file) << "stop\n";
     ASSERT_TRUE(s.w.run_until([&] { return s.w.state() == ExecState::kEstop; }, 50));
     ::unlink(c.estop_file.c_str());
+    ASSERT_TRUE(s.w.run_until([&] { return !s.w.ex->controller().braking(); }, 2000));
     EXPECT_GE(s.w.ex->controller().filter().stats().quick_stops, 1);
+    EXPECT_EQ(s.w.checker->violations(), 0);
 }
 
 }  // namespace

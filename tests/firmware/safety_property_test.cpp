@@ -1,5 +1,7 @@
 // svla-test: cross-first-cpu (long under qemu; the kernels it runs are covered per CPU elsewhere)
-// The executive driven by random and adversarial chunks for ≥ 100,000 control cycles per arm, in
+// The executive driven by random and adversarial chunks for 100 s of simulated time per arm, spread
+// over control rates of 250, 500, 1000 and 2000 Hz (the commands' differences are taken at the
+// configured period: a filter that assumed 1 ms would break the limits 2×/4×/8× at 2 kHz), in
 // simulated time on the simulated robot: huge values, NaN and inf, discontinuities, rotations of
 // ±π, pushes into the workspace walls, garbage gripper commands, bad shapes, duplicate ids, stale
 // and future timestamps, bursts and silences. Every command the safety filter sends is checked
@@ -71,8 +73,17 @@ void adversarial_chunk(std::mt19937_64& rng, ActionChunk* out, std::uint64_t* la
     *last_id = std::max(*last_id, out->chunk_id);
 }
 
-void run_property(hal::arm::RobotModel model, int cycles, std::uint64_t seed) {
+// What the adversary made happen, summed over the rates of one arm.
+struct Tally {
+    std::uint64_t refused_nonfinite = 0, refused_stale = 0, refused_future = 0, refused_order = 0, refused_shape = 0;
+    std::uint64_t chunks_executed = 0, holds = 0;
+    std::int64_t clamped_translation = 0, clamped_rotation = 0, clamped_workspace = 0;
+};
+
+void run_property(hal::arm::RobotModel model, double rate_hz, double seconds, std::uint64_t seed, Tally* tally) {
     ExecutiveConfig c = sim_config(model);
+    c.control_rate_hz = rate_hz;
+    const int cycles = static_cast<int>(seconds * rate_hz);
     c.min_step_period_ms = 60;  // the worker asks often; arrival gaps come from the script below
     c.chunk_max_age_ms = 400;
     std::mt19937_64 rng(seed);
@@ -98,7 +109,7 @@ void run_property(hal::arm::RobotModel model, int cycles, std::uint64_t seed) {
     s = w.boot();
     ASSERT_TRUE(s.ok()) << s.message();
     const auto t0 = std::chrono::steady_clock::now();
-    std::uniform_int_distribution<int> inject_every(0, 400);
+    std::uniform_int_distribution<int> inject_every(0, static_cast<int>(0.4 * rate_hz));  // one every ~0.4 s
     for (int k = 0; k < cycles; ++k) {
         // Chunks straight into the inbox with stale and future timestamps and odd ids.
         if (inject_every(rng) == 0) {
@@ -122,26 +133,19 @@ void run_property(hal::arm::RobotModel model, int cycles, std::uint64_t seed) {
     EXPECT_EQ(ss.violations, 0);
     EXPECT_EQ(ss.arm_refusals, 0) << "the Arm refused commands the filter let through";
     EXPECT_GE(w.checker->commands(), cycles - 10);
-    // The adversary was really there: each kind of refusal and clamp happened (in a full-length run;
-    // SVLA_PROPERTY_CYCLES may shorten it for a quick look).
-    if (cycles >= 100'000) {
-    EXPECT_GT(cs.refused_nonfinite, 0u);
-    EXPECT_GT(cs.refused_stale, 0u);
-    EXPECT_GT(cs.refused_future, 0u);
-    EXPECT_GT(cs.refused_order, 0u);
-    EXPECT_GT(cs.refused_shape, 0u);
-    EXPECT_GT(as.clamped_translation, 0);
-    EXPECT_GT(as.clamped_rotation, 0);
-    EXPECT_GT(as.clamped_workspace, 0);
-    EXPECT_GT(cs.chunks_executed, 100u);
-    EXPECT_GT(cs.holds, 0u);
+    if (tally) {
+        tally->refused_nonfinite += cs.refused_nonfinite, tally->refused_stale += cs.refused_stale;
+        tally->refused_future += cs.refused_future, tally->refused_order += cs.refused_order;
+        tally->refused_shape += cs.refused_shape, tally->chunks_executed += cs.chunks_executed, tally->holds += cs.holds;
+        tally->clamped_translation += as.clamped_translation, tally->clamped_rotation += as.clamped_rotation;
+        tally->clamped_workspace += as.clamped_workspace;
     }
-    std::printf("[ figures  ] %s: %d cycles (%.1f s simulated, %.1f s wall), %lld commands checked, 0 violations; peak share of the "
+    std::printf("[ figures  ] %s at %.0f Hz: %d cycles (%.1f s simulated, %.1f s wall), %lld commands checked, 0 violations; peak share of the "
                 "documented limits v %.3f a %.3f jerk %.3f; closest approach to a workspace wall %.1f mm; chunks %llu received, %llu "
                 "executed, %llu refused (%llu NaN, %llu stale, %llu future, %llu order, %llu shape, %llu IK); clamps: %lld translation, "
                 "%lld rotation, %lld workspace target, %lld workspace brakes (%lld brake runs simulated), %lld gripper; %llu IK "
                 "failures, %llu holds\n",
-                hal::arm::robot_model_name(model), cycles, cycles * 1e-3, wall, (long long)w.checker->commands(), w.checker->peak(0),
+                hal::arm::robot_model_name(model), rate_hz, cycles, seconds, wall, (long long)w.checker->commands(), w.checker->peak(0),
                 w.checker->peak(1), w.checker->peak(2), w.checker->min_depth() * 1e3, (unsigned long long)cs.chunks_received,
                 (unsigned long long)cs.chunks_executed, (unsigned long long)cs.refused(), (unsigned long long)cs.refused_nonfinite,
                 (unsigned long long)cs.refused_stale, (unsigned long long)cs.refused_future, (unsigned long long)cs.refused_order,
@@ -150,13 +154,39 @@ void run_property(hal::arm::RobotModel model, int cycles, std::uint64_t seed) {
                 (long long)ss.gripper_clamps, (unsigned long long)cs.ik_failures, (unsigned long long)cs.holds);
 }
 
-int property_cycles() {
-    if (const char* n = std::getenv("SVLA_PROPERTY_CYCLES")) return std::atoi(n);
-    return 100'000;
+// Simulated seconds per arm and rate (25 s: the four rates together take about as long as the 100 s
+// at 1 kHz this test ran before it covered other rates).
+double property_seconds() {
+    if (const char* n = std::getenv("SVLA_PROPERTY_SECONDS")) return std::atof(n);
+    return 25.0;
 }
 
-TEST(SafetyProperty, PandaAdversarialChunks) { run_property(hal::arm::RobotModel::kPanda, property_cycles(), 1); }
-TEST(SafetyProperty, Fr3AdversarialChunks) { run_property(hal::arm::RobotModel::kFr3, property_cycles(), 2); }
+// Every arm at 250, 500, 1000 and 2000 Hz; then the adversary was really there: each kind of
+// refusal and clamp happened over the four runs (in a full-length run; SVLA_PROPERTY_SECONDS may
+// shorten it for a quick look).
+void run_arm(hal::arm::RobotModel model, std::uint64_t seed) {
+    Tally t;
+    const double seconds = property_seconds();
+    for (double rate : {250.0, 500.0, 1000.0, 2000.0}) {
+        SCOPED_TRACE(testing::Message() << hal::arm::robot_model_name(model) << " at " << rate << " Hz");
+        run_property(model, rate, seconds, seed + static_cast<std::uint64_t>(rate), &t);
+        if (testing::Test::HasFatalFailure()) return;
+    }
+    if (seconds < 25) return;
+    EXPECT_GT(t.refused_nonfinite, 0u);
+    EXPECT_GT(t.refused_stale, 0u);
+    EXPECT_GT(t.refused_future, 0u);
+    EXPECT_GT(t.refused_order, 0u);
+    EXPECT_GT(t.refused_shape, 0u);
+    EXPECT_GT(t.clamped_translation, 0);
+    EXPECT_GT(t.clamped_rotation, 0);
+    EXPECT_GT(t.clamped_workspace, 0);
+    EXPECT_GT(t.chunks_executed, 100u);
+    EXPECT_GT(t.holds, 0u);
+}
+
+TEST(SafetyProperty, PandaAdversarialChunksAtFourRates) { run_arm(hal::arm::RobotModel::kPanda, 1); }
+TEST(SafetyProperty, Fr3AdversarialChunksAtFourRates) { run_arm(hal::arm::RobotModel::kFr3, 2); }
 
 }  // namespace
 }  // namespace svla::test

@@ -131,6 +131,21 @@ struct SimWorld {
         arm.read_state(s);
         return s;
     }
+    // Moves from `from` to `to` in n cycles along a minimum-jerk quintic, one command then one cycle
+    // each: a stream whose velocity, acceleration and jerk stay inside the limits, as the HAL's
+    // limit check requires of every command stream (a step of a millirad from rest is a jerk of
+    // 10⁶ rad/s³ at 1 ms, refused like Franka Control's discontinuity errors). The first refusal
+    // or cycle error, or ok.
+    Status move_smoothly(const hal::arm::JointPositions& from, const hal::arm::JointPositions& to, int n) {
+        for (int k = 1; k <= n; k++) {
+            const double t = static_cast<double>(k) / n, s = t * t * t * (10 - 15 * t + 6 * t * t);
+            hal::arm::JointPositions q = to;
+            for (int j = 0; j < 7; j++) q.q[j] = from.q[j] + s * (to.q[j] - from.q[j]);
+            SVLA_TRY(arm.write_command(q));
+            SVLA_TRY(arm.cycle());
+        }
+        return Status();
+    }
     ~SimWorld() {
         clock.remove_process(&robot);
         if (recording) clock.remove_process(&recorder);

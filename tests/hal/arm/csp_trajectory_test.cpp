@@ -118,7 +118,8 @@ TEST(CspTrajectory, CommandsOutsideLimitsAreRefusedAndNeverReachADrive) {
     // A command inside the limits is taken.
     arm::JointPositions ok = ready_pose();
     ok.q[3] += 0.001;
-    EXPECT_TRUE(w.arm.write_command(ok).ok());
+    const Status moved = w.move_smoothly(arm::JointPositions{w.state().robot.q}, ok, 40);
+    EXPECT_TRUE(moved.ok()) << moved.message();
     w.cycles(30);
     EXPECT_NEAR(w.state().robot.q[3], ok.q[3], 1e-5);
 }

@@ -33,7 +33,8 @@ TEST(CyclicAlloc, NoHeapAllocationInTheControlCycle) {
             Status c = w.arm.cycle();
             if (!c.ok()) break;
             w.arm.read_state(s);
-            for (int j = 0; j < 7; j++) q.q[j] = ready_pose().q[j] + 0.1 * std::sin(k * 1e-3 * M_PI);
+            // 0.1·(1 − cos): starts at rest, within the velocity, acceleration and jerk limits.
+            for (int j = 0; j < 7; j++) q.q[j] = ready_pose().q[j] + 0.1 * (1 - std::cos((k + 1) * 1e-3 * M_PI));
             if (!w.arm.write_command(q).ok()) break;
             if (k == 1000) (void)w.arm.write_gripper({0.06, 0.1});
         }

@@ -119,12 +119,21 @@ TEST(Faults, FollowingErrorOfABlockedJointStopsTheArm) {
     SimWorld w;
     bring_up_and_enable(w);
     ASSERT_TRUE(w.faults.block_joint(2).ok());
-    arm::JointPositions q = ready_pose();
+    arm::JointPositions q{w.state().robot.q};  // from where the arm stands (what enable() took as the target)
     Status err;
     int k = 0;
+    // Up to 1 rad/s within the acceleration and jerk limits (jerk 2000 rad/s³, 6 rad/s²: inside joint 2's 3750 and 7.5), then on:
+    // the blocked joint falls behind by the distance commanded.
+    const double q1 = q.q[1];
+    double v = 0, a = 0;
+    int window_passed = -1;  // the cycle at which the lag passes the 0.05 rad window
     for (; k < 500; k++) {
-        q.q[1] += 0.001;  // 1 rad/s: the blocked joint falls behind by 1 mrad per cycle
-        if (!w.arm.write_command(q).ok()) break;
+        a = v < 1.0 - 0.5 * a * a / 2000.0 ? std::min(a + 2.0, 6.0) : std::max(a - 2.0, 0.0);
+        v += a * 1e-3;
+        q.q[1] += v * 1e-3;
+        if (window_passed < 0 && q.q[1] - q1 > 0.05) window_passed = k;
+        const Status c = w.arm.write_command(q);
+        ASSERT_TRUE(c.ok()) << "cycle " << k << ": " << c.message();
         err = w.arm.cycle();
         if (!err.ok()) break;
     }
@@ -136,9 +145,10 @@ TEST(Faults, FollowingErrorOfABlockedJointStopsTheArm) {
     EXPECT_TRUE(s.current_errors.following_error || s.current_errors.drive_fault);
     EXPECT_EQ(s.drive_state[1], arm::DriveState::kFault);
     EXPECT_TRUE(contains(w.arm.last_error().message(), "joint2")) << w.arm.last_error().message();
-    // The window is 0.05 rad and the time-out 10 ms: the error trips ~60 ms into the move.
-    EXPECT_GT(k, 40);
-    EXPECT_LT(k, 100);
+    // The window is 0.05 rad and the time-out 10 ms: the error trips ~10 ms after the lag passes it.
+    ASSERT_GT(window_passed, 0);
+    EXPECT_GT(k, window_passed + 5);
+    EXPECT_LT(k, window_passed + 30);
 }
 
 TEST(Faults, ADriveThatNeverLeavesFaultGivesAClearRecoverError) {
@@ -270,7 +280,8 @@ TEST(Faults, BusOffIsReportedAndNothingIsSentUntilRecovery) {
     ASSERT_TRUE(w.arm.enable().ok());
     arm::JointPositions q = ready_pose();
     q.q[0] += 0.001;
-    EXPECT_TRUE(w.arm.write_command(q).ok());
+    const Status moved = w.move_smoothly(arm::JointPositions{w.state().robot.q}, q, 40);
+    EXPECT_TRUE(moved.ok()) << moved.message();
     w.cycles(60);
     EXPECT_NEAR(w.state().robot.q[0], q.q[0], 2e-5);
 }
