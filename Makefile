@@ -9,6 +9,7 @@
 #   make CROSS=aarch64-linux-gnu-        the same tree for aarch64 into build/aarch64/
 #   make test-aarch64         cross build, then the tests under qemu-aarch64-static
 #   make SAN=address,undefined test      sanitizer build into build/san/
+#   make SAN=thread test      ThreadSanitizer build into build/tsan/ (tests/run.sh sets TSAN_OPTIONS)
 #   make MODE=debug           -O0 -g build into build/debug/
 #
 # Sources are found by folder: every .cpp under a library folder belongs to its library, every
@@ -24,6 +25,7 @@ ifeq ($(filter -j%,$(MAKEFLAGS)),)
   MAKEFLAGS += -j$(shell nproc)
 endif
 
+comma := ,
 CROSS ?=
 SAN   ?=
 MODE  ?= release
@@ -54,6 +56,8 @@ ifneq ($(FUZZ),)
   BUILD := build/fuzz
 else ifneq ($(CROSS),)
   BUILD := build/$(ARCH)
+else ifneq ($(filter thread,$(subst $(comma), ,$(SAN))),)
+  BUILD := build/tsan
 else ifneq ($(SAN),)
   BUILD := build/san
 else ifeq ($(MODE),debug)

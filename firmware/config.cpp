@@ -73,7 +73,16 @@ bool read_control(Reader& r, const YAML::Node& v, ExecutiveConfig& c) {
         if (k == "rate_hz") return r.number(x, "control.rate_hz", 100, 4000, c.control_rate_hz);
         if (k == "chunk_execute") return r.integer(x, "control.chunk_execute", 1, 64, c.chunk_execute);
         if (k == "action_period_ms") return r.number(x, "control.action_period_ms", 5, 5000, c.action_period_ms);
-        if (k == "realtime") return r.boolean(x, "control.realtime", c.realtime);
+        if (k == "realtime") {
+            // true | false | best_effort
+            std::string v;
+            if (!r.scalar(x, "control.realtime", v)) return false;
+            c.realtime_best_effort = v == "best_effort";
+            if (c.realtime_best_effort) return c.realtime = true, true;
+            if (v != "true" && v != "false" && v != "yes" && v != "no" && v != "on" && v != "off")
+                return r.fail(x, "control.realtime: expected true, false or best_effort, got '%s'", v.c_str());
+            return r.boolean(x, "control.realtime", c.realtime);
+        }
         if (k == "priority") return r.integer(x, "control.priority", 1, 99, c.realtime_priority);
         if (k == "cpu") return r.integer(x, "control.cpu", -1, 1023, c.control_cpu);
         if (k == "homing_speed") return r.number(x, "control.homing_speed", 0.01, 1.0, c.homing_speed);

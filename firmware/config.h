@@ -77,7 +77,8 @@ struct ExecutiveConfig {
     double control_rate_hz = 1000.0;   // servo rate (the HAL's SYNC period follows it)
     int chunk_execute = 2;             // k: actions executed from each chunk
     double action_period_ms = 200.0;   // time one action step takes (Bridge 5 Hz)
-    bool realtime = true;              // SCHED_FIFO + mlockall when permitted (warns when not)
+    bool realtime = true;              // SCHED_FIFO + memory locked; CAN HAL: required (refuses to start without)
+    bool realtime_best_effort = false; // control.realtime: best_effort — warn instead of refusing on the CAN HAL
     int realtime_priority = 80;        // SCHED_FIFO priority of the control thread
     int control_cpu = -1;              // pin the control thread (−1: no pinning)
     double homing_speed = 0.3;         // rad/s of the fastest joint on the way home

@@ -80,6 +80,13 @@ Result<std::unique_ptr<Executive>> Executive::create(const ExecutiveConfig& conf
     if (!c.cameras.empty()) {
         SVLA_ASSIGN_OR_RETURN(ex->cameras_, CameraInput::create(c, dds));
     }
+    if (c.realtime && !ex->options_.simulated_time) {
+        // Lock what is mapped now — HAL, cameras, rings, trace buffers — BEFORE the backend maps the
+        // model: MCL_CURRENT only, so a multi-GB model image is never locked (realtime.h).
+        ex->memory_locked_ = lock_current_memory();
+        const Status scheduling = probe_thread_realtime(c.realtime_priority, c.control_cpu);
+        SVLA_TRY(realtime_start_policy(c, ex->memory_locked_, scheduling, ex->realtime_note_, sizeof ex->realtime_note_));
+    }
     if (ex->options_.backend) {
         ex->backend_ = std::move(ex->options_.backend);
     } else if (c.backend == PolicyBackendKind::kLocal) {
@@ -98,6 +105,11 @@ Result<std::unique_ptr<Executive>> Executive::create(const ExecutiveConfig& conf
     io.executed = &ex->executed_ring_;
     io.estop = &ex->estop_;
     ex->controller_ = std::make_unique<Controller>(c, ex->hal_->arm(), ex->hal_->clock(), ex->events_, io);
+    if (c.realtime && !ex->options_.simulated_time && ex->memory_locked_.ok()) {
+        // Made after the model: locked by address (the control loop touches it every cycle).
+        Status m = lock_range(ex->controller_.get(), sizeof(Controller));
+        if (!m.ok()) SVLA_TRY(realtime_start_policy(c, m, Status(), ex->realtime_note_, sizeof ex->realtime_note_));
+    }
     ex->worker_ = std::make_unique<PolicyWorker>(c, *ex->backend_, ex->events_, ex->cameras_ ? &ex->cameras_->frames() : nullptr,
                                                  ex->robot_, ex->chunks_, &ex->chunk_ring_);
 #ifndef SVLA_NO_DDS
@@ -230,15 +242,22 @@ void Executive::poll_estop_file(std::int64_t now) {
 Status Executive::run() {
     std::FILE* out = options_.out;
     const bool rt = config_.realtime;
-    if (rt) {
-        Status m = lock_memory();
-        if (!m.ok()) std::snprintf(realtime_note_, sizeof realtime_note_, "warning: %s", m.message());
-    }
     std::atomic<bool> threads_stop{false};
     std::atomic<bool> control_done{false};
-    Status control_rt;
+    Status control_rt, control_refused;
+    std::atomic<bool> control_rt_known{false};  // control_rt is written (release) before it is read
     std::thread control([&] {
-        if (rt) control_rt = make_thread_realtime(config_.realtime_priority, config_.control_cpu);
+        if (rt) {
+            control_rt = make_thread_realtime(config_.realtime_priority, config_.control_cpu);
+            if (control_rt.ok() && memory_locked_.ok()) control_rt = lock_thread_stack(kControlStackLockBytes);
+            char ignored[8];
+            control_refused = realtime_start_policy(config_, Status(), control_rt, ignored, sizeof ignored);
+        }
+        control_rt_known.store(true, std::memory_order_release);
+        if (!control_refused.ok()) {
+            control_done.store(true, std::memory_order_release);
+            return;  // run() disables the drives and returns the reason
+        }
         bool stopping = false;
         const std::int64_t period = controller_->period_ns();
         std::int64_t stop_deadline = 0;
@@ -283,7 +302,7 @@ Status Executive::run() {
         const std::int64_t now = now_ns();
         if (config_.duration_s > 0 && now - start > static_cast<std::int64_t>(config_.duration_s * 1e9)) request_stop();
         observe(now);
-        if (!reported_rt && rt && now - start > 50'000'000) {
+        if (!reported_rt && rt && control_rt_known.load(std::memory_order_acquire)) {
             reported_rt = true;
             if (!control_rt.ok() && !options_.quiet) std::fprintf(out, "svla-run: warning: control thread not real-time: %s\n", control_rt.message());
             if (*realtime_note_ && !options_.quiet) std::fprintf(out, "svla-run: %s\n", realtime_note_);
@@ -305,7 +324,7 @@ Status Executive::run() {
     observe(now_ns());
     trace_.flush();
     if (rt && !control_rt.ok()) std::snprintf(realtime_note_, sizeof realtime_note_, "control thread not real-time: %s", control_rt.message());
-    return Status();
+    return control_refused;
 }
 
 int Executive::exit_code() const {

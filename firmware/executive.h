@@ -111,6 +111,7 @@ private:
     std::int64_t next_estop_poll_ns_ = 0;
     double run_seconds_ = 0;
     char realtime_note_[300] = {};
+    Status memory_locked_;  // mlockall(MCL_CURRENT) at create(), before the model (control.realtime)
 };
 
 }  // namespace svla::firmware
