@@ -245,6 +245,17 @@ $(BUILD)/fuzz/%_fuzz: $(OBJ)/tests/fuzz/%_fuzz.o $(LIB_FILES)
 
 fuzzers: $(FUZZ_BINS)
 
+# The same targets without libFuzzer, for `make test` (tests/fuzz/corpus_replay_test.sh replays every
+# corpus through them): each target's object and a small driver, tests/fuzz/replay_main.cpp.
+FUZZ_REPLAY_BINS := $(patsubst tests/fuzz/%.cpp,$(BUILD)/fuzz-replay/%,$(FUZZ_SRCS))
+$(BUILD)/fuzz-replay/%_fuzz: $(OBJ)/tests/fuzz/%_fuzz.o $(OBJ)/tests/fuzz/replay_main.o $(LIB_FILES)
+	@mkdir -p $(@D)
+	@echo "  LD      $@"
+	$(Q)$(CXX) $(LDFLAGS) $^ $(EXT_LIBS) -o $@
+ifeq ($(FUZZ)$(CROSS),)
+  tests: $(FUZZ_REPLAY_BINS)
+endif
+
 # Dependencies: install what is missing when root, otherwise say what to install.
 deps:
 	tools/deps/install.sh all
