@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # svla-convert --hf and the decoder against a plain PyTorch forward pass (tests/peers/hf_llama_torch.py).
 set -u
+. "$(dirname "$0")/../support/peer.sh"
 if ! /usr/bin/python3 -c 'import torch, numpy' 2>/dev/null; then
-    echo "skip: /usr/bin/python3 lacks torch or numpy (tools/deps/install.sh test)"
-    exit 77
+    peer_missing "/usr/bin/python3 lacks torch or numpy (tools/deps/install.sh test)"
 fi
 exec /usr/bin/python3 "$(dirname "$0")/hf_llama_torch.py" "${SVLA_BUILD:?}/bin"

@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # svla's Emu3 VQ encoder against a PyTorch model of the same architecture (reduced width ch 32, the
 # real ch_mult, attention and temporal stack; tests/peers/vq_torch_peer.py). Skips (77) without
-# Debian's python3-torch / python3-pil / python3-numpy.
+# Debian's python3-torch / python3-pil / python3-numpy; fails instead under CI=true (tests/support/peer.sh).
 set -uo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 build=${SVLA_BUILD:-$root/build}
+. "$root/tests/support/peer.sh"
 if ! /usr/bin/python3 -c 'import torch, PIL, numpy' 2>/dev/null; then
-    echo "python3-torch / python3-pil / python3-numpy not installed: skipped"; exit 77
+    peer_missing "python3-torch / python3-pil / python3-numpy not installed (tools/deps/install.sh test)"
 fi
 for b in svla-vision svla-convert; do [[ -x $build/bin/$b ]] || { echo "missing $build/bin/$b"; exit 1; }; done
 SVLA_ROOT=$root SVLA_BUILD=$build exec /usr/bin/python3 "$root/tests/peers/vq_torch_peer.py" --ch 32

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "runtime/sha256.h"
+#include "tests/support/peer.h"
 
 namespace svla::runtime {
 namespace {
@@ -45,7 +46,7 @@ TEST(Sha256, IncrementalUpdatesEqualOneShot) {
 }
 
 TEST(Sha256, AgreesWithSystemSha256sum) {
-    if (std::system("command -v sha256sum > /dev/null 2>&1") != 0) GTEST_SKIP() << "sha256sum not installed";
+    if (std::system("command -v sha256sum > /dev/null 2>&1") != 0) SVLA_PEER_MISSING("sha256sum not installed");
     std::mt19937 rng(5);
     const std::string path = testing::TempDir() + "/sha256_probe.bin";
     for (size_t n : {0, 1, 55, 56, 57, 63, 64, 65, 119, 120, 128, 4097, 300001}) {

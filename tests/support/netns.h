@@ -12,6 +12,8 @@
 #include <string>
 #include <thread>
 
+#include "tests/support/peer.h"
+
 namespace svla::test {
 
 bool enter_private_network(std::string* why_not);
@@ -31,10 +33,11 @@ bool wait_until(F&& condition, std::chrono::milliseconds timeout) {
 
 }  // namespace svla::test
 
-// In a GoogleTest body: enter the private network once per process, or skip the test saying why.
+// In a GoogleTest body: enter the private network once per process, or skip the test saying why —
+// under CI=true fail instead (the DDS tests and their peers must run in CI, never quietly skip).
 #define SVLA_REQUIRE_PRIVATE_NETWORK()                                                            \
     do {                                                                                          \
         static std::string svla_netns_why;                                                        \
         static const bool svla_netns_ok = ::svla::test::enter_private_network(&svla_netns_why);   \
-        if (!svla_netns_ok) GTEST_SKIP() << "no private network namespace (" << svla_netns_why << ")"; \
+        if (!svla_netns_ok) SVLA_PEER_MISSING("no private network namespace (" << svla_netns_why << ")"); \
     } while (0)

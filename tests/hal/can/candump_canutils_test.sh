@@ -14,7 +14,8 @@ check() {  # name, command...
     if "$@"; then passed=$((passed + 1)); echo "ok   $name"; else failed=$((failed + 1)); echo "FAIL $name"; fi
 }
 
-if ! command -v log2asc > /dev/null; then echo "can-utils is not installed (tools/deps/install.sh test)"; exit 77; fi
+. "$(dirname "$0")/../../support/peer.sh"
+if ! command -v log2asc > /dev/null; then peer_missing "can-utils is not installed (tools/deps/install.sh test)"; fi
 if [[ ! -x $build/bin/svla-can-bringup ]]; then echo "$build/bin/svla-can-bringup is missing (make builds it)"; exit 1; fi
 
 check "record bring-up and motion" \
