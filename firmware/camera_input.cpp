@@ -19,13 +19,11 @@ Result<std::unique_ptr<CameraInput>> CameraInput::create(const ExecutiveConfig& 
         std::snprintf(in->names_[i], sizeof in->names_[i], "%s", cam.name);
         switch (cam.kind) {
             case CameraKind::kFiles:
-                in->sources_[i] = std::make_unique<hal::camera::FileListSource>(cam.files, cam.loop);
-                in->period_ns_[i] = 1e9 / cam.fps;
+                in->sources_[i] = std::make_unique<hal::camera::FileListSource>(cam.files, cam.loop, cam.fps);
                 break;
             case CameraKind::kDirectory: {
                 auto s = hal::camera::DirectoryReplaySource::open(cam.path, cam.fps, cam.loop);
                 if (!s.ok()) return s.error().with_context("camera '%s'", cam.name);
-                in->replay_[i] = s->get();
                 in->sources_[i] = std::move(*s);
                 break;
             }
@@ -51,11 +49,7 @@ Result<std::unique_ptr<CameraInput>> CameraInput::create(const ExecutiveConfig& 
 void CameraInput::poll(std::int64_t now) {
     bool changed = false;
     for (int i = 0; i < n_; ++i) {
-        if (period_ns_[i] > 0) {  // a file list: one file per frame period
-            if (now < next_due_ns_[i]) continue;
-            next_due_ns_[i] = (next_due_ns_[i] == 0 ? now : next_due_ns_[i]) + static_cast<std::int64_t>(period_ns_[i]);
-        }
-        Result<bool> got = replay_[i] ? replay_[i]->newest_at(&current_[i], now) : sources_[i]->newest(&current_[i]);
+        Result<bool> got = sources_[i]->newest(&current_[i], now);
         if (!got.ok()) {
             // Report each distinct error once (a list that ended stays ended).
             if (status_[i].ok() || status_[i].code() != got.error().code() || std::strcmp(status_[i].message(), got.message()) != 0) {
@@ -67,7 +61,6 @@ void CameraInput::poll(std::int64_t now) {
             continue;
         }
         if (!*got) continue;
-        if (!replay_[i] && period_ns_[i] > 0) current_[i].info.arrival_ns = now;  // file lists: our clock
         status_[i] = Status();
         have_[i] = true;
         ++stats_.frames[i];

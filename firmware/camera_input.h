@@ -44,10 +44,7 @@ private:
     CameraInput() = default;
     int n_ = 0;
     char names_[kMaxViews][32] = {};
-    std::unique_ptr<hal::camera::FrameSource> sources_[kMaxViews];
-    hal::camera::DirectoryReplaySource* replay_[kMaxViews] = {};  // the directory sources (timed by now_ns)
-    double period_ns_[kMaxViews] = {};                            // file lists: paced at their fps
-    std::int64_t next_due_ns_[kMaxViews] = {};
+    std::unique_ptr<hal::camera::FrameSource> sources_[kMaxViews];  // each paces itself on now_ns
     hal::camera::Frame current_[kMaxViews];
     Status status_[kMaxViews];
     bool have_[kMaxViews] = {};

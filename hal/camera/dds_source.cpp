@@ -55,7 +55,7 @@ void DdsImageSource::on_image(const dds::CompressedImageMsg& image) {
     latest_.publish();
 }
 
-Result<bool> DdsImageSource::newest(Frame* out) {
+Result<bool> DdsImageSource::newest(Frame* out, std::int64_t) {  // live: the listener stamps arrival
     const Slot* slot = latest_.take();
     if (!slot) return false;
     if (!slot->status.ok()) return slot->status.error();

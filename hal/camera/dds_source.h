@@ -25,7 +25,7 @@ public:
                                                           std::size_t max_frame_bytes,
                                                           dds::QosProfile qos = dds::QosProfile::kSensorData);
 
-    Result<bool> newest(Frame* out) override;
+    Result<bool> newest(Frame* out, std::int64_t now_ns) override;
     const char* name() const override { return topic_.c_str(); }
     std::uint64_t received() const { return received_.load(); }
     std::uint64_t rejected() const { return rejected_.load(); }

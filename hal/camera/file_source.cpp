@@ -72,10 +72,16 @@ Status read_jpeg_file(const std::string& path, Frame* out) {
     return Status();
 }
 
-FileListSource::FileListSource(std::vector<std::string> paths, bool loop) : paths_(std::move(paths)), loop_(loop) {}
+FileListSource::FileListSource(std::vector<std::string> paths, bool loop, double fps)
+    : paths_(std::move(paths)), loop_(loop), period_ns_(fps > 0 ? static_cast<std::int64_t>(1e9 / fps) : 0) {}
 
-Result<bool> FileListSource::newest(Frame* out) {
+Result<bool> FileListSource::newest(Frame* out, std::int64_t now_ns) {
     if (paths_.empty()) return Error(ErrorCode::kNotFound, "camera file list is empty");
+    if (period_ns_ > 0) {  // one file per frame period, from the first call
+        if (started_ && now_ns < next_due_ns_) return false;
+        next_due_ns_ = (started_ ? next_due_ns_ : now_ns) + period_ns_;
+        started_ = true;
+    }
     if (next_ >= paths_.size()) {
         if (!loop_) return Error::make(ErrorCode::kNotFound, "camera file list: end of the list (%zu frames)", paths_.size());
         next_ = 0;
@@ -83,7 +89,7 @@ Result<bool> FileListSource::newest(Frame* out) {
     const std::string& path = paths_[next_++];
     SVLA_TRY(read_jpeg_file(path, out));
     out->info.sequence = ++sequence_;
-    out->info.arrival_ns = out->info.stamp_ns = steady_now_ns();
+    out->info.arrival_ns = out->info.stamp_ns = now_ns;
     return true;
 }
 
@@ -107,9 +113,7 @@ Result<std::unique_ptr<DirectoryReplaySource>> DirectoryReplaySource::open(const
     return s;
 }
 
-Result<bool> DirectoryReplaySource::newest(Frame* out) { return newest_at(out, steady_now_ns()); }
-
-Result<bool> DirectoryReplaySource::newest_at(Frame* out, std::int64_t now_ns) {
+Result<bool> DirectoryReplaySource::newest(Frame* out, std::int64_t now_ns) {
     if (!started_) {
         started_ = true;
         start_ns_ = now_ns;

@@ -13,18 +13,22 @@ namespace svla::hal::camera {
 // than out's capacity (checked before reading), kCorrupt if it is not a JPEG, kIo otherwise.
 Status read_jpeg_file(const std::string& path, Frame* out);
 
-// The files in the order given; each newest() returns the next one. After the last: kNotFound
-// ("end of the list"), or the first again with loop = true.
+// The files in the order given, one per 1/fps from the first newest() call (fps = 0: each call the
+// next one), stamped with the caller's now_ns. After the last: kNotFound ("end of the list"), or the
+// first again with loop = true.
 class FileListSource : public FrameSource {
 public:
-    FileListSource(std::vector<std::string> paths, bool loop = false);
-    Result<bool> newest(Frame* out) override;
+    FileListSource(std::vector<std::string> paths, bool loop = false, double fps = 0);
+    Result<bool> newest(Frame* out, std::int64_t now_ns) override;
     const char* name() const override { return "file list"; }
     std::size_t position() const { return next_; }
 
 private:
     std::vector<std::string> paths_;
     bool loop_;
+    std::int64_t period_ns_;  // 0: unpaced
+    bool started_ = false;
+    std::int64_t next_due_ns_ = 0;
     std::size_t next_ = 0;
     std::uint64_t sequence_ = 0;
 };
@@ -37,9 +41,7 @@ class DirectoryReplaySource : public FrameSource {
 public:
     static Result<std::unique_ptr<DirectoryReplaySource>> open(const std::string& directory, double fps, bool loop = false);
 
-    Result<bool> newest(Frame* out) override;
-    // The same at an explicit steady-clock time (tests, simulated clocks).
-    Result<bool> newest_at(Frame* out, std::int64_t now_ns);
+    Result<bool> newest(Frame* out, std::int64_t now_ns) override;
     const char* name() const override { return directory_.c_str(); }
     std::size_t frame_count() const { return paths_.size(); }
     std::uint64_t skipped() const { return skipped_; }

@@ -65,11 +65,13 @@ Result<JpegHeader> check_jpeg(const std::uint8_t* bytes, std::size_t n);
 class FrameSource {
 public:
     virtual ~FrameSource() = default;
-    // The newest frame not yet returned, into `out` (whose capacity must hold it): true when `out`
-    // got a new frame, false when there is nothing newer. Errors: kNotFound (a file is missing,
-    // or the source has ended), kOutOfMemory (a frame is bigger than the frame buffers), kCorrupt
-    // (not a JPEG), kIo.
-    virtual Result<bool> newest(Frame* out) = 0;
+    // The newest frame not yet returned at time now_ns (the caller's steady clock, or a simulated
+    // one), into `out` (whose capacity must hold it): true when `out` got a new frame, false when
+    // there is nothing newer. Pacing belongs to the source: a replayed file list or directory
+    // decides from now_ns which frame is due (and stamps arrival_ns with it); a live source (DDS)
+    // ignores it. Errors: kNotFound (a file is missing, or the source has ended), kOutOfMemory (a
+    // frame is bigger than the frame buffers), kCorrupt (not a JPEG), kIo.
+    virtual Result<bool> newest(Frame* out, std::int64_t now_ns) = 0;
     virtual const char* name() const = 0;
 };
 

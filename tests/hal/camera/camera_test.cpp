@@ -93,26 +93,48 @@ TEST(FileListSource, ReadsInOrderAndReportsMissingOversizedAndCorruptFiles) {
     FileListSource source({test::data_path(kEpisode + "/image_0_t00.jpg"), test::data_path(kEpisode + "/image_0_t03.jpg"),
                            dir + "/missing.jpg", dir + "/truncated.jpg", test::data_path(kEpisode + "/image_0_t01.jpg")});
     Frame frame(64 * 1024);
-    auto r = source.newest(&frame);
+    auto r = source.newest(&frame, 0);
     ASSERT_TRUE(r.ok() && *r) << r.message();
     EXPECT_STREQ(frame.info.origin, "image_0_t00.jpg");
     EXPECT_EQ(frame.info.sequence, 1u);
-    r = source.newest(&frame);
+    r = source.newest(&frame, 0);
     ASSERT_TRUE(r.ok());
     EXPECT_EQ(std::vector<std::uint8_t>(frame.data(), frame.data() + frame.size()), good);
-    r = source.newest(&frame);
+    r = source.newest(&frame, 0);
     EXPECT_EQ(r.error().code(), ErrorCode::kNotFound);
     EXPECT_NE(std::string(r.message()).find("missing.jpg"), std::string::npos) << r.message();
-    r = source.newest(&frame);
+    r = source.newest(&frame, 0);
     EXPECT_EQ(r.error().code(), ErrorCode::kCorrupt);
     EXPECT_NE(std::string(r.message()).find("truncated.jpg"), std::string::npos) << r.message();
     EXPECT_EQ(frame.size(), 0u);  // a refused frame leaves nothing behind to be used by mistake
     Frame small(1000);
-    r = source.newest(&small);
+    r = source.newest(&small, 0);
     EXPECT_EQ(r.error().code(), ErrorCode::kOutOfMemory);
     EXPECT_NE(std::string(r.message()).find("1000-byte frame buffer"), std::string::npos) << r.message();
-    r = source.newest(&frame);
+    r = source.newest(&frame, 0);
     EXPECT_EQ(r.error().code(), ErrorCode::kNotFound);  // end of the list
+}
+
+// A file list paces itself at its frame rate on the caller's clock (the executive's, possibly
+// simulated): one file per period from the first call, stamped with that clock.
+TEST(FileListSource, PacesItselfAtItsRateOnTheCallersClock) {
+    FileListSource source({test::data_path(kEpisode + "/image_0_t00.jpg"), test::data_path(kEpisode + "/image_0_t01.jpg")},
+                          /*loop=*/true, /*fps=*/5.0);
+    Frame frame(64 * 1024);
+    const std::int64_t t0 = 7'000'000'000LL;
+    auto r = source.newest(&frame, t0);
+    ASSERT_TRUE(r.ok() && *r) << r.message();
+    EXPECT_EQ(frame.info.arrival_ns, t0);
+    r = source.newest(&frame, t0 + 199'000'000);
+    ASSERT_TRUE(r.ok());
+    EXPECT_FALSE(*r);  // not due yet
+    r = source.newest(&frame, t0 + 200'000'000);
+    ASSERT_TRUE(r.ok() && *r);
+    EXPECT_STREQ(frame.info.origin, "image_0_t01.jpg");
+    EXPECT_EQ(frame.info.arrival_ns, t0 + 200'000'000);
+    r = source.newest(&frame, t0 + 400'000'000);
+    ASSERT_TRUE(r.ok() && *r);
+    EXPECT_STREQ(frame.info.origin, "image_0_t00.jpg");  // looped
 }
 
 TEST(DirectoryReplaySource, ReplaysAtTheRateWithNewestFrameSemantics) {
@@ -122,28 +144,28 @@ TEST(DirectoryReplaySource, ReplaysAtTheRateWithNewestFrameSemantics) {
     EXPECT_EQ(source.frame_count(), 10u);
     Frame frame(64 * 1024);
     const std::int64_t t0 = 1'000'000'000;
-    auto r = source.newest_at(&frame, t0);
+    auto r = source.newest(&frame, t0);
     ASSERT_TRUE(r.ok() && *r);
     EXPECT_STREQ(frame.info.origin, "image_0_t00.jpg");
     EXPECT_EQ(frame.info.stamp_ns, t0);
     // Nothing new until 200 ms later.
-    r = source.newest_at(&frame, t0 + 199'000'000);
+    r = source.newest(&frame, t0 + 199'000'000);
     ASSERT_TRUE(r.ok());
     EXPECT_FALSE(*r);
-    r = source.newest_at(&frame, t0 + 200'000'000);
+    r = source.newest(&frame, t0 + 200'000'000);
     ASSERT_TRUE(r.ok() && *r);
     EXPECT_STREQ(frame.info.origin, "image_0_t01.jpg");
     // A slow reader gets the newest frame, not the backlog.
-    r = source.newest_at(&frame, t0 + 1'000'000'000);
+    r = source.newest(&frame, t0 + 1'000'000'000);
     ASSERT_TRUE(r.ok() && *r);
     EXPECT_STREQ(frame.info.origin, "image_0_t05.jpg");
     EXPECT_EQ(frame.info.stamp_ns, t0 + 1'000'000'000);
     EXPECT_EQ(source.skipped(), 3u);
     // Past the end the last frame stays (no loop).
-    r = source.newest_at(&frame, t0 + 10'000'000'000LL);
+    r = source.newest(&frame, t0 + 10'000'000'000LL);
     ASSERT_TRUE(r.ok() && *r);
     EXPECT_STREQ(frame.info.origin, "image_0_t09.jpg");
-    r = source.newest_at(&frame, t0 + 20'000'000'000LL);
+    r = source.newest(&frame, t0 + 20'000'000'000LL);
     ASSERT_TRUE(r.ok());
     EXPECT_FALSE(*r);
 }
@@ -155,7 +177,7 @@ TEST(DirectoryReplaySource, LoopsAndReadsWithoutAllocating) {
     int frames = 0;
     test::AllocCounter counter;
     for (std::int64_t t = 0; t < 3'000'000'000LL; t += 50'000'000) {
-        auto r = (*opened)->newest_at(&frame, t);
+        auto r = (*opened)->newest(&frame, t);
         ASSERT_TRUE(r.ok()) << r.message();
         frames += *r;
     }

@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "hal/camera/dds_source.h"
+#include "hal/camera/file_source.h"
 #include "hal/dds/names.h"
 #include "tests/support/netns.h"
 #include "tests/support/test_paths.h"
@@ -44,7 +45,7 @@ TEST(DdsImageSource, DeliversNewestFramesAndRefusesBadOnes) {
     Frame frame(16 * 1024);
     auto next = [&]() -> Result<bool> {
         Result<bool> r = false;
-        wait_until([&] { r = (*source)->newest(&frame); return !r.ok() || *r; }, 2s);
+        wait_until([&] { r = (*source)->newest(&frame, hal::camera::steady_now_ns()); return !r.ok() || *r; }, 2s);
         return r;
     };
 
@@ -77,7 +78,7 @@ TEST(DdsImageSource, DeliversNewestFramesAndRefusesBadOnes) {
     msg.format_("rgb8; jpeg compressed bgr8");
     for (int t = 1; t <= 5; ++t) send(read_all(episode + "image_0_t0" + std::to_string(t) + ".jpg"), 200 + t);
     ASSERT_TRUE(wait_until([&] { return (*source)->received() >= 9; }, 2s));
-    r = (*source)->newest(&frame);
+    r = (*source)->newest(&frame, hal::camera::steady_now_ns());
     ASSERT_TRUE(r.ok() && *r) << r.message();
     EXPECT_EQ(frame.info.stamp_ns, 205'000'000'000LL);
     EXPECT_EQ(std::vector<std::uint8_t>(frame.data(), frame.data() + frame.size()), read_all(episode + "image_0_t05.jpg"));
