@@ -46,7 +46,7 @@ if command -v canplayer > /dev/null && command -v candump > /dev/null && [[ -x $
         cp -L "$lib" "$initrd$lib"
     done
     "$build/bin/svla-can-bringup" --sim --config "$root/hal/arm/config/franka_sim.yaml" --enable --move 0.05 \
-        --seconds 0.2 --log "$initrd/canutils/sim.log" > "$work/bringup.log" 2>&1 && canutils=1
+        --seconds 0.5 --log "$initrd/canutils/sim.log" > "$work/bringup.log" 2>&1 && canutils=1
 fi
 cat > "$initrd/init" <<'INIT'
 #!/bin/busybox sh

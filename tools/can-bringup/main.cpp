@@ -131,10 +131,12 @@ int run(arm::FrankaCanArm& a, const Options& o) {
                 sum_sq += e * e;
                 n++;
             }
-            // Out and back in `seconds`, at rest at both ends: A·(1 − cos(2πt/T))/2.
+            // Out and back in `seconds`, at rest at both ends with zero acceleration there, so the
+            // jerk stays finite: A·64·u³(1 − u)³, u = t/T (the HAL checks velocity, acceleration and
+            // jerk; A·(1 − cos 2πu)/2 starts with a step of acceleration, a jerk of ~4000 rad/s³).
             arm::JointPositions q = start;
-            const double t = k * dt;
-            const double phase = t < o.seconds ? (1 - std::cos(2 * M_PI * t / o.seconds)) / 2 : 0;
+            const double u = k * dt / o.seconds;
+            const double phase = u < 1 ? 64 * u * u * u * (1 - u) * (1 - u) * (1 - u) : 0;
             for (int j = 0; j < arm::kJoints; j++) q.q[j] = start.q[j] + o.move * phase * ((j % 2) ? -1 : 1);
             Status w = a.write_command(q);
             if (!w.ok()) return fail("write_command", w);

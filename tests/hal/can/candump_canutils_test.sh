@@ -18,8 +18,9 @@ check() {  # name, command...
 if ! command -v log2asc > /dev/null; then peer_missing "can-utils is not installed (tools/deps/install.sh test)"; fi
 if [[ ! -x $build/bin/svla-can-bringup ]]; then echo "$build/bin/svla-can-bringup is missing (make builds it)"; exit 1; fi
 
+# 0.05 rad out and back in 0.5 s: inside the acceleration and jerk limits the HAL checks.
 check "record bring-up and motion" \
-    "$build/bin/svla-can-bringup" --sim --config "$root/hal/arm/config/franka_sim.yaml" --enable --move 0.1 \
+    "$build/bin/svla-can-bringup" --sim --config "$root/hal/arm/config/franka_sim.yaml" --enable --move 0.05 \
     --seconds 0.5 --log "$log"
 frames=$(wc -l < "$log")
 echo "log: $frames frames"

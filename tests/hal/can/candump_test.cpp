@@ -132,12 +132,13 @@ TEST(Candump, RecordedRunReplaysIntoAFreshRobot) {
         ASSERT_TRUE(w.setup_default(path.c_str()).ok());
         ASSERT_TRUE(w.arm.bring_up().ok());
         ASSERT_TRUE(w.arm.enable().ok());
-        arm::JointPositions q = goal;
-        for (int k = 0; k < 300; k++) {
-            for (int j = 0; j < 7; j++) q.q[j] += (j % 2 ? -1e-3 : 1e-3) * (k < 150 ? 1 : 0);
-            ASSERT_TRUE(w.arm.write_command(q).ok());
-            ASSERT_TRUE(w.arm.cycle().ok());
-        }
+        // 30 mrad per joint in 0.3 s (a stream inside the velocity, acceleration and jerk limits),
+        // then 0.15 s at rest.
+        arm::JointPositions to = goal;
+        for (int j = 0; j < 7; j++) to.q[j] += j % 2 ? -0.03 : 0.03;
+        const Status moved = w.move_smoothly(arm::JointPositions{w.state().robot.q}, to, 300);
+        ASSERT_TRUE(moved.ok()) << moved.message();
+        w.cycles(150);
         for (int i = 0; i < 8; i++) recorded[i] = w.robot.drive(i).position_exact();
         ASSERT_TRUE(w.log.flush().ok());
     }
