@@ -10,6 +10,7 @@
 #   make CROSS=aarch64-linux-gnu-        the same tree for aarch64 into build/aarch64/
 #   make test-aarch64         cross build, then the tests under qemu-aarch64-static
 #   make SAN=address,undefined test      sanitizer build into build/san/
+#   make SAN=thread test      ThreadSanitizer build into build/tsan/ (tests/run.sh sets TSAN_OPTIONS)
 #   make MODE=debug           -O0 -g build into build/debug/
 #
 # Sources are found by folder: every .cpp under a library folder belongs to its library, every
@@ -25,6 +26,7 @@ ifeq ($(filter -j%,$(MAKEFLAGS)),)
   MAKEFLAGS += -j$(shell nproc)
 endif
 
+comma := ,
 CROSS ?=
 SAN   ?=
 MODE  ?= release
@@ -55,6 +57,8 @@ ifneq ($(FUZZ),)
   BUILD := build/fuzz
 else ifneq ($(CROSS),)
   BUILD := build/$(ARCH)
+else ifneq ($(filter thread,$(subst $(comma), ,$(SAN))),)
+  BUILD := build/tsan
 else ifneq ($(SAN),)
   BUILD := build/san
 else ifeq ($(MODE),debug)
@@ -241,6 +245,17 @@ $(BUILD)/fuzz/%_fuzz: $(OBJ)/tests/fuzz/%_fuzz.o $(LIB_FILES)
 	$(Q)$(CXX) $(LDFLAGS) -fsanitize=fuzzer $^ $(EXT_LIBS) -o $@
 
 fuzzers: $(FUZZ_BINS)
+
+# The same targets without libFuzzer, for `make test` (tests/fuzz/corpus_replay_test.sh replays every
+# corpus through them): each target's object and a small driver, tests/fuzz/replay_main.cpp.
+FUZZ_REPLAY_BINS := $(patsubst tests/fuzz/%.cpp,$(BUILD)/fuzz-replay/%,$(FUZZ_SRCS))
+$(BUILD)/fuzz-replay/%_fuzz: $(OBJ)/tests/fuzz/%_fuzz.o $(OBJ)/tests/fuzz/replay_main.o $(LIB_FILES)
+	@mkdir -p $(@D)
+	@echo "  LD      $@"
+	$(Q)$(CXX) $(LDFLAGS) $^ $(EXT_LIBS) -o $@
+ifeq ($(FUZZ)$(CROSS),)
+  tests: $(FUZZ_REPLAY_BINS)
+endif
 
 # Dependencies: install what is missing when root, otherwise say what to install.
 deps:

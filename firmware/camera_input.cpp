@@ -19,13 +19,11 @@ Result<std::unique_ptr<CameraInput>> CameraInput::create(const ExecutiveConfig& 
         std::snprintf(in->names_[i], sizeof in->names_[i], "%s", cam.name);
         switch (cam.kind) {
             case CameraKind::kFiles:
-                in->sources_[i] = std::make_unique<hal::camera::FileListSource>(cam.files, cam.loop);
-                in->period_ns_[i] = 1e9 / cam.fps;
+                in->sources_[i] = std::make_unique<hal::camera::FileListSource>(cam.files, cam.loop, cam.fps);
                 break;
             case CameraKind::kDirectory: {
                 auto s = hal::camera::DirectoryReplaySource::open(cam.path, cam.fps, cam.loop);
                 if (!s.ok()) return s.error().with_context("camera '%s'", cam.name);
-                in->replay_[i] = s->get();
                 in->sources_[i] = std::move(*s);
                 break;
             }
@@ -63,11 +61,7 @@ Result<bool> corrupted(hal::camera::Frame& f) {
 void CameraInput::poll(std::int64_t now) {
     bool changed = false;
     for (int i = 0; i < n_; ++i) {
-        if (period_ns_[i] > 0) {  // a file list: one file per frame period
-            if (now < next_due_ns_[i]) continue;
-            next_due_ns_[i] = (next_due_ns_[i] == 0 ? now : next_due_ns_[i]) + static_cast<std::int64_t>(period_ns_[i]);
-        }
-        Result<bool> got = replay_[i] ? replay_[i]->newest_at(&current_[i], now) : sources_[i]->newest(&current_[i]);
+        Result<bool> got = sources_[i]->newest(&current_[i], now);
         if (got.ok() && *got && corrupt_frames_.load(std::memory_order_acquire)) got = corrupted(current_[i]);
         if (!got.ok()) {
             // Report each distinct error once (a list that ended stays ended).
@@ -80,7 +74,6 @@ void CameraInput::poll(std::int64_t now) {
             continue;
         }
         if (!*got) continue;
-        if (!replay_[i] && period_ns_[i] > 0) current_[i].info.arrival_ns = now;  // file lists: our clock
         status_[i] = Status();
         have_[i] = true;
         ++stats_.frames[i];
@@ -89,13 +82,18 @@ void CameraInput::poll(std::int64_t now) {
     if (!changed) return;
     FrameSet& set = frames_.back();
     set.id = next_set_id_++;
-    set.newest_arrival_ns = 0;
+    set.oldest_arrival_ns = 0;
+    set.oldest_view = -1;
     for (int i = 0; i < n_; ++i) {
         set.status[i] = status_[i];
+        set.names[i] = names_[i];
         if (have_[i]) {
             (void)set.views[i].assign(current_[i].data(), current_[i].size(), current_[i].info.origin);
             set.views[i].info = current_[i].info;
-            set.newest_arrival_ns = std::max(set.newest_arrival_ns, current_[i].info.arrival_ns);
+            if (set.oldest_view < 0 || current_[i].info.arrival_ns < set.oldest_arrival_ns) {
+                set.oldest_arrival_ns = current_[i].info.arrival_ns;
+                set.oldest_view = i;
+            }
         } else {
             set.views[i].set_size(0);
             if (status_[i].ok()) set.status[i] = Error::make(ErrorCode::kNotFound, "camera '%s': no frame yet", names_[i]);

@@ -89,7 +89,8 @@ struct ExecutiveConfig {
     // default) or async (svla's pipeline: the policy steps while the arm executes; a departure).
     bool stepping_sync = true;
     double action_period_ms = 200.0;   // time one action step takes (Bridge 5 Hz)
-    bool realtime = true;              // SCHED_FIFO + mlockall when permitted (warns when not)
+    bool realtime = true;              // SCHED_FIFO + memory locked; CAN HAL: required (refuses to start without)
+    bool realtime_best_effort = false; // control.realtime: best_effort — warn instead of refusing on the CAN HAL
     int realtime_priority = 80;        // SCHED_FIFO priority of the control thread
     int control_cpu = -1;              // pin the control thread (−1: no pinning)
     double homing_speed = 0.3;         // rad/s of the fastest joint on the way home

@@ -24,6 +24,9 @@ class Participant {};  // never made without DDS; complete so that unique_ptr ca
 namespace svla::firmware {
 namespace {
 
+// How often the e-stop file is looked at (a stat() call).
+constexpr std::int64_t kEstopPollNs = 10'000'000;
+
 void sleep_ms(double ms) { std::this_thread::sleep_for(std::chrono::microseconds(static_cast<long>(ms * 1000))); }
 
 }  // namespace
@@ -107,6 +110,13 @@ Result<std::unique_ptr<Executive>> Executive::create(const ExecutiveConfig& conf
     if (!c.cameras.empty()) {
         SVLA_ASSIGN_OR_RETURN(ex->cameras_, CameraInput::create(c, dds));
     }
+    if (c.realtime && !ex->options_.simulated_time) {
+        // Lock what is mapped now — HAL, cameras, rings, trace buffers — BEFORE the backend maps the
+        // model: MCL_CURRENT only, so a multi-GB model image is never locked (realtime.h).
+        ex->memory_locked_ = lock_current_memory();
+        const Status scheduling = probe_thread_realtime(c.realtime_priority, c.control_cpu);
+        SVLA_TRY(realtime_start_policy(c, ex->memory_locked_, scheduling, ex->realtime_note_, sizeof ex->realtime_note_));
+    }
     if (ex->options_.backend) {
         ex->backend_ = std::move(ex->options_.backend);
     } else if (c.backend == PolicyBackendKind::kLocal) {
@@ -136,6 +146,11 @@ Result<std::unique_ptr<Executive>> Executive::create(const ExecutiveConfig& conf
     io.executed = &ex->executed_ring_;
     io.estop = &ex->estop_;
     ex->controller_ = std::make_unique<Controller>(c, ex->hal_->arm(), ex->hal_->clock(), ex->events_, io);
+    if (c.realtime && !ex->options_.simulated_time && ex->memory_locked_.ok()) {
+        // Made after the model: locked by address (the control loop touches it every cycle).
+        Status m = lock_range(ex->controller_.get(), sizeof(Controller));
+        if (!m.ok()) SVLA_TRY(realtime_start_policy(c, m, Status(), ex->realtime_note_, sizeof ex->realtime_note_));
+    }
     ex->worker_ = std::make_unique<PolicyWorker>(c, *ex->backend_, ex->events_, ex->cameras_ ? &ex->cameras_->frames() : nullptr,
                                                  ex->robot_, ex->chunks_, &ex->chunk_ring_);
 #ifndef SVLA_NO_DDS
@@ -181,6 +196,7 @@ Status Executive::boot() {
 
 void Executive::step_simulated() {
     const std::int64_t now = now_ns();
+    poll_estop_file(now);
     if (cameras_) cameras_->poll(now);
     worker_->poll(now);
     controller_->cycle();
@@ -203,7 +219,7 @@ void Executive::print_status(const ControlStatus& s) {
     double err = 0;
     for (int j = 0; j < 7; ++j) err = std::max(err, std::abs(s.arm.robot.q[j] - s.arm.q_followed[j]));
     const double since_chunk = s.last_chunk_ns ? (s.t_ns - s.last_chunk_ns) * 1e-6 : -1;
-    const PolicyStats& p = worker_->stats();
+    const PolicyStats& p = observed_policy_stats();
     std::fprintf(options_.out,
                  "[%8.3f s] %-7s cycles %llu  jitter max %.0f us  misses %llu  chunks %llu in / %llu run / %llu refused  "
                  "policy %llu steps p50 %.1f ms%s  ee (%.3f %.3f %.3f)  grip %.3f  track err %.2f mrad  HAL %s\n",
@@ -261,6 +277,11 @@ void Executive::run_fault_schedule(std::int64_t now) {
     }
 }
 
+const PolicyStats& Executive::observed_policy_stats() {
+    (void)worker_->shared_stats().take();  // the newest copy, if the worker published one
+    return worker_->shared_stats().front();
+}
+
 void Executive::observe(std::int64_t now) {
     if (!options_.fault_schedule.empty() && t0_ns_ != 0) run_fault_schedule(now);
     Event e;
@@ -291,30 +312,42 @@ void Executive::observe(std::int64_t now) {
         if (!first && last_status_.cycles > 0) {
             print_status(last_status_);
             if (telemetry_)
-                telemetry_->status(last_status_, worker_->stats().last_error, worker_->stats().total_ms.percentile(0.5),
+                telemetry_->status(last_status_, observed_policy_stats().last_error, observed_policy_stats().total_ms.percentile(0.5),
                                    last_status_.jitter_max_us_window);
         }
         trace_.flush();
     }
-    if (!config_.estop_file.empty() && now >= next_estop_poll_ns_) {
-        next_estop_poll_ns_ = now + 10'000'000;
-        struct stat st;
-        if (::stat(config_.estop_file.c_str(), &st) == 0) estop_.store(true, std::memory_order_release);
-    }
+}
+
+// The e-stop file is polled on its own path (its own thread in real time, before the control cycle
+// in simulated time), never behind the observer's trace and console I/O: a slow disk or a blocked
+// terminal must not delay an e-stop.
+void Executive::poll_estop_file(std::int64_t now) {
+    if (config_.estop_file.empty() || now < next_estop_poll_ns_) return;
+    next_estop_poll_ns_ = now + kEstopPollNs;
+    struct stat st;
+    if (::stat(config_.estop_file.c_str(), &st) == 0) estop_.store(true, std::memory_order_release);
 }
 
 Status Executive::run() {
     std::FILE* out = options_.out;
     const bool rt = config_.realtime;
-    if (rt) {
-        Status m = lock_memory();
-        if (!m.ok()) std::snprintf(realtime_note_, sizeof realtime_note_, "warning: %s", m.message());
-    }
     std::atomic<bool> threads_stop{false};
     std::atomic<bool> control_done{false};
-    Status control_rt;
+    Status control_rt, control_refused;
+    std::atomic<bool> control_rt_known{false};  // control_rt is written (release) before it is read
     std::thread control([&] {
-        if (rt) control_rt = make_thread_realtime(config_.realtime_priority, config_.control_cpu);
+        if (rt) {
+            control_rt = make_thread_realtime(config_.realtime_priority, config_.control_cpu);
+            if (control_rt.ok() && memory_locked_.ok()) control_rt = lock_thread_stack(kControlStackLockBytes);
+            char ignored[8];
+            control_refused = realtime_start_policy(config_, Status(), control_rt, ignored, sizeof ignored);
+        }
+        control_rt_known.store(true, std::memory_order_release);
+        if (!control_refused.ok()) {
+            control_done.store(true, std::memory_order_release);
+            return;  // run() disables the drives and returns the reason
+        }
         bool stopping = false;
         const std::int64_t period = controller_->period_ns();
         std::int64_t stop_deadline = 0;
@@ -339,6 +372,15 @@ Status Executive::run() {
             }
         });
     }
+    std::thread estop;
+    if (!config_.estop_file.empty()) {
+        estop = std::thread([&] {
+            while (!threads_stop.load(std::memory_order_acquire)) {
+                poll_estop_file(now_ns());
+                sleep_ms(kEstopPollNs * 1e-6 / 2);
+            }
+        });
+    }
     std::thread worker([&] {
         while (!threads_stop.load(std::memory_order_acquire)) {
             if (!worker_->poll(now_ns())) sleep_ms(1);
@@ -350,7 +392,7 @@ Status Executive::run() {
         const std::int64_t now = now_ns();
         if (config_.duration_s > 0 && now - start > static_cast<std::int64_t>(config_.duration_s * 1e9)) request_stop();
         observe(now);
-        if (!reported_rt && rt && now - start > 50'000'000) {
+        if (!reported_rt && rt && control_rt_known.load(std::memory_order_acquire)) {
             reported_rt = true;
             if (!control_rt.ok() && !options_.quiet) std::fprintf(out, "svla-run: warning: control thread not real-time: %s\n", control_rt.message());
             if (*realtime_note_ && !options_.quiet) std::fprintf(out, "svla-run: %s\n", realtime_note_);
@@ -361,6 +403,7 @@ Status Executive::run() {
     control.join();
     worker.join();
     if (camera.joinable()) camera.join();
+    if (estop.joinable()) estop.join();
     run_seconds_ = static_cast<double>(now_ns() - start) * 1e-9;
     // Bring the drives down cleanly when nothing went wrong.
     const ExecState s = controller_->state();
@@ -371,7 +414,7 @@ Status Executive::run() {
     observe(now_ns());
     trace_.flush();
     if (rt && !control_rt.ok()) std::snprintf(realtime_note_, sizeof realtime_note_, "control thread not real-time: %s", control_rt.message());
-    return Status();
+    return control_refused;
 }
 
 int Executive::exit_code() const {

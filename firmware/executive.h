@@ -87,6 +87,9 @@ private:
     // The fault schedule's due steps: inject, clear, report the state (the observer's thread).
     void run_fault_schedule(std::int64_t now_ns);
     Status set_fault(const ScheduledFault& f, bool on);
+    // The policy worker's counters as the observer thread may read them (a published copy).
+    const PolicyStats& observed_policy_stats();
+    void poll_estop_file(std::int64_t now_ns);
 
     ExecutiveConfig config_;
     ExecutiveOptions options_;
@@ -116,6 +119,7 @@ private:
     double run_seconds_ = 0;
     char realtime_note_[300] = {};
     FaultPolicyBackend* faulty_backend_ = nullptr;  // the wrapper around backend_ when a schedule is set
+    Status memory_locked_;  // mlockall(MCL_CURRENT) at create(), before the model (control.realtime)
 };
 
 }  // namespace svla::firmware
