@@ -10,7 +10,7 @@
 #include "kernels/ref/fp32_ref.h"
 #include "kernels/ref/int8_ref.h"
 #include "kernels/variants.h"
-#include "kernels/vision/vision_table.h"
+#include "kernels/vision/vision_ref.h"
 
 #if defined(__x86_64__)
 #include <cpuid.h>
@@ -52,7 +52,12 @@ Table make_ref_table() {
     t.softmax_f32 = ref::softmax_f32;
     t.silu_mul_f32 = ref::silu_mul_f32;
     t.attention_f32 = ref::attention_f32;
-    add_vision_ref(&t);
+    t.conv_taps_f32 = ref::conv_taps_f32;
+    t.group_norm_f32 = ref::group_norm_f32;
+    t.nearest_code_f32 = ref::nearest_code_f32;
+    t.conv_taps_u8s8 = ref::conv_taps_u8s8;
+    t.min_max_f32 = ref::min_max_f32;
+    t.quantize_u8x4 = ref::quantize_u8x4;
     return t;
 }
 
@@ -100,18 +105,19 @@ bool cpu_supports(Isa isa) {
 #endif
 }
 
-// Variant tables are assembled from the ISA files' install_* functions (kernels/variants.h); a
-// builder runs only when the CPU has the ISA.
+// Variant tables are assembled from the ISA files' install_* functions (kernels/variants.h): the
+// decoder's fp32 and int8 kernels and the vision kernels (kernels/vision/). A builder runs only when
+// the CPU has the ISA.
 using Builder = bool (*)(Table*);
 #if defined(__x86_64__)
-bool build_avx2(Table* t) { install_fp32_avx2(t); install_int8_avx2(t); return true; }
-bool build_avxvnni(Table* t) { install_fp32_avx2(t); install_int8_avxvnni(t); return true; }
-bool build_avx512vnni(Table* t) { install_fp32_avx512(t); install_int8_avx512vnni(t); return true; }
+bool build_avx2(Table* t) { install_fp32_avx2(t); install_int8_avx2(t); install_vision_avx2(t); return true; }
+bool build_avxvnni(Table* t) { install_fp32_avx2(t); install_int8_avxvnni(t); install_vision_avx2(t); return true; }
+bool build_avx512vnni(Table* t) { install_fp32_avx512(t); install_int8_avx512vnni(t); install_vision_avx512(t); return true; }
 constexpr Builder kBuilders[] = {nullptr, build_avx2, build_avxvnni, build_avx512vnni, nullptr, nullptr, nullptr};
 #elif defined(__aarch64__)
-bool build_neon(Table* t) { install_fp32_neon(t); install_int8_neon(t); return true; }
-bool build_dotprod(Table* t) { install_fp32_neon(t); install_int8_dotprod(t); return true; }
-bool build_i8mm(Table* t) { install_fp32_neon(t); install_int8_i8mm(t); return true; }
+bool build_neon(Table* t) { install_fp32_neon(t); install_int8_neon(t); install_vision_neon(t); return true; }
+bool build_dotprod(Table* t) { install_fp32_neon(t); install_int8_dotprod(t); install_vision_neon(t); return true; }
+bool build_i8mm(Table* t) { install_fp32_neon(t); install_int8_i8mm(t); install_vision_neon(t); return true; }
 constexpr Builder kBuilders[] = {nullptr, nullptr, nullptr, nullptr, build_neon, build_dotprod, build_i8mm};
 #else
 constexpr Builder kBuilders[] = {nullptr, nullptr, nullptr, nullptr, nullptr, nullptr, nullptr};
@@ -133,7 +139,6 @@ const Tables& tables() {
             t.table[i] = make_ref_table();
             t.table[i].isa = isa;
             t.present[i] = isa == Isa::kRef || (kBuilders[i] && cpu_supports(isa) && kBuilders[i](&t.table[i]));
-            if (t.present[i]) add_vision_variants(isa, &t.table[i]);  // conv, group norm, codebook (kernels/vision/)
         }
         return t;
     }();

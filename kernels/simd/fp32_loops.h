@@ -18,13 +18,20 @@
 namespace svla::kernels {
 namespace {
 
+// Cephes' expf, up to the last step: x clamped to [low, 88] (so that n stays in [-126, 127], normal
+// numbers), x = n·ln2 + r with |r| ≤ ln2/2 (ln2 in two parts so that n·ln2 is exact enough), and
+// p(r) with e^r ≈ 1 + r + r²·p(r). The decoder (vexp) and the vision kernels (vision_loops.h) finish
+// it in two different orders, each its own kernels' tested rounding.
 template <class V>
-inline typename V::R vexp(typename V::R x) {
+struct ExpParts {
+    typename V::R n, r, p;
+};
+
+template <class V>
+inline ExpParts<V> exp_parts(typename V::R x, float low) {
     using R = typename V::R;
-    // Clamped so that n stays in [-126, 127] (normal numbers): exp(88) < FLT_MAX.
-    x = V::min(V::max(x, V::set1(-87.33654f)), V::set1(88.0f));
-    // x = n·ln2 + r, |r| ≤ ln2/2; ln2 in two parts so that n·ln2 is exact enough.
-    R n = V::round(V::mul(x, V::set1(1.44269504088896341f)));
+    x = V::min(V::max(x, V::set1(low)), V::set1(88.0f));
+    const R n = V::round(V::mul(x, V::set1(1.44269504088896341f)));
     R r = V::fmadd(n, V::set1(-0.693359375f), x);
     r = V::fmadd(n, V::set1(2.12194440e-4f), r);
     R p = V::set1(1.9875691500E-4f);
@@ -33,8 +40,14 @@ inline typename V::R vexp(typename V::R x) {
     p = V::fmadd(p, r, V::set1(4.1665795894E-2f));
     p = V::fmadd(p, r, V::set1(1.6666665459E-1f));
     p = V::fmadd(p, r, V::set1(5.0000001201E-1f));
-    p = V::fmadd(p, V::mul(r, r), V::add(r, V::set1(1.0f)));
-    return V::ldexp(p, n);  // p · 2^n
+    return {n, r, p};
+}
+
+// e^x = 2^n · (r²·p + (r + 1)); exp(88) < FLT_MAX.
+template <class V>
+inline typename V::R vexp(typename V::R x) {
+    const ExpParts<V> e = exp_parts<V>(x, -87.33654f);
+    return V::ldexp(V::fmadd(e.p, V::mul(e.r, e.r), V::add(e.r, V::set1(1.0f))), e.n);
 }
 
 template <class V>
