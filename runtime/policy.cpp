@@ -50,7 +50,7 @@ double ms_between(Clock::time_point a, Clock::time_point b) { return std::chrono
 std::string_view blob_text(const BlobView& b) { return {reinterpret_cast<const char*>(b.data), static_cast<size_t>(b.size)}; }
 
 // The normalised range the FAST tokenizers were fitted on (UniVLA clips a_norm to it before encoding,
-// MODEL-FORMATS §3.2); un-normalising it gives exactly [q01, q99].
+// docs/model-formats.md §3.2); un-normalising it gives exactly [q01, q99].
 constexpr double kNormalisedLow = -1.0, kNormalisedHigh = 1.0;
 
 }  // namespace

@@ -3,7 +3,7 @@
 // For a history window of n observations (oldest first), StructVLA's eval wrappers concatenate
 // (wm-planner/structvla @ 119b0b10 : reference/RoboVLMs/eval/libero/model_wrapper_emu.py::step, with
 // Emu3Processor.video_process(mode="VLA_Video") and format_video_prompt from
-// reference/Emu3/emu3/mllm/processing_emu3.py; MODEL-FORMATS §1.4(b), §3.4):
+// reference/Emu3/emu3/mllm/processing_emu3.py; docs/model-formats.md §1.4(b), §3.4):
 //
 //   bos  <instruction>                                   tokenized once per task
 //   for observation i = 0 .. n−1:

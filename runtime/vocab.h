@@ -1,7 +1,7 @@
 // svla runtime — the layout of a vision-language-action vocabulary, as data in the model image.
 //
 // Emu3 (and so UniVLA and StructVLA) packs four kinds of token into one 184 622-id vocabulary
-// (MODEL-FORMATS §1.3, §3.1):
+// (docs/model-formats.md §1.3, §3.1):
 //   0 .. text_rank_count−1          Qwen BPE text ranks (151 643)
 //   special ids                     bos 151849, boi 151852, img 151851, eof 151847, eoi 151853,
 //                                   boa 151844, eoa 151845, pad 151643, eos 151850, eol 151846
@@ -52,7 +52,7 @@ struct VocabLayout {
     fast::LmDirection action_direction = fast::LmDirection::kDown;
     uint32_t action_count = 0;     // the FAST vocabulary size
 
-    // The layout UniVLA and StructVLA use (Emu3's tokenizer, MODEL-FORMATS §1.3 and §3.1) for a FAST
+    // The layout UniVLA and StructVLA use (Emu3's tokenizer, docs/model-formats.md §1.3 and §3.1) for a FAST
     // tokenizer of `fast_vocab_size` ids. For converters; the runtime reads from_image().
     static VocabLayout emu3(uint32_t fast_vocab_size);
 

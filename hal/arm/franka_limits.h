@@ -1,6 +1,6 @@
 // svla HAL — Franka Panda and FR3 limits as named constants, each with its source.
 //
-// Sources (ROBOT-IO.md §1 of the project docs has the full story):
+// Sources (docs/robot-model.md §3 has the full story):
 //   [docs]      frankaemika/docs @ 1da6bd33e741fbbffafa96e07c6c5cd4b0921055 (2025-08-14):
 //               source/control-parameters-joint-panda.csv, source/control-parameters-joint-fr3.csv,
 //               source/control-parameters-joint-fr3-rectangular.csv, source/control_parameters.rst

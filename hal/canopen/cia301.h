@@ -1,7 +1,7 @@
 // svla HAL — CiA 301 names and numbers: the predefined connection set, NMT, SDO, PDO, EMCY.
 //
 // Names follow the standard as CANopenNode spells it (301/CO_driver.h, CO_NMT_Heartbeat.h,
-// CO_SDOserver.h, CO_Emergency.h, CO_PDO.h); see ROBOT-IO.md §2.1.
+// CO_SDOserver.h, CO_Emergency.h, CO_PDO.h); see docs/robot-io.md §2.1.
 #pragma once
 
 #include <cstdint>

@@ -1,6 +1,6 @@
 // svla HAL — CiA 402 (drives and motion control): objects, controlword, statusword, the power state
 // machine, and the two halves of it: what a master sends to reach a goal state, and how a drive
-// moves between states on a controlword. ROBOT-IO.md §2.2–2.3.
+// moves between states on a controlword. docs/robot-io.md §2.2–2.3.
 #pragma once
 
 #include <cstdint>
@@ -82,7 +82,7 @@ constexpr uint16_t kDriveFollowsCommand = 1u << 12;  // CSP (Beckhoff SSC)
 constexpr uint16_t kFollowingError = 1u << 13;       // CSP/PP (open stacks; §6 item 3)
 }  // namespace sw
 
-// The state a statusword shows (the two-mask decode of ROBOT-IO.md §2.2).
+// The state a statusword shows (the two-mask decode of docs/robot-io.md §2.2).
 DriveState decode_statusword(uint16_t statusword);
 // The state bits (0,1,2,3,5,6) a drive in `state` reports.
 uint16_t statusword_bits(DriveState state);

@@ -44,7 +44,7 @@ SimRobotConfig sim_robot_config(const arm::CanArmConfig& c, const arm::JointPosi
         s.max_acceleration = 4.0;
         s.inertia = 0.2;  // [kg], the moving finger mass and mechanism
         s.viscous_friction = 5.0;
-        s.rated_torque = 70.0;  // [N] rated grasp force (unsourced figure; ROBOT-IO.md §6 item 1)
+        s.rated_torque = 70.0;  // [N] rated grasp force (unsourced figure; docs/robot-io.md §6 item 1)
         s.following_error_window = static_cast<uint32_t>(std::lround(c.gripper.following_error_window_m * c.gripper.counts_per_m));
         s.device_name = "svla simulated Franka Hand (CiA 402)";
     }

@@ -7,7 +7,7 @@
 // the control loop keep the fixed-memory promise too.
 //
 // This header sits in kernels/base/ because it is the one piece every folder may use (kernels/ is
-// the bottom of the house; see docs/ARCHITECTURE.md).
+// the bottom of the house; see docs/architecture.md).
 #pragma once
 
 #include <cstdarg>

@@ -1,7 +1,7 @@
 // svla FAST — from a decoded chunk (normalised units) to the actions the eval wrappers hand the robot:
 // un-normalisation with q01/q99, then the gripper rule of the benchmark profile.
 //
-// Sources (MODEL-FORMATS §3.4; wm-planner/structvla @ 119b0b10 : reference/RoboVLMs/eval/…):
+// Sources (docs/model-formats.md §3.4; wm-planner/structvla @ 119b0b10 : reference/RoboVLMs/eval/…):
 //   un-normalise   a = 0.5·(a_norm + 1)·(q99 − q01) + q01, per dimension (every wrapper)
 //   kSign          LIBERO, CALVIN: gripper = +1 if a > 0 else −1   (libero/model_wrapper_emu.py)
 //   kBridgeLateClose  SimplerEnv-Bridge: g = +1 if a > 0.5 else −1; a run counter counts consecutive

@@ -10,7 +10,7 @@ namespace svla::fast {
 namespace {
 
 // A normalised chunk lies in [−1, 1]: UniVLA clips a_norm to that range before encoding
-// (MODEL-FORMATS §3.2); the bound on its coefficients follows from it.
+// (docs/model-formats.md §3.2); the bound on its coefficients follows from it.
 constexpr double kNormalisedActionLimit = 1.0;
 
 DecodeFault fault_of(text::Utf8Fault f) {

@@ -5,7 +5,7 @@
 // keeps them as blobs of the model image). It encodes action chunks (offline: tools, tests, fitting
 // checks) and holds the tables FastDecoder (fast_decoder.h) uses once per policy step.
 //
-// Encode, exactly as UniversalActionProcessor.__call__ + PreTrainedTokenizerFast (MODEL-FORMATS §4.3–4.4):
+// Encode, exactly as UniversalActionProcessor.__call__ + PreTrainedTokenizerFast (docs/model-formats.md §4.3–4.4):
 //   1. DCT-II orthonormal along time, × scale, round half to even (std::nearbyint, as np.around);
 //   2. flatten frequency-major (k outer, d inner); code point = max(q − min_token, 0), no upper clamp;
 //   3. split the string with the ByteLevel pattern in Oniguruma (its \s includes U+0085);

@@ -1,7 +1,7 @@
 // svla FAST — where FAST ids live in the language model's vocabulary.
 //
 // UniVLA and StructVLA write FAST id i as LM token 151642 − i (base = pad_token_id − 1, counting down;
-// MODEL-FORMATS §3.1); openpi does the same against PaliGemma with another base. The base and the
+// docs/model-formats.md §3.1); openpi does the same against PaliGemma with another base. The base and the
 // direction are data (the policy stores them in the model image), so they are parameters here.
 //
 // The LM range is exactly the V FAST ids. (UniVLA's logits mask also allows 151642 − V, FAST id V,

@@ -1,6 +1,6 @@
 // svla text — the layout of Emu3's vocabulary (UniVLA, StructVLA), as named constants.
 //
-// Source: docs MODEL-FORMATS §1.3, from Emu3: emu3/mllm/tokenization_emu3.py (SPECIAL_TOKENS enumerated
+// Source: docs/model-formats.md §1.3, from Emu3: emu3/mllm/tokenization_emu3.py (SPECIAL_TOKENS enumerated
 // from SPECIAL_START_ID = 151643) and UniVLA's copy, which names extra_196..199 bot/eot/boa/eoa.
 // These are the defaults the tokenizer is built with; the policy stores the ids it uses in the model
 // image, so nothing downstream needs to hard-code them.
@@ -41,7 +41,7 @@ inline constexpr uint32_t kVisualCount = 32768;
 inline constexpr uint32_t kVocabSize = 184622;      // = kFirstVisual + kVisualCount
 
 // UniVLA's last_vocab_idx = pad_token_id - 1: FAST id i is written as LM token 151642 - i
-// (UniVLA: train/datasets.py, eval wrappers; MODEL-FORMATS §3.1).
+// (UniVLA: train/datasets.py, eval wrappers; docs/model-formats.md §3.1).
 inline constexpr uint32_t kFastLmBase = kEndOfText - 1;
 
 }  // namespace emu3

@@ -8,7 +8,7 @@
 //
 // Two documented deviations of tokenizers.js from the Rust library are corrected here, each in one place:
 //  1. Its ByteLevel split regex is a JS regex, whose \s lacks U+0085 (NEL); Oniguruma's Unicode \s has it
-//     (MODEL-FORMATS §4.4 Gotcha 1, §4.8). We swap \s/\S for \p{White_Space}/\P{White_Space}.
+//     (docs/model-formats.md §4.4 Gotcha 1, §4.8). We swap \s/\S for \p{White_Space}/\P{White_Space}.
 //  2. Its ByteLevel decoder maps a character outside GPT-2's byte table to byte 0 (undefined in a
 //     Uint8Array), where the Rust decoder (byte_level.rs decode_chain) emits the token's own UTF-8. That
 //     matters for the 68 "raw-alphabet" tokens of the Bridge and CALVIN vocabularies. "text" uses the Rust

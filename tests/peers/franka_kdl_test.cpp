@@ -2,7 +2,7 @@
 // link frame and the Jacobian at 1000+ random configurations inside the joint limits, for the Panda
 // and the FR3, and KDL's own IK solution checked by svla's FK.
 //
-// The KDL chain is built as ROBOT-IO.md §5 describes: a KDL Segment applies its joint at the segment
+// The KDL chain is built as docs/robot-io.md §5 describes: a KDL Segment applies its joint at the segment
 // root and then its tip frame, so the constant part of each Craig link is shifted by one segment.
 #include <gtest/gtest.h>
 

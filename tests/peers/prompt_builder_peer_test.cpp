@@ -1,7 +1,7 @@
 // svla's PromptBuilder against the independent Python builder (tests/peers/prompt_peer.py) on seeded
 // random episodes: 1–4 views, code grids from 1×1 to 3-digit sizes, windows of 1–6 observations,
 // generations of 1–80 ids. The "1*H*W" ids come from svla's Qwen tokenizer here and from the digit
-// rule of MODEL-FORMATS §1.3 in the peer; the window logic here is a plain sliding window, the peer's
+// rule of docs/model-formats.md §1.3 in the peer; the window logic here is a plain sliding window, the peer's
 // the wrapper's two queues. (svla-policy's own window is checked by svla_policy_peer_test.sh.)
 #include <gtest/gtest.h>
 

@@ -1,8 +1,8 @@
 """An independent builder of StructVLA's policy prompt, checked against svla's.
 
-Written from the documents, not from svla's code: the ids of MODEL-FORMATS §1.3, the image block of
+Written from the documents, not from svla's code: the ids of docs/model-formats.md §1.3, the image block of
 §1.4(b) (`boi "1*H*W" img <H·W visual ids, row-major> eof eoi`), and the eval wrapper's step() as
-MODEL-FORMATS §3.4 and StructVLA's reference/RoboVLMs/eval/libero/model_wrapper_emu.py describe it:
+docs/model-formats.md §3.4 and StructVLA's reference/RoboVLMs/eval/libero/model_wrapper_emu.py describe it:
 a vision queue of maxsize window_size holding each step's `video_process(mode="VLA_Video")` ids (the
 image blocks of the views, then boa), an action queue of maxsize window_size − 1 holding each step's
 generated ids including eoa, and the prompt `bos + instruction` followed by history[i] and, for

@@ -1,7 +1,7 @@
 """A PyTorch model of the Emu3 VQ encoder (Emu3VisionVQModel.encode), written for svla's peer test.
 
 Same architecture and state_dict names as baaivision/Emu3 emu3/tokenizer/modeling_emu3visionvq.py
-(docs/vision.md, ../shared/docs/MODEL-FORMATS.md section 2), written here from that description so the
+(docs/vision.md, docs/model-formats.md section 2), written here from that description so the
 check does not depend on transformers. Only the encoding half: encoder, quant_conv, quantize.
 
 Also: random weights with realistic statistics, and a hand-written safetensors writer (Debian has no

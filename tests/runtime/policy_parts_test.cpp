@@ -22,7 +22,7 @@
 namespace svla::runtime {
 namespace {
 
-// MODEL-FORMATS §1.3 / §3.1, written out independently of VocabLayout::emu3.
+// docs/model-formats.md §1.3 / §3.1, written out independently of VocabLayout::emu3.
 TEST(VocabLayout, Emu3IsTheDocumentedLayout) {
     const VocabLayout v = VocabLayout::emu3(2048);
     EXPECT_EQ(v.vocab_size, 184622);

@@ -26,7 +26,7 @@
 namespace svla::runtime {
 namespace {
 
-// The ids MODEL-FORMATS §1.3 gives, written here independently of the converter.
+// The ids docs/model-formats.md §1.3 gives, written here independently of the converter.
 constexpr int32_t kBos = 151849, kBoi = 151852, kImg = 151851, kEof = 151847, kEoi = 151853, kBoa = 151844, kEoa = 151845;
 constexpr int32_t kVisual0 = 151854, kFastTop = 151642;
 
@@ -270,7 +270,7 @@ protected:
 TEST_F(PolicyTokens, TheGoldenSequenceDecodesToTheGoldenChunk) {
     auto s = strict_->decode_tokens(lm(golden_));
     ASSERT_TRUE(s.ok()) << s.message();
-    // Row 0 of the golden chunk, normalised (MODEL-FORMATS §4.7), decodes within the round-trip error 0.049.
+    // Row 0 of the golden chunk, normalised (docs/model-formats.md §4.7), decodes within the round-trip error 0.049.
     const double row0[7] = {-0.1, 0.380414, 0.599744, 0.455278, 0.064976, -0.304081, 1.0};
     for (int d = 0; d < 7; d++) EXPECT_NEAR(s->normalised[d], row0[d], 0.05) << d;
     EXPECT_EQ(s->clipped_values, std::count_if(s->normalised.begin(), s->normalised.end(), [](double a) { return std::fabs(a) > 1; }));

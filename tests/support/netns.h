@@ -3,7 +3,7 @@
 // enter_private_network() moves the calling process (call it from the main thread before any other
 // thread or socket exists) into a new network namespace with only the loopback device, up, with
 // multicast on and 224.0.0.0/4 routed to it — so DDS discovery works with its defaults and no packet
-// can leave the test. It is ROBOT-IO.md §4.2's `unshare -n; ip link set lo up; ip link set lo
+// can leave the test. It is docs/robot-io.md §4.2's `unshare -n; ip link set lo up; ip link set lo
 // multicast on; ip route add 224.0.0.0/4 dev lo`, done with syscalls. Needs root (CAP_SYS_ADMIN);
 // returns false with the reason otherwise, and the caller skips.
 #pragma once

@@ -25,7 +25,7 @@ namespace {
 using nlohmann::json;
 
 json structvla_config() {
-    // StructVLA's planner LoRA (train/train_moe_planner.py LoraArguments; KEYSTEPS §2), as PEFT saves it.
+    // StructVLA's planner LoRA (train/train_moe_planner.py LoraArguments; docs/model-formats.md §3.5), as PEFT saves it.
     return {{"peft_type", "LORA"},         {"task_type", "CAUSAL_LM"}, {"r", 32},           {"lora_alpha", 32},
             {"lora_dropout", 0.05},        {"bias", "none"},           {"use_rslora", false}, {"use_dora", false},
             {"fan_in_fan_out", false},     {"modules_to_save", nullptr}, {"rank_pattern", json::object()},

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Real SocketCAN in a VM (ROBOT-IO.md §3.2): boots Debian's own kernel (build/vm/kernel/, fetched
+# Real SocketCAN in a VM (docs/robot-io.md §3.2): boots Debian's own kernel (build/vm/kernel/, fetched
 # by tools/deps/vm.post.sh: apt-get download + dpkg -x, never installed) under qemu-system-x86_64
 # without KVM, with a busybox initramfs that loads can, can-raw, can-dev and vcan, creates vcan0
 # (classic, MTU 16) and vcan1 (CAN FD, MTU 72), and runs build/vm/svla-vm-tests — the SocketCAN backend, then the

@@ -2,7 +2,7 @@
 // (svla-convert --hf DIR --lora ADAPTER_DIR).
 //
 // StructVLA's planner is trained as a rank-32 LoRA (α 32) on q_proj, k_proj, v_proj, o_proj,
-// gate_proj, up_proj, down_proj (KEYSTEPS §2) and merged into the base before the policy stage. An
+// gate_proj, up_proj, down_proj (docs/model-formats.md §3.5) and merged into the base before the policy stage. An
 // adapter folder as PEFT saves it:
 //   adapter_config.json         {"peft_type": "LORA", "r": 32, "lora_alpha": 32, "target_modules": [...],
 //                                "use_rslora": false, "fan_in_fan_out": false, "bias": "none", ...}

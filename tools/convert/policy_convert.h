@@ -6,7 +6,7 @@
 //   svla-convert --synthetic PRESET -o OUT.svm            random weights, real layout and tokenizers
 //
 // Profiles are StructVLA's eval settings (wm-planner/structvla @ 119b0b10 : reference/RoboVLMs/eval/
-// {libero/model_wrapper_emu.py, simpler/model_wrapper.py}; KEYSTEPS §2, MODEL-FORMATS §3.3):
+// {libero/model_wrapper_emu.py, simpler/model_wrapper.py}; docs/model-formats.md §3.3):
 //   libero   agentview + wrist, 200×200 each, history 4, K 10, max_new_tokens 80, FAST+ (fast),
 //            gripper sign, norm stats "libero"
 //   bridge   one 256×256 view, history 4, K 5, max_new_tokens 100, fast_bridge_t5_s50, gripper

@@ -16,7 +16,7 @@ const char* synthetic_preset_names() { return "emu3-8b, tiny"; }
 Result<LlamaConfig> synthetic_preset(std::string_view name) {
     LlamaConfig c;
     if (name == "emu3-8b") {
-        // docs: ../shared/docs/MODEL-FORMATS.md §1.1 (Emu3Config defaults = Emu3-8B).
+        // docs/model-formats.md §1.1 (Emu3Config defaults = Emu3-8B).
         c.dim = 4096;
         c.hidden_dim = 14336;
         c.n_layers = 32;

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The kernel for the SocketCAN VM test (ROBOT-IO.md §3.2): Debian's own distribution kernel, whose
+# The kernel for the SocketCAN VM test (docs/robot-io.md §3.2): Debian's own distribution kernel, whose
 # config has CONFIG_CAN, CAN_RAW, CAN_DEV and CAN_VCAN as modules. The package behind
 # linux-image-amd64 is fetched with `apt-get download` and unpacked with `dpkg -x` — never
 # installed — and only what the VM needs is kept, under build/vm/kernel/:

@@ -27,7 +27,7 @@ TEST(FrankaModel, ZeroAndReadyPosesMatchFrankaDocuments) {
     const FrankaModel model;
     LinkFrames frames;
     model.link_frames(Vector7::Zero(), &frames);
-    // q = 0: flange at (a7, 0, d1 + d3 + d5 − d_F) (ROBOT-IO.md §5).
+    // q = 0: flange at (a7, 0, d1 + d3 + d5 − d_F) (docs/robot-io.md §5).
     EXPECT_NEAR((frames[Frame::kFlange].translation() - Eigen::Vector3d(0.088, 0, 0.926)).norm(), 0, 1e-12);
     model.link_frames(kReady, &frames);
     EXPECT_NEAR((frames[Frame::kFlange].translation() - Eigen::Vector3d(0.306891, 0, 0.590282)).norm(), 0, 1e-6);

@@ -28,7 +28,7 @@ CanFrame parse_ok(const char* text) {
 
 TEST(Candump, FormatsAsCandumpDashL) {
     const uint8_t d[4] = {0xDE, 0xAD, 0xBE, 0xEF};
-    // The example of ROBOT-IO.md §3.3: (1436509052.249713) vcan0 123#DEADBEEF
+    // The example of docs/robot-io.md §3.3: (1436509052.249713) vcan0 123#DEADBEEF
     EXPECT_EQ(line_of(CanFrame::make(0x123, d, 4), 1436509052249713000), "(1436509052.249713) vcan0 123#DEADBEEF\n");
     CanFrame eff = CanFrame::make(0, d, 2);
     eff.id = 0x12345678 | CanFrame::kEffFlag;

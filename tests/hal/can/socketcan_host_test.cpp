@@ -1,5 +1,5 @@
 // SocketCAN on the build host: the Debian 12 build machines have no CAN in their kernel
-// (ROBOT-IO.md §3.1), so open() must say so plainly; where the kernel has CAN, a missing interface
+// (docs/robot-io.md §3.1), so open() must say so plainly; where the kernel has CAN, a missing interface
 // is a clear kNotFound. The backend itself is exercised on a real kernel in tests/vm/.
 #include <gtest/gtest.h>
 

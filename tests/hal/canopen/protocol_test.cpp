@@ -62,7 +62,7 @@ TEST(Protocol, NmtSyncHeartbeatEmcyLayouts) {
 }
 
 TEST(Protocol, SdoCommandSpecifiers) {
-    // Expedited download of 4, 2 and 1 bytes: 0x23, 0x2B, 0x2F (ROBOT-IO.md §2.1).
+    // Expedited download of 4, 2 and 1 bytes: 0x23, 0x2B, 0x2F (docs/robot-io.md §2.1).
     SdoMessage d;
     d.kind = SdoKind::kInitiateDownload;
     d.node = 5;

@@ -115,7 +115,7 @@ TEST_F(FastDecoderTest, GoldenSequenceDecodesToItsCoefficients) {
 
 TEST_F(FastDecoderTest, EachMalformedKindHasItsOwnFault) {
     const uint32_t lone_continuation = id_with_bytes(tok, "\x80");
-    const uint32_t lone_lead = id_with_bytes(tok, "\xc5");  // MODEL-FORMATS §4.5: id 129 in FAST+
+    const uint32_t lone_lead = id_with_bytes(tok, "\xc5");  // docs/model-formats.md §4.5: id 129 in FAST+
     const uint32_t ascii_a = id_with_bytes(tok, "A");
     const uint32_t byte_c0 = id_with_bytes(tok, "\xc0");
     const uint32_t byte_e4 = id_with_bytes(tok, "\xe4");

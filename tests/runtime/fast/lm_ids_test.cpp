@@ -12,7 +12,7 @@ namespace svla::fast {
 namespace {
 
 TEST(LmIdMap, UniVlaRanges) {
-    // MODEL-FORMATS §3.1: LIBERO (vocab 2048) uses 151642..149595; Bridge and CALVIN (1024) 151642..150619.
+    // docs/model-formats.md §3.1: LIBERO (vocab 2048) uses 151642..149595; Bridge and CALVIN (1024) 151642..150619.
     LmIdMap libero = LmIdMap::create(text::emu3::kFastLmBase, LmDirection::kDown, 2048).value();
     EXPECT_EQ(libero.lm_first(), 149595u);
     EXPECT_EQ(libero.lm_last(), 151642u);
@@ -23,7 +23,7 @@ TEST(LmIdMap, UniVlaRanges) {
     EXPECT_EQ(*bridge.to_fast(151642), 0u);
     EXPECT_EQ(*bridge.to_fast(150619), 1023u);
     EXPECT_FALSE(bridge.to_lm(1024).ok());
-    // Golden FAST+ ids -> LM ids (MODEL-FORMATS §4.7): 1431 -> 150211, 438 -> 151204, 1926 -> 149716.
+    // Golden FAST+ ids -> LM ids (docs/model-formats.md §4.7): 1431 -> 150211, 438 -> 151204, 1926 -> 149716.
     EXPECT_EQ(*libero.to_lm(1431), 150211u);
     EXPECT_EQ(*libero.to_lm(438), 151204u);
     EXPECT_EQ(*libero.to_lm(1926), 149716u);

@@ -38,7 +38,7 @@ TEST(QwenTokenizer, LoadsTheQwenRanksWithEmu3Specials) {
 }
 
 TEST(QwenTokenizer, ImageMetaTextIds) {
-    // MODEL-FORMATS §1.3: '*' = 9, '0'..'9' = 15..24; the meta text "1*H*W" is one id per character.
+    // docs/model-formats.md §1.3: '*' = 9, '0'..'9' = 15..24; the meta text "1*H*W" is one id per character.
     EXPECT_EQ(encode("*"), (Ids{9}));
     for (int d = 0; d <= 9; d++) EXPECT_EQ(encode(std::to_string(d)), (Ids{15u + d}));
     EXPECT_EQ(encode("1*25*25"), (Ids{16, 9, 17, 20, 9, 17, 20}));

@@ -312,7 +312,7 @@ TEST(VqWeights, TheTensorListIsTheEmu3Encoder) {
         const bool running = t.name.find(".running_") != std::string::npos;  // BatchNorm statistics: buffers
         (running ? buffers : params) += n;
     }
-    // MODEL-FORMATS.md §2.7 counts parameters: encoder 109,488,252 + quant_conv 52 + codebook 131,072.
+    // docs/model-formats.md §2.7 counts parameters: encoder 109,488,252 + quant_conv 52 + codebook 131,072.
     EXPECT_EQ(params, 109488252 + 52 + 131072);
     EXPECT_EQ(buffers, 2 * 2 * 2 * 4);  // 2 temporal blocks × 2 BatchNorm3d × (mean, var) × 4 channels
     EXPECT_EQ(tensors.front().name, "encoder.conv_in.weight");
