@@ -19,7 +19,9 @@
 
 #include "runtime/fast/fast_decoder.h"
 #include "runtime/fast/fast_tokenizer.h"
-#include "tools/fast/cli_io.h"
+#include "tools/cli/args.h"
+#include "tools/cli/files.h"
+#include "tools/cli/json_stream.h"
 
 namespace {
 
@@ -37,12 +39,12 @@ int usage() {
 }
 
 Result<fast::FastTokenizer> load_tokenizer(const std::string& dir) {
-    SVLA_ASSIGN_OR_RETURN(std::string tj, tools::read_file(dir + "/tokenizer.json"));
-    SVLA_ASSIGN_OR_RETURN(std::string pj, tools::read_file(dir + "/processor_config.json"));
+    SVLA_ASSIGN_OR_RETURN(std::string tj, tools::cli::read_file(dir + "/tokenizer.json"));
+    SVLA_ASSIGN_OR_RETURN(std::string pj, tools::cli::read_file(dir + "/processor_config.json"));
     return fast::FastTokenizer::load(tj, pj);
 }
 
-Result<uint32_t> positive(const tools::Args& args, const char* name) {
+Result<uint32_t> positive(const tools::cli::CommandLine& args, const char* name) {
     std::string v = args.get(name);
     char* end = nullptr;
     unsigned long n = std::strtoul(v.c_str(), &end, 10);
@@ -75,7 +77,7 @@ Result<fast::ChunkShape> read_chunk(const json& j, std::vector<double>* values) 
 int run_encode(const fast::FastTokenizer& tok) {
     bool failed = false;
     std::vector<double> values;
-    bool parsed = tools::for_each_json_value(kTool, [&](const json& j, size_t index) {
+    bool parsed = tools::cli::for_each_json_value(kTool, [&](const json& j, size_t index) {
         Result<fast::ChunkShape> shape = read_chunk(j, &values);
         Result<std::vector<uint32_t>> ids = shape.ok() ? tok.encode(values, *shape) : Result<std::vector<uint32_t>>(shape.error());
         if (!ids.ok()) {
@@ -89,7 +91,7 @@ int run_encode(const fast::FastTokenizer& tok) {
     return parsed && !failed ? 0 : 1;
 }
 
-int run_decode(const fast::FastTokenizer& tok, const tools::Args& args) {
+int run_decode(const fast::FastTokenizer& tok, const tools::cli::CommandLine& args) {
     Result<uint32_t> horizon = positive(args, "horizon");
     Result<uint32_t> dim = positive(args, "dim");
     if (!horizon.ok() || !dim.ok()) {
@@ -107,7 +109,7 @@ int run_decode(const fast::FastTokenizer& tok, const tools::Args& args) {
     std::vector<double> chunk(shape.values());
     std::vector<uint32_t> ids;
     bool failed = false;
-    bool parsed = tools::for_each_json_value(kTool, [&](const json& j, size_t index) {
+    bool parsed = tools::cli::for_each_json_value(kTool, [&](const json& j, size_t index) {
         ids.clear();
         bool well_formed = j.is_array();
         for (const json& v : j) {
@@ -158,7 +160,7 @@ std::vector<double> smooth_chunk(fast::ChunkShape shape) {
     return x;
 }
 
-int run_bench(const std::string& dir, const tools::Args& args) {
+int run_bench(const std::string& dir, const tools::cli::CommandLine& args) {
     Result<uint32_t> horizon = positive(args, "horizon");
     Result<uint32_t> dim = args.has("dim") ? positive(args, "dim") : Result<uint32_t>(7u);
     Result<uint32_t> repeat = args.has("repeat") ? positive(args, "repeat") : Result<uint32_t>(1000u);
@@ -167,7 +169,7 @@ int run_bench(const std::string& dir, const tools::Args& args) {
 
     auto t0 = std::chrono::steady_clock::now();
     Result<fast::FastTokenizer> tok = load_tokenizer(dir);
-    double load_s = tools::seconds_since(t0);
+    double load_s = tools::cli::seconds_since(t0);
     if (!tok.ok()) {
         std::fprintf(stderr, "%s: %s\n", kTool, tok.message());
         return 1;
@@ -183,7 +185,7 @@ int run_bench(const std::string& dir, const tools::Args& args) {
         }
         ids = std::move(*r);
     }
-    double encode_s = tools::seconds_since(t0) / *repeat;
+    double encode_s = tools::cli::seconds_since(t0) / *repeat;
     Result<fast::FastDecoder> dec = fast::FastDecoder::create(*tok, shape);
     if (!dec.ok()) return 1;
     std::vector<double> out(shape.values());
@@ -191,7 +193,7 @@ int run_bench(const std::string& dir, const tools::Args& args) {
     for (uint32_t i = 0; i < *repeat; i++) {
         if (!dec->decode(ids, out).ok()) return 1;
     }
-    double decode_s = tools::seconds_since(t0) / *repeat;
+    double decode_s = tools::cli::seconds_since(t0) / *repeat;
     std::printf("svla-fast bench %s: chunk %ux%u -> %zu ids\n", dir.c_str(), shape.horizon, shape.dim, ids.size());
     std::printf("  load   %.3f ms (tokenizer.json + processor_config.json)\n", load_s * 1e3);
     std::printf("  encode %.2f us per chunk (mean of %u)\n", encode_s * 1e6, *repeat);
@@ -202,7 +204,7 @@ int run_bench(const std::string& dir, const tools::Args& args) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    Result<tools::Args> args = tools::parse_args(argc, argv, {"relaxed", "coefficients"});
+    Result<tools::cli::CommandLine> args = tools::cli::parse_command_line(argc, argv, {"relaxed", "coefficients"});
     if (!args.ok() || !args->has("tokenizer")) return usage();
     const std::string dir = args->get("tokenizer");
     if (args->command == "bench") return run_bench(dir, *args);

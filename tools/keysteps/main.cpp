@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "tools/cli/args.h"
 #include "tools/keysteps/pipeline.h"
 #include "tools/keysteps/vlm.h"
 
@@ -39,23 +40,7 @@ void usage(std::FILE* f) {
                  "  svla-keysteps presets\n");
 }
 
-struct Args {
-    std::vector<std::string> v;
-    size_t i = 0;
-    bool more() const { return i < v.size(); }
-    // "--name=value" or "--name value"; the flag's value.
-    bool value(const std::string& flag, std::string& name, std::string& out) {
-        size_t eq = flag.find('=');
-        name = flag.substr(2, eq == std::string::npos ? std::string::npos : eq - 2);
-        if (eq != std::string::npos) {
-            out = flag.substr(eq + 1);
-            return true;
-        }
-        if (i >= v.size()) return false;
-        out = v[i++];
-        return true;
-    }
-};
+using tools::cli::Args;
 
 std::string dashed(std::string s) {
     for (char& c : s)
@@ -86,28 +71,28 @@ int cmd_extract(Args& a) {
     bool stats = false;
     std::vector<std::pair<const ParamFlag*, std::string>> overrides;
     while (a.more()) {
-        std::string flag = a.v[a.i++];
-        if (flag.rfind("--", 0) != 0) {
-            std::fprintf(stderr, "svla-keysteps extract: unexpected argument '%s'\n", flag.c_str());
+        if (!a.at_option()) {
+            std::fprintf(stderr, "svla-keysteps extract: unexpected argument '%s'\n", a.peek());
             return kExitUsage;
         }
-        std::string name = flag.substr(2, flag.find('=') == std::string::npos ? std::string::npos : flag.find('=') - 2);
+        const std::string name = a.option_name();
         std::string key = dashed(name), val;
-        if (key == "test") { o.test_mode = true; continue; }
-        if (key == "stats") { stats = true; continue; }
+        if (key == "test") { a.next(); o.test_mode = true; continue; }
+        if (key == "stats") { a.next(); stats = true; continue; }
         if (const ParamFlag* pf = find_param_flag(name)) {
-            if (pf->kind == ParamFlag::Kind::kBool && flag.find('=') == std::string::npos) {
+            if (pf->kind == ParamFlag::Kind::kBool && !a.has_inline_value()) {
+                a.next();
                 overrides.emplace_back(pf, "true");  // store_true, as in the reference
                 continue;
             }
-            if (!a.value(flag, name, val)) {
-                std::fprintf(stderr, "svla-keysteps extract: --%s needs a value\n", name.c_str());
+            if (a.take_value(&val); !a.ok()) {
+                std::fprintf(stderr, "svla-keysteps extract: %s\n", a.status().message());
                 return kExitUsage;
             }
             overrides.emplace_back(pf, val);
             continue;
         }
-        if (!a.value(flag, name, val)) {
+        if (a.take_value(&val); !a.ok()) {
             std::fprintf(stderr, "svla-keysteps extract: --%s needs a value\n", key.c_str());
             return kExitUsage;
         }
@@ -193,12 +178,12 @@ int cmd_extract(Args& a) {
 int cmd_vlm_request(Args& a) {
     VlmRequestOptions o;
     while (a.more()) {
-        std::string flag = a.v[a.i++], name, val;
-        if (flag.rfind("--", 0) != 0 || !a.value(flag, name, val)) {
+        const std::string flag = a.peek();
+        std::string name = dashed(a.option_name()), val;
+        if (!a.take_value(&val) || !a.ok()) {
             std::fprintf(stderr, "svla-keysteps vlm-request: bad argument '%s'\n", flag.c_str());
             return kExitUsage;
         }
-        name = dashed(name);
         if (name == "csv") o.csv = val;
         else if (name == "in") o.episodes = val;
         else if (name == "out") o.out_dir = val;
@@ -236,16 +221,17 @@ int cmd_vlm_request(Args& a) {
 int cmd_vlm_apply(Args& a) {
     VlmApplyOptions o;
     while (a.more()) {
-        std::string flag = a.v[a.i++], name, val;
+        const std::string flag = a.peek();
         if (dashed(flag) == "--allow-empty") {
+            a.next();
             o.allow_empty = true;
             continue;
         }
-        if (flag.rfind("--", 0) != 0 || !a.value(flag, name, val)) {
+        std::string name = dashed(a.option_name()), val;
+        if (!a.take_value(&val) || !a.ok()) {
             std::fprintf(stderr, "svla-keysteps vlm-apply: bad argument '%s'\n", flag.c_str());
             return kExitUsage;
         }
-        name = dashed(name);
         if (name == "csv") o.csv = val;
         else if (name == "responses") o.responses_dir = val;
         else if (name == "out") o.out_csv = val;
@@ -278,13 +264,13 @@ int cmd_vlm_apply(Args& a) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    Args a;
-    for (int i = 1; i < argc; ++i) a.v.emplace_back(argv[i]);
-    if (a.v.empty() || a.v[0] == "-h" || a.v[0] == "--help" || a.v[0] == "help") {
-        usage(a.v.empty() ? stderr : stdout);
-        return a.v.empty() ? kExitUsage : 0;
+    Args a(argc, argv);
+    const std::string first = a.peek();
+    if (!a.more() || first == "-h" || first == "--help" || first == "help") {
+        usage(a.more() ? stdout : stderr);
+        return a.more() ? 0 : kExitUsage;
     }
-    std::string cmd = a.v[a.i++];
+    std::string cmd = a.next();
     if (cmd == "extract") return cmd_extract(a);
     if (cmd == "vlm-request") return cmd_vlm_request(a);
     if (cmd == "vlm-apply") return cmd_vlm_apply(a);

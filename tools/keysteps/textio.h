@@ -7,6 +7,7 @@
 #include <string_view>
 
 #include "kernels/base/status.h"
+#include "tools/cli/files.h"
 
 namespace svla::tools::keysteps {
 
@@ -36,7 +37,7 @@ private:
     std::string buf_;
 };
 
-Result<std::string> read_file(const std::string& path, size_t max_bytes);
+using cli::read_file;  // tools/cli/files.h
 Status make_dirs(const std::string& path);
 std::string join_path(const std::string& dir, const std::string& name);
 std::string parent_dir(const std::string& path);  // "." for a bare file name

@@ -14,7 +14,9 @@
 
 #include "runtime/text/qwen_tokenizer.h"
 #include "runtime/text/utf8.h"
-#include "tools/fast/cli_io.h"
+#include "tools/cli/args.h"
+#include "tools/cli/files.h"
+#include "tools/cli/json_stream.h"
 
 namespace {
 
@@ -34,7 +36,7 @@ int usage() {
 int run_encode(const text::QwenTokenizer& tok) {
     bool failed = false;
     std::vector<uint32_t> ids;
-    bool parsed = tools::for_each_json_value(kTool, [&](const json& j, size_t index) {
+    bool parsed = tools::cli::for_each_json_value(kTool, [&](const json& j, size_t index) {
         ids.clear();
         Status st = j.is_string() ? tok.encode(j.get_ref<const std::string&>(), &ids)
                                   : Status(Error(ErrorCode::kInvalidArgument, "expected a JSON string"));
@@ -52,7 +54,7 @@ int run_encode(const text::QwenTokenizer& tok) {
 int run_decode(const text::QwenTokenizer& tok) {
     bool failed = false;
     std::vector<uint32_t> ids;
-    bool parsed = tools::for_each_json_value(kTool, [&](const json& j, size_t index) {
+    bool parsed = tools::cli::for_each_json_value(kTool, [&](const json& j, size_t index) {
         ids.clear();
         std::string bytes;
         Status st;
@@ -77,18 +79,18 @@ int run_decode(const text::QwenTokenizer& tok) {
     return parsed && !failed ? 0 : 1;
 }
 
-int run_bench(const std::string& path, const tools::Args& args) {
+int run_bench(const std::string& path, const tools::cli::CommandLine& args) {
     std::string sample = args.has("text") ? args.get("text") : "put the black bowl on the plate and close the drawer";
     long repeat = args.has("repeat") ? std::strtol(args.get("repeat").c_str(), nullptr, 10) : 1000;
     if (repeat <= 0) return usage();
-    Result<std::string> file = tools::read_file(path);
+    Result<std::string> file = tools::cli::read_file(path);
     if (!file.ok()) {
         std::fprintf(stderr, "%s: %s\n", kTool, file.message());
         return 1;
     }
     auto t0 = std::chrono::steady_clock::now();
     Result<text::QwenTokenizer> tok = text::QwenTokenizer::load_emu3(*file);
-    double load_s = tools::seconds_since(t0);
+    double load_s = tools::cli::seconds_since(t0);
     if (!tok.ok()) {
         std::fprintf(stderr, "%s: %s\n", kTool, tok.message());
         return 1;
@@ -99,14 +101,14 @@ int run_bench(const std::string& path, const tools::Args& args) {
         ids.clear();
         if (!tok->encode(sample, &ids).ok()) return 1;
     }
-    double encode_s = tools::seconds_since(t0) / repeat;
+    double encode_s = tools::cli::seconds_since(t0) / repeat;
     std::string bytes;
     t0 = std::chrono::steady_clock::now();
     for (long i = 0; i < repeat; i++) {
         bytes.clear();
         if (!tok->decode(ids, &bytes).ok()) return 1;
     }
-    double decode_s = tools::seconds_since(t0) / repeat;
+    double decode_s = tools::cli::seconds_since(t0) / repeat;
     std::printf("svla-text bench: %u ranks + %u specials\n", tok->rank_count(), tok->vocab_size() - tok->rank_count());
     std::printf("  load   %.1f ms (%zu bytes, from memory)\n", load_s * 1e3, file->size());
     std::printf("  encode %.2f us for %zu bytes -> %zu ids (mean of %ld)\n", encode_s * 1e6, sample.size(), ids.size(),
@@ -118,12 +120,12 @@ int run_bench(const std::string& path, const tools::Args& args) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    Result<tools::Args> args = tools::parse_args(argc, argv, {});
+    Result<tools::cli::CommandLine> args = tools::cli::parse_command_line(argc, argv, {});
     if (!args.ok() || !args->has("ranks")) return usage();
     const std::string path = args->get("ranks");
     if (args->command == "bench") return run_bench(path, *args);
     if (args->command != "encode" && args->command != "decode") return usage();
-    Result<std::string> file = tools::read_file(path);
+    Result<std::string> file = tools::cli::read_file(path);
     Result<text::QwenTokenizer> tok = file.ok() ? text::QwenTokenizer::load_emu3(*file) : Result<text::QwenTokenizer>(file.error());
     if (!tok.ok()) {
         std::fprintf(stderr, "%s: %s: %s\n", kTool, path.c_str(), tok.message());

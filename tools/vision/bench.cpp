@@ -23,8 +23,8 @@
 #include "runtime/thread_pool.h"
 #include "runtime/vq/vq_encoder.h"
 #include "tools/bench/limits.h"
+#include "tools/cli/args.h"
 #include "tools/bench/peers.h"
-#include "tools/vision/pool_parallel.h"
 
 namespace svla::tools::vision {
 namespace {
@@ -170,7 +170,8 @@ double time_onednn(const ConvCase& c, int threads, int repeats) {
     });
 }
 
-int usage() {
+int usage(const Status& why = {}) {
+    if (!why.ok()) std::fprintf(stderr, "svla-vision bench: %s\n", why.message());
     std::fprintf(stderr, "usage: svla-vision bench [--threads N] [--size S] [--quick] [--model M.svm] [--jpeg FILE] [--json FILE]\n");
     return 2;
 }
@@ -179,17 +180,17 @@ int usage() {
 
 int run_bench(int argc, char** argv, int first) {
     Options opt;
-    for (int i = first; i < argc; i++) {
-        const std::string a = argv[i];
-        auto value = [&]() -> const char* { return i + 1 < argc ? argv[++i] : ""; };
-        if (a == "--threads") opt.threads = std::max(1, std::atoi(value()));
-        else if (a == "--size") opt.size = std::atoi(value());
-        else if (a == "--quick") opt.quick = true;
-        else if (a == "--model") opt.model = value();
-        else if (a == "--jpeg") opt.jpeg = value();
-        else if (a == "--json") opt.json_path = value();
-        else return usage();
+    cli::Args a(argc, argv, first);
+    while (a.more()) {
+        if (a.option("threads", &opt.threads)) opt.threads = std::max(1, opt.threads);
+        else if (a.option("size", &opt.size)) {}
+        else if (a.flag("quick")) opt.quick = true;
+        else if (a.option("model", &opt.model)) {}
+        else if (a.option("jpeg", &opt.jpeg)) {}
+        else if (a.option("json", &opt.json_path)) {}
+        else return usage(a.unexpected());
     }
+    if (!a.ok()) return usage(a.status());
     if (opt.size <= 0 || opt.size % 8) return usage();
     const int repeats = opt.quick ? 2 : 4;
     json out;
@@ -242,7 +243,7 @@ int run_bench(int argc, char** argv, int first) {
             for (int t = 1; t <= opt.threads; t++) {
                 runtime::vq::VqEncoderOptions eo;
                 eo.width = eo.height = opt.size;
-                eo.parallel = parallel_over(pools[t - 1].get());
+                eo.parallel = pools[t - 1]->as_parallel_for();
                 eo.int8_convs = int8;
                 auto enc = runtime::vq::VqEncoder::create(*config, *weights, eo);
                 if (!enc.ok()) return std::fprintf(stderr, "svla-vision: %s\n", enc.message()), 1;

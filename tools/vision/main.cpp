@@ -25,9 +25,11 @@
 #include "kernels/kernels.h"
 #include "runtime/image/frame_preprocessor.h"
 #include "runtime/model_image.h"
+#include "runtime/thread_pool.h"
 #include "runtime/vq/vq_encoder.h"
+#include "tools/cli/args.h"
+#include "tools/cli/files.h"
 #include "tools/vision/bench.h"
-#include "tools/vision/pool_parallel.h"
 
 namespace svla::tools::vision {
 
@@ -39,29 +41,11 @@ using runtime::image::JpegScale;
 
 namespace {
 
-struct Args {
-    int argc;
-    char** argv;
-    int i;
-    bool more() const { return i < argc; }
-    const char* peek() const { return argv[i]; }
-    const char* next() { return i < argc ? argv[i++] : ""; }
-};
+using cli::Args;
 
 int fail(const Status& s) {
     std::fprintf(stderr, "svla-vision: %s\n", s.message());
     return 1;
-}
-
-Result<std::vector<uint8_t>> read_file(const char* path) {
-    std::FILE* f = std::fopen(path, "rb");
-    if (!f) return Error::make(ErrorCode::kNotFound, "cannot open %s", path);
-    std::vector<uint8_t> bytes;
-    uint8_t buf[1 << 16];
-    size_t n;
-    while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) bytes.insert(bytes.end(), buf, buf + n);
-    std::fclose(f);
-    return bytes;
 }
 
 // CPU time of the process (all threads): on a shared machine, wall time also counts other processes.
@@ -80,14 +64,16 @@ Status preprocess_input(FramePreprocessor& pre, const char* input, float* chw, s
     const size_t colon = path.rfind(':');
     const bool raw = colon != std::string::npos && parse_size(path.c_str() + colon + 1, &w, &h);
     if (raw) path.resize(colon);
-    SVLA_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, read_file(path.c_str()));
-    if (!raw) return pre.from_jpeg(bytes.data(), bytes.size(), chw, floats);
-    if (bytes.size() != runtime::image::packed_rgb_bytes(w, h))
-        return Error::make(ErrorCode::kInvalidArgument, "%s holds %zu bytes, not %dx%d RGB", path.c_str(), bytes.size(), w, h);
-    return pre.from_rgb(runtime::image::packed_rgb(bytes.data(), w, h), chw, floats);
+    SVLA_ASSIGN_OR_RETURN(std::string text, cli::read_file(path));
+    const auto* bytes = reinterpret_cast<const uint8_t*>(text.data());
+    if (!raw) return pre.from_jpeg(bytes, text.size(), chw, floats);
+    if (text.size() != runtime::image::packed_rgb_bytes(w, h))
+        return Error::make(ErrorCode::kInvalidArgument, "%s holds %zu bytes, not %dx%d RGB", path.c_str(), text.size(), w, h);
+    return pre.from_rgb(runtime::image::packed_rgb(bytes, w, h), chw, floats);
 }
 
-int usage() {
+int usage(const Status& why = {}) {
+    if (!why.ok()) std::fprintf(stderr, "svla-vision: %s\n", why.message());
     std::fprintf(stderr,
                  "usage: svla-vision decode [--scale M] [--backend arena|turbojpeg] OUT.rgb FILE.jpg...\n"
                  "       svla-vision frames --size WxH [--dct-prescale] [--rotate-180] [--out-rgb OUT.rgb]\n"
@@ -102,12 +88,13 @@ int usage() {
 int cmd_decode(Args& a) {
     runtime::image::JpegDecoderConfig jc;
     JpegScale scale;
-    while (a.more() && a.peek()[0] == '-') {
-        const std::string opt = a.next();
-        if (opt == "--scale") scale.num = std::atoi(a.next());
-        else if (opt == "--backend") jc.backend = std::strcmp(a.next(), "turbojpeg") == 0 ? JpegBackend::kTurboJpeg : JpegBackend::kFixedArena;
-        else return usage();
+    std::string backend;
+    while (a.more() && a.at_option()) {
+        if (a.option("scale", &scale.num)) {}
+        else if (a.option("backend", &backend)) jc.backend = backend == "turbojpeg" ? JpegBackend::kTurboJpeg : JpegBackend::kFixedArena;
+        else return usage(a.unexpected());
     }
+    if (!a.ok()) return usage(a.status());
     if (!a.more()) return usage();
     const char* out_path = a.next();
     auto dec = JpegDecoder::create(jc);
@@ -118,9 +105,9 @@ int cmd_decode(Args& a) {
     int status = 0;
     while (a.more()) {
         const char* path = a.next();
-        auto bytes = read_file(path);
+        auto bytes = cli::read_file(path);
         if (!bytes.ok()) { status = fail(bytes.status()); break; }
-        auto f = dec->decode(bytes->data(), bytes->size(), pixels.data(), pixels.size(), scale);
+        auto f = dec->decode(reinterpret_cast<const uint8_t*>(bytes->data()), bytes->size(), pixels.data(), pixels.size(), scale);
         if (!f.ok()) { status = fail(f.status().error().with_context("%s", path)); break; }
         std::fwrite(pixels.data(), 1, runtime::image::packed_rgb_bytes(f->width, f->height), out);
         std::printf("%d %d\n", f->width, f->height);
@@ -133,15 +120,16 @@ int cmd_frames(Args& a) {
     FrameConfig fc;
     const char* out_rgb = nullptr;
     const char* out_chw = nullptr;
-    while (a.more() && a.peek()[0] == '-') {
-        const std::string opt = a.next();
-        if (opt == "--size") { if (!parse_size(a.next(), &fc.width, &fc.height)) return usage(); }
-        else if (opt == "--dct-prescale") fc.dct_prescale = true;
-        else if (opt == "--rotate-180") fc.rotate_180 = true;
-        else if (opt == "--out-rgb") out_rgb = a.next();
-        else if (opt == "--out-chw") out_chw = a.next();
-        else return usage();
+    const char* size = nullptr;
+    while (a.more() && a.at_option()) {
+        if (a.option("size", &size)) { if (a.ok() && !parse_size(size, &fc.width, &fc.height)) return usage(); }
+        else if (a.flag("dct-prescale")) fc.dct_prescale = true;
+        else if (a.flag("rotate-180")) fc.rotate_180 = true;
+        else if (a.option("out-rgb", &out_rgb)) {}
+        else if (a.option("out-chw", &out_chw)) {}
+        else return usage(a.unexpected());
     }
+    if (!a.ok()) return usage(a.status());
     auto pre = FramePreprocessor::create(fc);
     if (!pre.ok()) return fail(pre.status());
     std::FILE* frgb = out_rgb ? std::fopen(out_rgb, "wb") : nullptr;
@@ -166,19 +154,20 @@ int cmd_encode(Args& a) {
     const char *model = nullptr, *out_codes = nullptr, *out_latent = nullptr, *isa = nullptr;
     int threads = 1, repeat = 1;
     bool clip = false, int8 = false;
-    while (a.more() && a.peek()[0] == '-') {
-        const std::string opt = a.next();
-        if (opt == "--size") { if (!parse_size(a.next(), &fc.width, &fc.height)) return usage(); }
-        else if (opt == "--int8") int8 = true;
-        else if (opt == "--model") model = a.next();
-        else if (opt == "--isa") isa = a.next();
-        else if (opt == "--threads") threads = std::atoi(a.next());
-        else if (opt == "--repeat") repeat = std::atoi(a.next());
-        else if (opt == "--clip") clip = true;
-        else if (opt == "--out-codes") out_codes = a.next();
-        else if (opt == "--out-latent") out_latent = a.next();
-        else return usage();
+    const char* size = nullptr;
+    while (a.more() && a.at_option()) {
+        if (a.option("size", &size)) { if (a.ok() && !parse_size(size, &fc.width, &fc.height)) return usage(); }
+        else if (a.flag("int8")) int8 = true;
+        else if (a.option("model", &model)) {}
+        else if (a.option("isa", &isa)) {}
+        else if (a.option("threads", &threads)) {}
+        else if (a.option("repeat", &repeat)) {}
+        else if (a.flag("clip")) clip = true;
+        else if (a.option("out-codes", &out_codes)) {}
+        else if (a.option("out-latent", &out_latent)) {}
+        else return usage(a.unexpected());
     }
+    if (!a.ok()) return usage(a.status());
     if (!model || !a.more() || repeat < 1) return usage();
     if (isa) {
         if (Status s = kernels::select_isa(isa); !s.ok()) return fail(s);
@@ -195,7 +184,7 @@ int cmd_encode(Args& a) {
     runtime::vq::VqEncoderOptions eo;
     eo.width = fc.width;
     eo.height = fc.height;
-    eo.parallel = parallel_over(pool->get());
+    eo.parallel = (*pool)->as_parallel_for();
     eo.int8_convs = int8;
     auto encoder = runtime::vq::VqEncoder::create(*config, *weights, eo);
     if (!encoder.ok()) return fail(encoder.status());
@@ -244,7 +233,7 @@ int cmd_encode(Args& a) {
 }  // namespace
 
 int run(int argc, char** argv) {
-    Args a{argc, argv, 1};
+    Args a(argc, argv);
     if (!a.more()) return usage();
     const std::string cmd = a.next();
     if (cmd == "decode") return cmd_decode(a);
