@@ -6,7 +6,7 @@
 // unchanged and moves the range from activations to weights (which have a scale per output
 // channel):  s_j = max|X_j|^α / max|W_j|^(1−α).  The division is folded offline into whatever
 // makes X (an RMSNorm weight, V's rows, up's rows), so the runtime does nothing new. This file holds
-// the statistic and the formula; tools/convert/smooth.h applies them to a model image.
+// the statistic and the formula; tools/int8/smooth.h applies them to a model image.
 #pragma once
 
 #include <cstddef>

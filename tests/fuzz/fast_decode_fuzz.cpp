@@ -21,6 +21,7 @@
 namespace {
 
 using namespace svla;
+using namespace svla::runtime;
 
 struct Codec {
     fast::FastTokenizer tokenizer;

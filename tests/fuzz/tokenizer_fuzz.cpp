@@ -21,6 +21,7 @@
 namespace {
 
 using namespace svla;
+using namespace svla::runtime;
 
 void require(bool ok, const char* what) {
     if (!ok) {

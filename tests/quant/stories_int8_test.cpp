@@ -21,7 +21,7 @@
 #include "runtime/llama2c_tokenizer.h"
 #include "runtime/model_image.h"
 #include "tests/support/test_paths.h"
-#include "tools/accuracy/accuracy.h"
+#include "tools/int8/accuracy.h"
 #include "tools/convert/convert.h"
 
 namespace svla::tools {

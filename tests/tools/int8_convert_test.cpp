@@ -17,10 +17,10 @@
 #include "runtime/decoder.h"
 #include "runtime/model_image.h"
 #include "tests/support/test_paths.h"
-#include "tools/accuracy/accuracy.h"
+#include "tools/int8/accuracy.h"
 #include "tools/convert/convert.h"
-#include "tools/convert/int8_convert.h"
-#include "tools/convert/smooth.h"
+#include "tools/int8/int8_convert.h"
+#include "tools/int8/smooth.h"
 #include "tools/convert/synthetic.h"
 
 namespace svla::tools {

@@ -15,7 +15,7 @@
 
 #include "runtime/model_image.h"
 #include "tools/convert/convert.h"
-#include "tools/convert/int8_convert.h"
+#include "tools/int8/int8_convert.h"
 #include "tests/support/test_paths.h"
 #include "tools/convert/lora.h"
 

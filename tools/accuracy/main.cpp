@@ -5,7 +5,7 @@
 //
 // Prompt file: one prompt per line; with a llama2.c tokenizer in the image a line is text (encoded
 // with BOS, as run.c does; an empty line is BOS alone), otherwise — or when it starts with "ids:" —
-// comma-separated token ids. Lines starting with '#' are comments. See tools/accuracy/accuracy.h for
+// comma-separated token ids. Lines starting with '#' are comments. See tools/int8/accuracy.h for
 // what is measured.
 #include <cstdio>
 #include <cstdlib>
@@ -20,8 +20,8 @@
 #include "runtime/llama2c_tokenizer.h"
 #include "runtime/llama_config.h"
 #include "runtime/thread_pool.h"
-#include "tools/accuracy/accuracy.h"
-#include "tools/convert/smooth.h"
+#include "tools/int8/accuracy.h"
+#include "tools/int8/smooth.h"
 
 namespace {
 

@@ -9,7 +9,7 @@
 #include "runtime/llama_config.h"
 #include "runtime/model_image.h"
 
-namespace svla::bench {
+namespace svla::tools::bench {
 
 using namespace svla::runtime;
 
@@ -61,4 +61,4 @@ Result<DecodeReport> run_decode(const std::string& model, int tokens, int contex
     return r;
 }
 
-}  // namespace svla::bench
+}  // namespace svla::tools::bench

@@ -11,7 +11,7 @@
 #include "runtime/model_image.h"
 #include "runtime/thread_pool.h"
 
-namespace svla::bench {
+namespace svla::tools::bench {
 
 struct DecodeReport {
     int tokens = 0, threads = 0, context = 0;
@@ -27,4 +27,4 @@ struct DecodeReport {
 Result<DecodeReport> run_decode(const std::string& model, int tokens, int context, runtime::Residency residency,
                                 runtime::ThreadPool* pool);
 
-}  // namespace svla::bench
+}  // namespace svla::tools::bench

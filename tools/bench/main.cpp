@@ -34,11 +34,19 @@
 #include "quant/int8.h"
 #include "runtime/thread_pool.h"
 #include "tools/bench/decode.h"
-#include "tools/bench/limits.h"
-#include "tools/bench/peers.h"
+#include "tools/measure/limits.h"
+#include "tools/measure/peers.h"
 #include "tools/bench/policy_bench.h"
 
-namespace svla::bench {
+namespace svla::tools::bench {
+
+// Machine limits and peer libraries, measured beside svla's figures (tools/measure/).
+using measure::Buffer;
+using measure::Limits;
+using measure::measure_limits;
+using measure::merge_best;
+using measure::OnednnS8Matmul;
+using measure::OpenblasSgemm;
 namespace {
 
 struct Options {
@@ -405,10 +413,10 @@ int usage() {
 }
 
 }  // namespace
-}  // namespace svla::bench
+}  // namespace svla::tools::bench
 
 int main(int argc, char** argv) {
-    using namespace svla::bench;
+    using namespace svla::tools::bench;
     Options opt;
     std::vector<char*> rest{argv[0]};
     for (int i = 1; i < argc; i++) {

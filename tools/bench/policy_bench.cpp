@@ -16,7 +16,7 @@
 #include "runtime/policy.h"
 #include "runtime/vocab.h"
 
-namespace svla::bench {
+namespace svla::tools::bench {
 
 using namespace svla::runtime;
 
@@ -233,4 +233,4 @@ nlohmann::json run_policy_bench(const PolicyBenchOptions& o, const Limits& limit
     return j;
 }
 
-}  // namespace svla::bench
+}  // namespace svla::tools::bench

@@ -17,9 +17,12 @@
 
 #include "runtime/model_image.h"
 #include "runtime/thread_pool.h"
-#include "tools/bench/limits.h"
+#include "tools/measure/limits.h"
 
-namespace svla::bench {
+namespace svla::tools::bench {
+
+// Machine limits and peer libraries, measured beside svla's figures (tools/measure/).
+using measure::Limits;
 
 struct PolicyBenchOptions {
     std::string policy_model;   // a policy image (svla-convert --synthetic libero-tiny)
@@ -34,4 +37,4 @@ struct PolicyBenchOptions {
 // Runs what the options ask for, prints tables, returns the JSON section ({"policy_step": …, "layers": …}).
 nlohmann::json run_policy_bench(const PolicyBenchOptions& o, const Limits& limits, runtime::ThreadPool* pool);
 
-}  // namespace svla::bench
+}  // namespace svla::tools::bench

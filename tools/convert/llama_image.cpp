@@ -1,6 +1,6 @@
 #include "tools/convert/llama_image.h"
 
-#include "tools/convert/int8_convert.h"
+#include "tools/int8/int8_convert.h"
 
 #include <cstring>
 #include <memory>

@@ -6,7 +6,7 @@
 
 #include "kernels/int8.h"
 #include "quant/int8.h"
-#include "tools/convert/int8_convert.h"
+#include "tools/int8/int8_convert.h"
 
 namespace svla::tools {
 

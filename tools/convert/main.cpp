@@ -8,15 +8,15 @@
 #include "runtime/model_image.h"
 #include "quant/int8.h"
 #include "tools/convert/convert.h"
-#include "tools/convert/int8_convert.h"
+#include "tools/int8/int8_convert.h"
 #include "tools/convert/policy_convert.h"
 #include "tools/convert/synthetic.h"
 #include "tools/convert/vq_convert.h"
-#include "tools/convert/smooth.h"
-#include "tools/accuracy/accuracy.h"
+#include "tools/int8/smooth.h"
+#include "tools/int8/accuracy.h"
 
 namespace {
-// SmoothQuant (tools/convert/smooth.h) calibrated on a prompt file, then int8.
+// SmoothQuant (tools/int8/smooth.h) calibrated on a prompt file, then int8.
 svla::Status smooth_then_quantize(const svla::runtime::ModelImage& src, const std::string& prompts, float alpha, int group,
                                   const std::string& path) {
     SVLA_ASSIGN_OR_RETURN(auto calib, svla::tools::read_prompts(prompts, src));

@@ -5,7 +5,7 @@
 #include <vector>
 
 #include "kernels/int8.h"
-#include "tools/convert/int8_convert.h"
+#include "tools/int8/int8_convert.h"
 
 namespace svla::tools {
 

@@ -26,6 +26,7 @@
 namespace {
 
 using namespace svla;
+using namespace svla::runtime;
 using nlohmann::json;
 
 constexpr const char* kTool = "svla-fast";

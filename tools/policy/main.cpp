@@ -145,7 +145,7 @@ int main(int argc, char** argv) {
         else if (a == "--dump-tokens") dump_tokens = true;
         else if (a == "--memory") memory = true;
         else if (a == "--grammar") options.decoding = svla::runtime::PolicyDecoding::kGrammar;
-        else if (a == "--relaxed") options.lengths = svla::fast::LengthPolicy::kRelaxed;
+        else if (a == "--relaxed") options.lengths = svla::runtime::fast::LengthPolicy::kRelaxed;
         else if (a == "--no-kv-reuse") options.reuse_kv_cache = false;
         else if (a == "--threads") threads = std::atoi(value().c_str());
         else if (a == "--max-new-tokens") options.max_new_tokens = std::atoi(value().c_str());
@@ -230,7 +230,7 @@ int main(int argc, char** argv) {
             json e;
             e["error"] = svla::runtime::policy_fault_name(p.last_fault());
             if (p.last_fault() == svla::runtime::PolicyFault::kUndecodableChunk)
-                e["fast_fault"] = svla::fast::decode_fault_name(p.fast_fault());
+                e["fast_fault"] = svla::runtime::fast::decode_fault_name(p.fast_fault());
             e["message"] = s.message();
             if (dump_tokens) {
                 const auto pr = p.last_prompt();

@@ -22,9 +22,9 @@
 #include "runtime/model_image.h"
 #include "runtime/thread_pool.h"
 #include "runtime/vq/vq_encoder.h"
-#include "tools/bench/limits.h"
+#include "tools/measure/limits.h"
 #include "tools/cli/args.h"
-#include "tools/bench/peers.h"
+#include "tools/measure/peers.h"
 
 namespace svla::tools::vision {
 namespace {
@@ -132,8 +132,8 @@ double time_openblas(const ConvCase& c, int threads, int repeats) {
     const int m = c.kind == ConvCase::kScores ? c.c_out : c.h * c.w, kk = c.c_in * c.taps(), n = c.c_out;
     const auto a = random_floats(static_cast<size_t>(m) * kk, 3);
     const auto w = random_floats(static_cast<size_t>(n) * kk, 4);
-    bench::OpenblasSgemm g(m, kk, n, w.data(), a.data(), 1);
-    bench::OpenblasSgemm::set_threads(threads);
+    measure::OpenblasSgemm g(m, kk, n, w.data(), a.data(), 1);
+    measure::OpenblasSgemm::set_threads(threads);
     return best_seconds(repeats, [&] { g.run(0); });
 }
 
@@ -196,7 +196,7 @@ int run_bench(int argc, char** argv, int first) {
     json out;
     std::printf("svla-vision bench: kernels %s, image %dx%d, up to %d thread(s)%s\n", kernels::isa_name(kernels::active().isa),
                 opt.size, opt.size, opt.threads, opt.quick ? ", quick" : "");
-    bench::Limits limits = bench::measure_limits(opt.threads, opt.quick, false);
+    measure::Limits limits = measure::measure_limits(opt.threads, opt.quick, false);
     std::vector<std::unique_ptr<runtime::ThreadPool>> pools;
     for (int t = 1; t <= opt.threads; t++) {
         auto p = runtime::ThreadPool::create(t);
@@ -223,7 +223,7 @@ int run_bench(int argc, char** argv, int first) {
                                            {"openblas_gflops", blas}, {"fp32_peak_gflops", peak}});
         }
     }
-    bench::merge_best(&limits, bench::measure_limits(opt.threads, true, false));
+    measure::merge_best(&limits, measure::measure_limits(opt.threads, true, false));
     std::printf("\nfp32 peak (register-resident FMA, this run):");
     for (const auto& [t, g] : limits.fp32_gflops) std::printf("  %d thread(s) %.1f GFLOPS", t, g);
     std::printf("\n");

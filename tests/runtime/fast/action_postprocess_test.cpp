@@ -8,7 +8,7 @@
 #include "tests/runtime/text/fixtures.h"
 #include "tests/support/alloc_counter.h"
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 namespace {
 
 TEST(NormStats, ReadsTheUniVlaFiles) {
@@ -98,4 +98,4 @@ TEST(ActionPostprocessor, ChecksItsConfigAndDoesNotAllocate) {
 }
 
 }  // namespace
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

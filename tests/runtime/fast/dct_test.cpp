@@ -8,7 +8,7 @@
 #include <random>
 #include <vector>
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 namespace {
 
 TEST(Dct, MatchesTheDefinitionAndInverts) {
@@ -42,4 +42,4 @@ TEST(Dct, ConstantGoesToTheDcTerm) {
 }
 
 }  // namespace
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

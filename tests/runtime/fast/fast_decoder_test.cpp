@@ -13,7 +13,7 @@
 #include "tests/runtime/text/fixtures.h"
 #include "tests/support/alloc_counter.h"
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 namespace {
 
 using nlohmann::json;
@@ -263,4 +263,4 @@ TEST(FastDecoder, RejectsBadShapes) {
 }
 
 }  // namespace
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

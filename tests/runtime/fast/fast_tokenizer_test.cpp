@@ -13,7 +13,7 @@
 #include "runtime/fast/fast_decoder.h"
 #include "tests/runtime/text/fixtures.h"
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 namespace {
 
 using nlohmann::json;
@@ -258,4 +258,4 @@ TEST(FastTokenizer, AcceptsTheListFormOfMerges) {
 }
 
 }  // namespace
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

@@ -8,7 +8,7 @@
 #include "runtime/text/emu3_vocab.h"
 #include "tests/support/alloc_counter.h"
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 namespace {
 
 TEST(LmIdMap, UniVlaRanges) {
@@ -75,4 +75,4 @@ TEST(LmIdMap, BatchConversionNamesTheBadTokenAndDoesNotAllocate) {
 }
 
 }  // namespace
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

@@ -10,7 +10,7 @@
 #include <utility>
 #include <vector>
 
-namespace svla::text {
+namespace svla::runtime::text {
 namespace {
 
 // A toy vocabulary over strings: ids for symbols, ranks for pairs.
@@ -129,4 +129,4 @@ TEST(BpeMerge, AgreesWithNaiveReferenceOnRandomTables) {
 }
 
 }  // namespace
-}  // namespace svla::text
+}  // namespace svla::runtime::text

@@ -7,7 +7,7 @@
 
 #include "tests/support/alloc_counter.h"
 
-namespace svla::text {
+namespace svla::runtime::text {
 namespace {
 
 TEST(ByteStringIndex, NumbersStringsInInsertionOrder) {
@@ -45,4 +45,4 @@ TEST(ByteStringIndex, LookupsDoNotAllocate) {
 }
 
 }  // namespace
-}  // namespace svla::text
+}  // namespace svla::runtime::text

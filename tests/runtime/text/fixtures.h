@@ -29,9 +29,9 @@ inline std::string read_data(const std::string& rel) {
 inline nlohmann::json read_json(const std::string& rel) { return nlohmann::json::parse(read_data(rel)); }
 
 // The Qwen tokenizer with Emu3's specials, loaded once per test binary (the file is 2.7 MB).
-inline const text::QwenTokenizer& qwen() {
-    static const text::QwenTokenizer tok = [] {
-        auto r = text::QwenTokenizer::load_emu3(read_data("qwen_tiktoken/qwen.tiktoken"));
+inline const runtime::text::QwenTokenizer& qwen() {
+    static const runtime::text::QwenTokenizer tok = [] {
+        auto r = runtime::text::QwenTokenizer::load_emu3(read_data("qwen_tiktoken/qwen.tiktoken"));
         if (!r.ok()) {
             std::fprintf(stderr, "cannot load the Qwen ranks: %s\n", r.message());
             std::abort();

@@ -11,7 +11,7 @@
 #include "runtime/text/emu3_vocab.h"
 #include "tests/runtime/text/fixtures.h"
 
-namespace svla::text {
+namespace svla::runtime::text {
 namespace {
 
 using Ids = std::vector<uint32_t>;
@@ -250,4 +250,4 @@ TEST(QwenTokenizer, RejectsBadSpecials) {
 }
 
 }  // namespace
-}  // namespace svla::text
+}  // namespace svla::runtime::text

@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-namespace svla::text {
+namespace svla::runtime::text {
 namespace {
 
 std::vector<char32_t> decode_all(std::string_view s, Utf8Fault* fault) {
@@ -88,4 +88,4 @@ TEST(Utf8, EachBadSequenceHasItsFault) {
 }
 
 }  // namespace
-}  // namespace svla::text
+}  // namespace svla::runtime::text

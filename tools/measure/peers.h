@@ -7,7 +7,7 @@
 #include <cstdint>
 #include <memory>
 
-namespace svla::bench {
+namespace svla::tools::measure {
 
 // Y[M][N] = A[M][K] · Wᵀ with W given as [N][K] (one output channel per row, as svla stores it).
 class OnednnS8Matmul {
@@ -37,4 +37,4 @@ private:
     std::unique_ptr<Impl> impl_;
 };
 
-}  // namespace svla::bench
+}  // namespace svla::tools::measure

@@ -1,5 +1,5 @@
-// See tools/bench/limits.h.
-#include "tools/bench/limits.h"
+// See tools/measure/limits.h.
+#include "tools/measure/limits.h"
 
 #include <sys/mman.h>
 
@@ -17,7 +17,7 @@
 #include <arm_neon.h>
 #endif
 
-namespace svla::bench {
+namespace svla::tools::measure {
 
 namespace {
 
@@ -241,4 +241,4 @@ void merge_best(Limits* into, const Limits& o) {
     best(into->int8_gops_by_isa, o.int8_gops_by_isa);
 }
 
-}  // namespace svla::bench
+}  // namespace svla::tools::measure

@@ -1,7 +1,7 @@
 // Machine-limit loop with NEON dotprod: sdot, 16 independent accumulators.
-#include "tools/bench/limits.h"
+#include "tools/measure/limits.h"
 
-namespace svla::bench {
+namespace svla::tools::measure {
 
 void int8_loop_dotprod(int64_t iters) {
     __asm__ volatile(
@@ -19,4 +19,4 @@ void int8_loop_dotprod(int64_t iters) {
           "v30", "v31");
 }
 
-}  // namespace svla::bench
+}  // namespace svla::tools::measure

@@ -1,7 +1,7 @@
 // Machine-limit loop with AVX-VNNI: the VEX-encoded 256-bit vpdpbusd.
-#include "tools/bench/limits.h"
+#include "tools/measure/limits.h"
 
-namespace svla::bench {
+namespace svla::tools::measure {
 
 void int8_loop_avxvnni(int64_t iters) {
     __asm__ volatile(
@@ -19,4 +19,4 @@ void int8_loop_avxvnni(int64_t iters) {
           "xmm13", "xmm14", "xmm15");
 }
 
-}  // namespace svla::bench
+}  // namespace svla::tools::measure

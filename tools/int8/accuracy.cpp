@@ -1,5 +1,5 @@
-// See tools/accuracy/accuracy.h.
-#include "tools/accuracy/accuracy.h"
+// See tools/int8/accuracy.h.
+#include "tools/int8/accuracy.h"
 
 #include <algorithm>
 #include <climits>
@@ -11,7 +11,7 @@
 #include "runtime/decoder.h"
 #include "runtime/llama2c_tokenizer.h"
 #include "runtime/llama_config.h"
-#include "tools/convert/int8_convert.h"
+#include "tools/int8/int8_convert.h"
 
 namespace svla::tools {
 

@@ -1,9 +1,9 @@
 // Machine-limit loops with AVX-512: vpdpbusd zmm peak, FMA zmm peak, 512-bit read stream.
 #include "kernels/simd/x86_intrinsics.h"
 
-#include "tools/bench/limits.h"
+#include "tools/measure/limits.h"
 
-namespace svla::bench {
+namespace svla::tools::measure {
 
 // 16 independent zmm accumulators (vpdpbusd latency ~4 cycles, 2 per cycle: 8 would do).
 void int8_loop_avx512vnni(int64_t iters) {
@@ -51,4 +51,4 @@ uint64_t read_sum_avx512(const uint8_t* p, size_t bytes) {
     return static_cast<uint64_t>(_mm512_reduce_add_epi64(s));
 }
 
-}  // namespace svla::bench
+}  // namespace svla::tools::measure

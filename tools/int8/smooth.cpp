@@ -1,5 +1,5 @@
-// See tools/convert/smooth.h.
-#include "tools/convert/smooth.h"
+// See tools/int8/smooth.h.
+#include "tools/int8/smooth.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,7 @@
 #include <string>
 
 #include "runtime/llama_config.h"
-#include "tools/convert/int8_convert.h"
+#include "tools/int8/int8_convert.h"
 
 namespace svla::tools {
 

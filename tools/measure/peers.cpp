@@ -1,5 +1,5 @@
-// See tools/bench/peers.h.
-#include "tools/bench/peers.h"
+// See tools/measure/peers.h.
+#include "tools/measure/peers.h"
 
 #include <omp.h>
 
@@ -7,13 +7,13 @@
 #include <oneapi/dnnl/dnnl.hpp>
 #include <vector>
 
-#include "tools/bench/limits.h"
+#include "tools/measure/limits.h"
 
 extern "C" {
 #include <cblas.h>
 }
 
-namespace svla::bench {
+namespace svla::tools::measure {
 
 struct OnednnS8Matmul::Impl {
     dnnl::engine engine{dnnl::engine::kind::cpu, 0};
@@ -100,4 +100,4 @@ void OpenblasSgemm::run(int copy) {
 void OpenblasSgemm::set_threads(int threads) { openblas_set_num_threads(threads); }
 size_t OpenblasSgemm::weight_bytes() const { return sizeof(float) * static_cast<size_t>(impl_->n) * impl_->k; }
 
-}  // namespace svla::bench
+}  // namespace svla::tools::measure

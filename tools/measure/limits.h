@@ -14,7 +14,7 @@
 #include <map>
 #include <string>
 
-namespace svla::bench {
+namespace svla::tools::measure {
 
 // Anonymous memory, 2 MiB aligned, transparent huge pages requested when huge is true, every page
 // touched. Freed by the destructor.
@@ -63,4 +63,4 @@ uint64_t read_sum_avx512(const uint8_t* p, size_t bytes);
 uint64_t read_sum_avx2(const uint8_t* p, size_t bytes);
 void int8_loop_dotprod(int64_t iters);
 
-}  // namespace svla::bench
+}  // namespace svla::tools::measure

@@ -2,9 +2,9 @@
 // (32 MACs per three instructions), FMA ymm peak, 256-bit read stream.
 #include "kernels/simd/x86_intrinsics.h"
 
-#include "tools/bench/limits.h"
+#include "tools/measure/limits.h"
 
-namespace svla::bench {
+namespace svla::tools::measure {
 
 // 4 independent chains of vpmaddubsw → vpmaddwd → vpaddd.
 void int8_loop_avx2(int64_t iters) {
@@ -71,4 +71,4 @@ uint64_t read_sum_avx2(const uint8_t* p, size_t bytes) {
     return t[0] + t[1] + t[2] + t[3];
 }
 
-}  // namespace svla::bench
+}  // namespace svla::tools::measure

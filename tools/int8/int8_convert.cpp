@@ -1,5 +1,5 @@
-// See tools/convert/int8_convert.h.
-#include "tools/convert/int8_convert.h"
+// See tools/int8/int8_convert.h.
+#include "tools/int8/int8_convert.h"
 
 #include <cstring>
 #include <memory>
