@@ -5,7 +5,7 @@
 
 #include "runtime/fast/json_read.h"
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 
 Result<NormBounds> parse_norm_stats(std::string_view json_text, std::string_view key) {
     SVLA_ASSIGN_OR_RETURN(json::Json j, json::parse(json_text, "norm_stats.json"));
@@ -88,4 +88,4 @@ Status ActionPostprocessor::apply(std::span<double> chunk, ChunkShape shape) {
     return {};
 }
 
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

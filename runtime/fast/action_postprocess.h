@@ -19,7 +19,7 @@
 #include "kernels/base/status.h"
 #include "runtime/fast/fast_tokenizer.h"
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 
 enum class GripperRule : uint8_t {
     kNone,             // leave the gripper value as it is
@@ -64,4 +64,4 @@ private:
     uint32_t open_run_ = 0;
 };
 
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

@@ -7,7 +7,7 @@
 
 #include <cstdint>
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 
 constexpr bool byte_level_is_printable(uint32_t b) {
     return (b >= 0x21 && b <= 0x7E) || (b >= 0xA1 && b <= 0xAC) || (b >= 0xAE && b <= 0xFF);
@@ -33,4 +33,4 @@ constexpr int byte_level_byte(char32_t c) {
     return -1;
 }
 
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

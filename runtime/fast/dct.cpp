@@ -3,7 +3,7 @@
 #include <cmath>
 #include <numbers>
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 
 DctBasis::DctBasis(uint32_t n) : n_(n), basis_(size_t{n} * n) {
     const double f0 = std::sqrt(1.0 / n);
@@ -31,4 +31,4 @@ void DctBasis::multiply(const double* in, uint32_t dim, double* out, bool transp
     }
 }
 
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

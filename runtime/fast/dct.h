@@ -8,7 +8,7 @@
 #include <cstdint>
 #include <vector>
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 
 class DctBasis {
 public:
@@ -29,4 +29,4 @@ private:
     std::vector<double> basis_;  // basis_[k*n + t] = f_k cos(πk(2t+1)/(2n))
 };
 
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

@@ -5,7 +5,7 @@
 
 #include "runtime/text/utf8.h"
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 
 namespace {
 
@@ -133,4 +133,4 @@ DecodeStatus FastDecoder::decode(std::span<const uint32_t> ids, std::span<double
     return {};
 }
 
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

@@ -32,7 +32,7 @@
 #include "runtime/fast/dct.h"
 #include "runtime/fast/fast_tokenizer.h"
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 
 enum class DecodeFault : uint8_t {
     kNone = 0,
@@ -97,4 +97,4 @@ private:
     uint32_t decoded_count_ = 0;
 };
 
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

@@ -7,7 +7,7 @@
 #include "runtime/fast/json_read.h"
 #include "runtime/text/utf8.h"
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 
 using text::ByteStringIndex;
 
@@ -293,4 +293,4 @@ Result<std::vector<uint32_t>> FastTokenizer::encode(std::span<const double> chun
     return ids;
 }
 
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

@@ -26,7 +26,7 @@
 #include "runtime/text/byte_string_index.h"
 #include "runtime/text/split_regex.h"
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 
 // An action chunk: `horizon` time steps (K) of `dim` action values (D), stored row-major (t outer).
 struct ChunkShape {
@@ -83,4 +83,4 @@ private:
     text::SplitRegex split_;
 };
 
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

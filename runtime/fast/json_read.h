@@ -13,7 +13,7 @@
 
 #include "kernels/base/status.h"
 
-namespace svla::fast::json {
+namespace svla::runtime::fast::json {
 
 using Json = nlohmann::json;
 
@@ -69,4 +69,4 @@ inline Result<int64_t> integer(const Json& obj, const char* key, const char* fil
     return Error::make(ErrorCode::kCorrupt, "%s: '%s' must be an integer", file, key);
 }
 
-}  // namespace svla::fast::json
+}  // namespace svla::runtime::fast::json

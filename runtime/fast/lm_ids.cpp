@@ -1,6 +1,6 @@
 #include "runtime/fast/lm_ids.h"
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 
 namespace {
 constexpr int64_t kMaxLmId = 0x7FFFFFFF;
@@ -57,4 +57,4 @@ Status LmIdMap::to_fast(std::span<const uint32_t> lm, std::span<uint32_t> fast) 
     return {};
 }
 
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

@@ -13,7 +13,7 @@
 
 #include "kernels/base/status.h"
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 
 enum class LmDirection : int8_t {
     kDown = -1,  // lm = base − fast (UniVLA, StructVLA, openpi)
@@ -45,4 +45,4 @@ private:
     uint32_t first_ = 0, last_ = 0;
 };
 
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

@@ -11,7 +11,7 @@
 #include <cstdint>
 #include <vector>
 
-namespace svla::text {
+namespace svla::runtime::text {
 
 inline constexpr uint32_t kNoMerge = 0xFFFFFFFFu;
 
@@ -59,4 +59,4 @@ void bpe_merge(std::vector<BpeSymbol>& symbols, std::vector<BpeMerge>& pending, 
     }
 }
 
-}  // namespace svla::text
+}  // namespace svla::runtime::text

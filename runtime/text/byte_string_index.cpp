@@ -1,6 +1,6 @@
 #include "runtime/text/byte_string_index.h"
 
-namespace svla::text {
+namespace svla::runtime::text {
 
 uint64_t ByteStringIndex::hash(std::string_view s) {
     // FNV-1a, 64-bit: tokens are short, and this is simple and stable across platforms.
@@ -55,4 +55,4 @@ bool ByteStringIndex::add(std::string_view s) {
     return true;
 }
 
-}  // namespace svla::text
+}  // namespace svla::runtime::text

@@ -12,7 +12,7 @@
 #include <string_view>
 #include <vector>
 
-namespace svla::text {
+namespace svla::runtime::text {
 
 class ByteStringIndex {
 public:
@@ -40,4 +40,4 @@ private:
     size_t max_length_ = 0;
 };
 
-}  // namespace svla::text
+}  // namespace svla::runtime::text

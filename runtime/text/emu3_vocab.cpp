@@ -2,7 +2,7 @@
 
 #include <cstdio>
 
-namespace svla::text {
+namespace svla::runtime::text {
 
 std::vector<SpecialToken> emu3_special_tokens() {
     std::vector<SpecialToken> out;
@@ -23,4 +23,4 @@ std::vector<SpecialToken> emu3_special_tokens() {
     return out;
 }
 
-}  // namespace svla::text
+}  // namespace svla::runtime::text

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-namespace svla::text {
+namespace svla::runtime::text {
 
 struct SpecialToken {
     std::string text;  // e.g. "<|extra_198|>"
@@ -50,4 +50,4 @@ inline constexpr uint32_t kFastLmBase = kEndOfText - 1;
 // extra_0..204, image token/start/end, the 32 768 visual tokens.
 std::vector<SpecialToken> emu3_special_tokens();
 
-}  // namespace svla::text
+}  // namespace svla::runtime::text

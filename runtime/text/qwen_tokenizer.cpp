@@ -9,7 +9,7 @@
 #include "runtime/text/bpe_merge.h"
 #include "runtime/text/utf8.h"
 
-namespace svla::text {
+namespace svla::runtime::text {
 
 namespace {
 
@@ -277,4 +277,4 @@ Status QwenTokenizer::decode(std::span<const uint32_t> ids, std::string* bytes) 
     return {};
 }
 
-}  // namespace svla::text
+}  // namespace svla::runtime::text

@@ -26,7 +26,7 @@
 #include "runtime/text/emu3_vocab.h"
 #include "runtime/text/split_regex.h"
 
-namespace svla::text {
+namespace svla::runtime::text {
 
 class QwenTokenizer {
 public:
@@ -64,4 +64,4 @@ private:
     SplitRegex split_;
 };
 
-}  // namespace svla::text
+}  // namespace svla::runtime::text

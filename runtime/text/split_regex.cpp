@@ -4,7 +4,7 @@
 
 #include <mutex>
 
-namespace svla::text {
+namespace svla::runtime::text {
 
 struct SplitRegex::Impl {
     OnigRegex regex = nullptr;
@@ -76,4 +76,4 @@ Status SplitRegex::scan(std::string_view text, MatchFn fn, void* ctx) const {
     return status;
 }
 
-}  // namespace svla::text
+}  // namespace svla::runtime::text

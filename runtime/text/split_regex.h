@@ -13,7 +13,7 @@
 
 #include "kernels/base/status.h"
 
-namespace svla::text {
+namespace svla::runtime::text {
 
 // Qwen's split pattern (Emu3: emu3/mllm/tokenization_emu3.py PAT_STR). \p{N} is a single digit.
 inline constexpr std::string_view kQwenSplitPattern =
@@ -48,4 +48,4 @@ private:
     std::unique_ptr<Impl, ImplDeleter> impl_;
 };
 
-}  // namespace svla::text
+}  // namespace svla::runtime::text

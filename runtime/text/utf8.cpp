@@ -1,6 +1,6 @@
 #include "runtime/text/utf8.h"
 
-namespace svla::text {
+namespace svla::runtime::text {
 
 const char* utf8_fault_name(Utf8Fault fault) {
     switch (fault) {
@@ -114,4 +114,4 @@ bool append_utf8(char32_t cp, std::string* out) {
     return true;
 }
 
-}  // namespace svla::text
+}  // namespace svla::runtime::text

@@ -11,7 +11,7 @@
 #include <string>
 #include <string_view>
 
-namespace svla::text {
+namespace svla::runtime::text {
 
 enum class Utf8Fault : uint8_t {
     kNone = 0,
@@ -58,4 +58,4 @@ size_t encode_utf8(char32_t cp, char out[4]);
 // Appends the UTF-8 form; returns false (and appends nothing) for a non-scalar value.
 bool append_utf8(char32_t cp, std::string* out);
 
-}  // namespace svla::text
+}  // namespace svla::runtime::text

@@ -41,8 +41,8 @@ inline const runtime::text::QwenTokenizer& qwen() {
     return tok;
 }
 
-inline Result<fast::FastTokenizer> load_fast(const std::string& name) {
-    return fast::FastTokenizer::load(read_data("fast_tokenizers/" + name + "/tokenizer.json"),
+inline Result<runtime::fast::FastTokenizer> load_fast(const std::string& name) {
+    return runtime::fast::FastTokenizer::load(read_data("fast_tokenizers/" + name + "/tokenizer.json"),
                                      read_data("fast_tokenizers/" + name + "/processor_config.json"));
 }
 
