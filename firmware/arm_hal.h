@@ -33,7 +33,6 @@ public:
     ~ArmHal();
 
     hal::arm::Arm& arm() { return arm_; }
-    hal::arm::FrankaCanArm& can_arm() { return arm_; }
     hal::can::Clock& clock() { return *clock_; }
     const hal::arm::CanArmConfig& arm_config() const { return arm_config_; }
     bool simulated() const { return robot_ != nullptr; }

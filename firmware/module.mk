@@ -8,7 +8,7 @@ CPPFLAGS     += -DSVLA_NO_DDS
 else
 # Everything in firmware/ may include the generated DDS headers through hal/dds/messages.h (named
 # here directly: hal/dds/module.mk, which defines them, is read after this file).
-$(patsubst %.cpp,$(OBJ)/%.o,$(wildcard firmware/*.cpp tests/firmware/*.cpp tests/peers/executive_*.cpp)): | \
+$(patsubst %.cpp,$(OBJ)/%.o,$(wildcard firmware/*.cpp tests/firmware/*.cpp)): | \
     $(GEN)/hal/dds/svla_msgs.h $(GEN)/hal/dds/svla_msgsPubSubTypes.h
 endif
 

@@ -3,7 +3,7 @@
 // A backend turns an observation (the newest camera frames, the arm's state) into one action chunk:
 // K steps × 7 dims in the model's action units (already un-normalised from [q01, q99]). Backends:
 //   local   the runtime Policy on this computer (firmware/local_backend.cpp, when runtime/policy.h is in)
-//   remote  a policy server over DDS request/reply (firmware/remote_backend_dds.cpp)
+//   remote  a policy server over DDS request/reply (firmware/remote_dds.cpp)
 //   replay  real recorded actions from BridgeData episodes (firmware/replay_backend.cpp): the arm
 //           moves as the demonstrator's commands said — a bring-up mode for the whole chain from
 //           camera to drives, with no model in the loop.

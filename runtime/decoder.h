@@ -98,7 +98,6 @@ public:
     // A thread pool for the column / head splits. Its workers must not exceed DecoderOptions::parallel
     // .workers at create(), which sized the per-worker scratch.
     Status set_parallel(const ParallelFor& p);
-    const MemoryPlan& memory_plan() const { return plan_; }
     // The plan with the bytes actually used so far (KV positions reached, largest batch run).
     std::string memory_report() const;
 

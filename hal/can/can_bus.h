@@ -100,19 +100,4 @@ public:
     static constexpr int kMaxFilters = 64;
 };
 
-// Receive everything that passes at most `max_frames` frames through `fn` (no allocation).
-template <class Fn>
-Result<int> drain(CanBus& bus, Fn&& fn, int max_frames = 1024) {
-    CanFrame f;
-    int n = 0;
-    while (n < max_frames) {
-        Result<bool> got = bus.receive(f);
-        if (!got.ok()) return got.error();
-        if (!*got) break;
-        fn(f);
-        n++;
-    }
-    return n;
-}
-
 }  // namespace svla::hal::can

@@ -82,14 +82,6 @@ Status unpack_pdo(const PdoMapping& m, const can::CanFrame& f, Set&& set) {
     return {};
 }
 
-// Sign-extends the low `bits` of raw.
-inline int64_t sign_extend(uint64_t raw, int bits) {
-    if (bits <= 0 || bits >= 64) return static_cast<int64_t>(raw);
-    const uint64_t m = uint64_t{1} << (bits - 1);
-    raw &= (uint64_t{1} << bits) - 1;
-    return static_cast<int64_t>((raw ^ m) - m);
-}
-
 // The master's copy of one CiA 402 drive's process data.
 struct DriveProcessData {
     // master → drive (RPDOs)

@@ -92,7 +92,6 @@ class [[nodiscard]] Status {
 public:
     Status() = default;                                       // success
     Status(const Error& e) : error_(e) {}                     // NOLINT: implicit on purpose
-    static Status ok_status() { return Status(); }
 
     bool ok() const { return error_.code() == ErrorCode::kOk; }
     explicit operator bool() const { return ok(); }

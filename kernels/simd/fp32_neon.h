@@ -1,5 +1,5 @@
 // svla kernels — the fp32 vector traits of the Advanced SIMD files (4 lanes, tails through a buffer):
-// the decoder's fp32 kernels (fp32_neon.cpp) and the vision kernels (vision/vision_neon.cpp). Internal
+// the decoder's fp32 kernels (fp32_neon.cpp) and the vision kernels (kernels/vision/vision_neon.cpp). Internal
 // linkage, like fp32_loops.h: each file compiles its own copy with its own flags.
 #pragma once
 

@@ -1,5 +1,5 @@
 // svla kernels — the fp32 vector traits of the AVX-512 files (16 lanes, masked tails): the decoder's
-// fp32 kernels (fp32_avx512vnni.cpp) and the vision kernels (vision/vision_avx512vnni.cpp). Internal
+// fp32 kernels (fp32_avx512vnni.cpp) and the vision kernels (kernels/vision/vision_avx512vnni.cpp). Internal
 // linkage, like fp32_loops.h: each file compiles its own copy with its own flags.
 #pragma once
 

@@ -3,7 +3,7 @@
 // camera frames corrupt or missing (reported, never stepped on, HOLD), a drive's heartbeat lost, an
 // EMCY, the CAN controller bus-off (FAULT: every drive quick-stopped, nothing commanded after), and
 // the e-stop (ESTOP) from the API and from the e-stop file. The remote policy server going away is
-// tested with DDS in tests/peers/executive_dds_test.cpp.
+// tested with DDS in tests/peers/dds_executive_test.cpp.
 #include <gtest/gtest.h>
 
 #include <sys/stat.h>

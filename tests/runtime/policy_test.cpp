@@ -21,6 +21,7 @@
 #include "runtime/policy_grammar.h"
 #include "tests/runtime/policy_models.h"
 #include "tests/support/alloc_counter.h"
+#include "tests/runtime/text/fixtures.h"
 #include "tests/support/test_paths.h"
 
 namespace svla::runtime {
@@ -262,9 +263,8 @@ protected:
     }
     std::unique_ptr<Policy> strict_, relaxed_;
     std::optional<fast::FastTokenizer> tok_;
-    // FAST+ golden vector (tests/data/fast_tokenizers/golden_vectors.json): 10×7.
-    const std::vector<int> golden_ = {1431, 438, 1008, 257, 308, 334, 952, 317, 405, 1199, 402,
-                                      1115, 258, 268, 246, 767, 296, 258, 1498, 1879, 1926};
+    // FAST+ golden vector (10×7), read from the file the tokenizer tests use.
+    const std::vector<int> golden_ = test::read_json("fast_tokenizers/golden_vectors.json")["fast"]["ids"].get<std::vector<int>>();
 };
 
 TEST_F(PolicyTokens, TheGoldenSequenceDecodesToTheGoldenChunk) {

@@ -239,113 +239,155 @@ Status normalize_actions(std::vector<double>& action, int steps, int dims, const
     return Status();
 }
 
-Result<ExtractStats> run_extract(const ExtractOptions& o) {
-    const auto t_start = Clock::now();
-    SVLA_TRY(validate(o.params));
-    const Params& p = o.params;
-    const bool real = p.logic == Logic::kReal;
-    const bool libero = p.logic == Logic::kLibero;
-    SVLA_TRY(make_dirs(o.out_dir));
-    if (!o.plot_dir.empty()) SVLA_TRY(make_dirs(o.plot_dir));
+namespace {
 
-    OutFile csv, episodes_json;
-    SVLA_TRY(csv.open(join_path(o.out_dir, real ? "keysteps.csv" : "triplets_manifest.csv")));
-    append_header(csv.buffer(), real ? kRealColumns : triplets_columns(libero));
-    const std::string episodes_tmp = join_path(o.out_dir, ".summary-episodes.tmp");
-    SVLA_TRY(episodes_json.open(episodes_tmp));
+// The keystep types a summary reports: the real-robot logic has no backfill, the others report up to
+// (not including) the gap fills, as the references do.
+bool reported_type(int t, bool real) {
+    return real ? t != static_cast<int>(KeystepType::kBackfill) : t < static_cast<int>(KeystepType::kGapFill);
+}
 
-    ReadOptions ro = o.read;
-    if (o.test_mode) ro.limit = ro.limit >= 0 ? std::min<int64_t>(ro.limit, real ? 5 : 10) : (real ? 5 : 10);
-    ro.load_image_bytes = ro.load_image_bytes || !o.plot_dir.empty();
-    const std::string image_root = o.image_root.empty() ? parent_dir(o.input) : o.image_root;
+// {"name": count, ...} of the reported keystep types.
+std::string json_type_counts(const std::array<int64_t, kKeystepTypeCount>& counts, bool real) {
+    std::string out = "{";
+    for (int t = 0; t < kKeystepTypeCount; ++t) {
+        if (!reported_type(t, real)) continue;
+        out += out.size() > 1 ? ", " : "";
+        append_json_string(out, keystep_type_name(static_cast<KeystepType>(t)));
+        out += ": " + std::to_string(counts[static_cast<size_t>(t)]);
+    }
+    return out + "}";
+}
 
-    Extractor extractor(p);
-    ExtractStats st;
-    int64_t row0 = 0;  // global index of this episode's first row in the flattened dataset
-    std::vector<float> a32;
-    std::string cell;  // scratch for JSON lists / array text
-    bool first_episode_entry = true;
-    Status read_status = read_episodes(o.input, ro, [&](Episode& ep) -> Status {
-        ++st.episodes_read;
-        const int min_dims = real ? 6 : 7;
-        std::string& ej = episodes_json.buffer();
-        ej += first_episode_entry ? "\n    " : ",\n    ";
-        first_episode_entry = false;
+// One pass of `extract`: the CSV and the per-episode summary entries, written as episodes arrive.
+class ExtractPass {
+public:
+    ExtractPass(const ExtractOptions& o, const std::string& image_root)
+        : o_(o), real_(o.params.logic == Logic::kReal), libero_(o.params.logic == Logic::kLibero), extractor_(o.params),
+          image_root_(image_root) {}
+
+    Status open(const std::string& episodes_tmp) {
+        SVLA_TRY(csv_.open(join_path(o_.out_dir, real_ ? "keysteps.csv" : "triplets_manifest.csv")));
+        append_header(csv_.buffer(), real_ ? kRealColumns : triplets_columns(libero_));
+        return episodes_json_.open(episodes_tmp);
+    }
+
+    Status episode(Episode& ep) {
+        ++st_.episodes_read;
+        begin_entry(ep);
+        if (ep.steps == 0 || ep.dims < (real_ ? 6 : 7)) return skip(ep);
+        if (o_.norm) SVLA_TRY(normalize_actions(ep.action, ep.steps, ep.dims, *o_.norm));
+        const EpisodeResult& r = detect(ep);
+        SVLA_TRY(write_rows(ep, r));
+        end_entry(r);
+        SVLA_TRY(episodes_json_.maybe_flush());
+        SVLA_TRY(plot(ep, r));
+        row0_ += ep.steps;
+        return Status();
+    }
+
+    Status close() {
+        SVLA_TRY(csv_.close());
+        return episodes_json_.close();
+    }
+    void abandon() { episodes_json_.close().ok(); }
+    ExtractStats& stats() { return st_; }
+
+private:
+    void begin_entry(const Episode& ep) {
+        std::string& ej = episodes_json_.buffer();
+        ej += first_entry_ ? "\n    " : ",\n    ";
+        first_entry_ = false;
         ej += "{\"episode_id\": ";
         append_json_string(ej, std::to_string(ep.index));
         ej += ", \"steps\": " + std::to_string(ep.steps);
-        if (ep.steps == 0 || ep.dims < min_dims) {
-            if (ep.steps > 0 && !real)
-                return Error::make(ErrorCode::kInvalidArgument,
-                                   "%s: episode %lld has %d action dimensions; the %s logic needs [T, >= 7] (gripper last)",
-                                   o.input.c_str(), static_cast<long long>(ep.index), ep.dims, logic_name(p.logic));
-            ++st.episodes_skipped;
-            ej += ep.steps == 0 ? ", \"skipped\": \"no steps\"}" : ", \"skipped\": \"fewer than 6 action dimensions\"}";
-            return episodes_json.maybe_flush();
-        }
-        if (o.norm) SVLA_TRY(normalize_actions(ep.action, ep.steps, ep.dims, *o.norm));
-        a32.resize(ep.action.size());
-        for (size_t i = 0; i < a32.size(); ++i) a32[i] = static_cast<float>(ep.action[i]);
+    }
 
+    // An episode with no steps, or (real logic) too few action dimensions, is listed as skipped.
+    Status skip(const Episode& ep) {
+        if (ep.steps > 0 && !real_)
+            return Error::make(ErrorCode::kInvalidArgument,
+                               "%s: episode %lld has %d action dimensions; the %s logic needs [T, >= 7] (gripper last)",
+                               o_.input.c_str(), static_cast<long long>(ep.index), ep.dims, logic_name(o_.params.logic));
+        ++st_.episodes_skipped;
+        episodes_json_.buffer() += ep.steps == 0 ? ", \"skipped\": \"no steps\"}" : ", \"skipped\": \"fewer than 6 action dimensions\"}";
+        return episodes_json_.maybe_flush();
+    }
+
+    const EpisodeResult& detect(const Episode& ep) {
+        a32_.resize(ep.action.size());
+        for (size_t i = 0; i < a32_.size(); ++i) a32_[i] = static_cast<float>(ep.action[i]);
         const auto t0 = Clock::now();
-        const EpisodeResult& r = extractor.run(a32.data(), ep.steps, ep.dims, ep.action.data());
-        st.seconds_extract += seconds_since(t0);
-        ++st.episodes_detected;
-        st.steps += ep.steps;
-        for (int i = 0; i < kRuleCount; ++i) st.rules[static_cast<size_t>(i)] += r.rules[static_cast<size_t>(i)];
+        const EpisodeResult& r = extractor_.run(a32_.data(), ep.steps, ep.dims, ep.action.data());
+        st_.seconds_extract += seconds_since(t0);
+        ++st_.episodes_detected;
+        st_.steps += ep.steps;
+        for (int i = 0; i < kRuleCount; ++i) st_.rules[static_cast<size_t>(i)] += r.rules[static_cast<size_t>(i)];
+        return r;
+    }
 
+    Status write_rows(const Episode& ep, const EpisodeResult& r) {
         const auto t1 = Clock::now();
-        const std::string name = real ? real_episode_name(ep) : libero ? libero_episode_name(ep) : std::string();
+        const std::string name = real_ ? real_episode_name(ep) : libero_ ? libero_episode_name(ep) : std::string();
         for (const Keystep& k : r.keysteps) {
-            if (real)
-                append_real_row(csv.buffer(), cell, ep, name, k, row0);
+            if (real_)
+                append_real_row(csv_.buffer(), cell_, ep, name, k, row0_);
             else
-                append_triplet_row(csv.buffer(), cell, ep, name, libero, k, r, row0);
-            ++st.counts[static_cast<size_t>(k.type)];
-            ++st.rows;
+                append_triplet_row(csv_.buffer(), cell_, ep, name, libero_, k, r, row0_);
+            ++st_.counts[static_cast<size_t>(k.type)];
+            ++st_.rows;
         }
-        SVLA_TRY(csv.maybe_flush());
-        st.seconds_write += seconds_since(t1);
+        SVLA_TRY(csv_.maybe_flush());
+        st_.seconds_write += seconds_since(t1);
+        return Status();
+    }
 
+    void end_entry(const EpisodeResult& r) {
+        std::string& ej = episodes_json_.buffer();
         ej += ", \"binarize_mode\": \"";
         ej += binarize_mode_name(r.mode);
         ej += "\", \"change_points\": " + std::to_string(r.raw_change_points.size());
         if (r.skipped) ej += ", \"skipped\": \"too many change points\"";
         for (int t = 0; t < kKeystepTypeCount; ++t) {
-            if (real ? t == static_cast<int>(KeystepType::kBackfill) : t >= static_cast<int>(KeystepType::kGapFill)) continue;
+            if (!reported_type(t, real_)) continue;
             ej += ", \"";
             ej += keystep_type_name(static_cast<KeystepType>(t));
             ej += "\": " + std::to_string(r.counts[static_cast<size_t>(t)]);
         }
         ej += "}";
-        if (r.skipped) ++st.episodes_skipped;
-        SVLA_TRY(episodes_json.maybe_flush());
-
-        if (!o.plot_dir.empty() && (o.plot_limit < 0 || st.plots < o.plot_limit)) {
-            const std::string stem = join_path(o.plot_dir, "episode_" + std::to_string(ep.index));
-            std::string title = "episode " + std::to_string(ep.index);
-            if (!ep.instruction.empty()) title += ": " + ep.instruction;
-            SVLA_TRY(write_episode_svg(stem + ".svg", title, extractor, r));
-            Status sheet = write_contact_sheet(stem + "_keysteps.jpg", ep, r, image_root);
-            if (!sheet.ok() && sheet.code() != ErrorCode::kNotFound) return sheet;
-            ++st.plots;
-        }
-        row0 += ep.steps;
-        return Status();
-    });
-    if (!read_status.ok()) {
-        episodes_json.close().ok();
-        std::remove(episodes_tmp.c_str());
-        return read_status;
+        if (r.skipped) ++st_.episodes_skipped;
     }
-    SVLA_TRY(csv.close());
-    SVLA_TRY(episodes_json.close());
 
-    // summary.json: the reference's keys first, then svla's (counts, rules, per-episode list).
-    OutFile summary;
-    SVLA_TRY(summary.open(join_path(o.out_dir, "summary.json")));
-    std::string& s = summary.buffer();
-    s = "{\n";
+    // The episode's SVG and keystep contact sheet, up to --plot-limit episodes.
+    Status plot(const Episode& ep, const EpisodeResult& r) {
+        if (o_.plot_dir.empty() || (o_.plot_limit >= 0 && st_.plots >= o_.plot_limit)) return Status();
+        const std::string stem = join_path(o_.plot_dir, "episode_" + std::to_string(ep.index));
+        std::string title = "episode " + std::to_string(ep.index);
+        if (!ep.instruction.empty()) title += ": " + ep.instruction;
+        SVLA_TRY(write_episode_svg(stem + ".svg", title, extractor_, r));
+        Status sheet = write_contact_sheet(stem + "_keysteps.jpg", ep, r, image_root_);
+        if (!sheet.ok() && sheet.code() != ErrorCode::kNotFound) return sheet;
+        ++st_.plots;
+        return Status();
+    }
+
+    const ExtractOptions& o_;
+    const bool real_, libero_;
+    Extractor extractor_;
+    const std::string image_root_;
+    OutFile csv_, episodes_json_;
+    ExtractStats st_;
+    int64_t row0_ = 0;      // global index of this episode's first row in the flattened dataset
+    std::vector<float> a32_;
+    std::string cell_;      // scratch for JSON lists / array text
+    bool first_entry_ = true;
+};
+
+// summary.json's keys before the per-episode list: the reference's first, then svla's (counts, rules).
+std::string summary_head(const ExtractOptions& o, const ExtractStats& st) {
+    const Params& p = o.params;
+    const bool real = p.logic == Logic::kReal;
+    std::string s = "{\n";
     if (real) {
         append_kv(s, "total_episodes", std::to_string(st.episodes_detected));
         append_kv(s, "total_extracted_frames", std::to_string(st.rows));
@@ -373,15 +415,7 @@ Result<ExtractStats> run_extract(const ExtractOptions& o) {
         append_kv(s, "test_mode", o.test_mode ? "true" : "false");
     }
     append_kv(s, "params", params_json(p, o, "  "));
-    std::string counts = "{";
-    for (int t = 0; t < kKeystepTypeCount; ++t) {
-        if (real ? t == static_cast<int>(KeystepType::kBackfill) : t >= static_cast<int>(KeystepType::kGapFill)) continue;
-        counts += counts.size() > 1 ? ", " : "";
-        append_json_string(counts, keystep_type_name(static_cast<KeystepType>(t)));
-        counts += ": " + std::to_string(st.counts[static_cast<size_t>(t)]);
-    }
-    counts += "}";
-    append_kv(s, "counts", counts);
+    append_kv(s, "counts", json_type_counts(st.counts, real));
     append_kv(s, "episodes_read", std::to_string(st.episodes_read));
     append_kv(s, "episodes_skipped", std::to_string(st.episodes_skipped));
     std::string rules = "{";
@@ -392,23 +426,61 @@ Result<ExtractStats> run_extract(const ExtractOptions& o) {
     }
     rules += "}";
     append_kv(s, "rules_fired", rules);
-    s += "  \"episodes\": [";
-    SVLA_TRY(summary.flush());
-    // Copy the streamed per-episode entries.
-    {
-        SVLA_ASSIGN_OR_RETURN(std::unique_ptr<ByteSource> part, open_file_source(episodes_tmp));
-        std::string chunk;
-        for (uint64_t off = 0; off < part->size();) {
-            size_t n = static_cast<size_t>(std::min<uint64_t>(1 << 20, part->size() - off));
-            chunk.resize(n);
-            SVLA_TRY(part->read_at(off, chunk.data(), n));
-            SVLA_TRY(summary.write(chunk));
-            off += n;
-        }
+    return s + "  \"episodes\": [";
+}
+
+// Appends the whole of `path` to `out`, a MiB at a time.
+Status append_file_to(OutFile& out, const std::string& path) {
+    SVLA_ASSIGN_OR_RETURN(std::unique_ptr<ByteSource> part, open_file_source(path));
+    std::string chunk;
+    for (uint64_t off = 0; off < part->size();) {
+        size_t n = static_cast<size_t>(std::min<uint64_t>(1 << 20, part->size() - off));
+        chunk.resize(n);
+        SVLA_TRY(part->read_at(off, chunk.data(), n));
+        SVLA_TRY(out.write(chunk));
+        off += n;
     }
+    return Status();
+}
+
+// summary.json: the head, then the per-episode entries streamed to episodes_tmp during the pass.
+Status write_summary(const ExtractOptions& o, const ExtractStats& st, const std::string& episodes_tmp) {
+    OutFile summary;
+    SVLA_TRY(summary.open(join_path(o.out_dir, "summary.json")));
+    summary.buffer() = summary_head(o, st);
+    SVLA_TRY(summary.flush());
+    SVLA_TRY(append_file_to(summary, episodes_tmp));
     std::remove(episodes_tmp.c_str());
     summary.buffer() += st.episodes_read ? "\n  ]\n}\n" : "]\n}\n";
-    SVLA_TRY(summary.close());
+    return summary.close();
+}
+
+}  // namespace
+
+Result<ExtractStats> run_extract(const ExtractOptions& o) {
+    const auto t_start = Clock::now();
+    SVLA_TRY(validate(o.params));
+    const bool real = o.params.logic == Logic::kReal;
+    SVLA_TRY(make_dirs(o.out_dir));
+    if (!o.plot_dir.empty()) SVLA_TRY(make_dirs(o.plot_dir));
+
+    ReadOptions ro = o.read;
+    if (o.test_mode) ro.limit = ro.limit >= 0 ? std::min<int64_t>(ro.limit, real ? 5 : 10) : (real ? 5 : 10);
+    ro.load_image_bytes = ro.load_image_bytes || !o.plot_dir.empty();
+    const std::string image_root = o.image_root.empty() ? parent_dir(o.input) : o.image_root;
+
+    ExtractPass pass(o, image_root);
+    const std::string episodes_tmp = join_path(o.out_dir, ".summary-episodes.tmp");
+    SVLA_TRY(pass.open(episodes_tmp));
+    Status read_status = read_episodes(o.input, ro, [&](Episode& ep) { return pass.episode(ep); });
+    if (!read_status.ok()) {
+        pass.abandon();
+        std::remove(episodes_tmp.c_str());
+        return read_status;
+    }
+    SVLA_TRY(pass.close());
+    SVLA_TRY(write_summary(o, pass.stats(), episodes_tmp));
+    ExtractStats st = pass.stats();
     st.seconds_total = seconds_since(t_start);
     return st;
 }
