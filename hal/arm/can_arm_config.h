@@ -31,7 +31,7 @@ inline constexpr double kDefaultMinCommandSuccessRate = 0.90;
 inline constexpr uint8_t kDefaultMasterNodeId = 127;
 // A joint's zero offset is within one revolution of its output.
 inline constexpr double kMaxZeroOffsetRad = 2.0 * 3.14159265358979323846;
-// CiA 402 option codes written at bring-up (CiA 402-2 §6.5 / ROBOT-IO.md §2.3).
+// CiA 402 option codes written at bring-up (CiA 402-2 §6.5 / docs/robot-io.md §2.3).
 inline constexpr int16_t kAbortConnectionQuickStop = 3;      // 0x6007: on heartbeat/SYNC loss → quick stop
 inline constexpr int16_t kShutdownOptionSlowDown = 1;        // 0x605B: slow down with the slow-down ramp
 inline constexpr int16_t kDisableOperationSlowDown = 1;      // 0x605C: slow down, then disable

@@ -1,4 +1,4 @@
-// svla HAL — the CiA 402 power state machine's states (CiA 402-2 §6, ROBOT-IO.md §2.2) as a drive
+// svla HAL — the CiA 402 power state machine's states (CiA 402-2 §6, docs/robot-io.md §2.2) as a drive
 // reports them in its statusword 0x6041. A protocol type, so it lives with the protocol: hal/arm
 // uses it (arrows point down: arm → canopen), the CANopen code never includes hal/arm.
 #pragma once

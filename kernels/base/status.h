@@ -7,7 +7,7 @@
 // the control loop keep the fixed-memory promise too.
 //
 // This header sits in kernels/base/ because it is the one piece every folder may use (kernels/ is
-// the bottom of the house; see docs/ARCHITECTURE.md).
+// the bottom of the house; see docs/architecture.md).
 #pragma once
 
 #include <cstdarg>
@@ -92,7 +92,6 @@ class [[nodiscard]] Status {
 public:
     Status() = default;                                       // success
     Status(const Error& e) : error_(e) {}                     // NOLINT: implicit on purpose
-    static Status ok_status() { return Status(); }
 
     bool ok() const { return error_.code() == ErrorCode::kOk; }
     explicit operator bool() const { return ok(); }

@@ -7,12 +7,12 @@
 
 #include "runtime/text/utf8.h"
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 
 namespace {
 
 // A normalised chunk lies in [−1, 1]: UniVLA clips a_norm to that range before encoding
-// (MODEL-FORMATS §3.2); the bound on its coefficients follows from it.
+// (docs/model-formats.md §3.2); the bound on its coefficients follows from it.
 constexpr double kNormalisedActionLimit = 1.0;
 
 DecodeFault fault_of(text::Utf8Fault f) {
@@ -318,4 +318,4 @@ Result<uint32_t> FastDecoder::decode_reference(std::span<const uint32_t> ids, st
     return flags;
 }
 
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

@@ -32,7 +32,7 @@
 #include "runtime/fast/dct.h"
 #include "runtime/fast/fast_tokenizer.h"
 
-namespace svla::fast {
+namespace svla::runtime::fast {
 
 enum class DecodeFault : uint8_t {
     kNone = 0,
@@ -140,4 +140,4 @@ private:
     std::vector<char32_t> text_;  // the reference decode's code points (bounded: see decode_reference)
 };
 
-}  // namespace svla::fast
+}  // namespace svla::runtime::fast

@@ -111,7 +111,7 @@ json step_json(const Policy& policy, const svla::runtime::PolicyStep& s, bool du
     j["generated"] = std::vector<int32_t>(s.generated.begin(), s.generated.end());
     j["clipped_values"] = s.clipped_values;
     char names[160];
-    svla::fast::fallback_names(s.fallback, names, sizeof names);
+    svla::runtime::fast::fallback_names(s.fallback, names, sizeof names);
     j["fallback"] = names;  // "" when the generation was well formed
     if (s.forced) j["forced"] = true;
     j["prompt_tokens"] = s.prompt_tokens;
@@ -157,8 +157,8 @@ int main(int argc, char** argv) {
         else if (a == "--dump-tokens") dump_tokens = true;
         else if (a == "--memory") memory = true;
         else if (a == "--grammar") options.decoding = svla::runtime::PolicyDecoding::kGrammar;
-        else if (a == "--relaxed") options.lengths = svla::fast::LengthPolicy::kRelaxed;
-        else if (a == "--strict") options.lengths = svla::fast::LengthPolicy::kStrict;
+        else if (a == "--relaxed") options.lengths = svla::runtime::fast::LengthPolicy::kRelaxed;
+        else if (a == "--strict") options.lengths = svla::runtime::fast::LengthPolicy::kStrict;
         else if (a == "--raw-render") options.raw_simulator_frames = true;
         else if (a == "--force-tokens") force_file = value();
         else if (a == "--no-kv-reuse") options.reuse_kv_cache = false;
@@ -259,7 +259,7 @@ int main(int argc, char** argv) {
     out["horizon"] = config.horizon;
     out["action_dim"] = config.action_dim;
     out["decoding"] = svla::runtime::policy_decoding_name(options.decoding);
-    out["lengths"] = svla::fast::length_policy_name(options.lengths);
+    out["lengths"] = svla::runtime::fast::length_policy_name(options.lengths);
     out["synthetic"] = config.synthetic;
     if (config.synthetic) {
         out["warning"] = "randomly initialised weights: these actions carry no skill";
@@ -283,7 +283,7 @@ int main(int argc, char** argv) {
             json e;
             e["error"] = svla::runtime::policy_fault_name(p.last_fault());
             if (p.last_fault() == svla::runtime::PolicyFault::kUndecodableChunk)
-                e["fast_fault"] = svla::fast::decode_fault_name(p.fast_fault());
+                e["fast_fault"] = svla::runtime::fast::decode_fault_name(p.fast_fault());
             e["message"] = s.message();
             if (dump_tokens) {
                 const auto pr = p.last_prompt();

@@ -1,4 +1,4 @@
-"""StructVLA's token layout (MODEL-FORMATS §1.3, §1.4(b), §3.1): Qwen text ids, Emu3's specials, visual ids
+"""StructVLA's token layout (docs/model-formats.md §1.3, §1.4(b), §3.1): Qwen text ids, Emu3's specials, visual ids
 151854 + code, FAST ids 151642 − fast_id; the image block; the FAST codec of the Bridge tokenizer
 (fast_bridge_t5_s50: scale 50, min_token −112, 1 024 BPE ids); action normalisation."""
 import json

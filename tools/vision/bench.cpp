@@ -22,9 +22,9 @@
 #include "runtime/model_image.h"
 #include "runtime/thread_pool.h"
 #include "runtime/vq/vq_encoder.h"
-#include "tools/bench/limits.h"
-#include "tools/bench/peers.h"
-#include "tools/vision/pool_parallel.h"
+#include "tools/measure/limits.h"
+#include "tools/cli/args.h"
+#include "tools/measure/peers.h"
 
 namespace svla::tools::vision {
 namespace {
@@ -132,8 +132,8 @@ double time_openblas(const ConvCase& c, int threads, int repeats) {
     const int m = c.kind == ConvCase::kScores ? c.c_out : c.h * c.w, kk = c.c_in * c.taps(), n = c.c_out;
     const auto a = random_floats(static_cast<size_t>(m) * kk, 3);
     const auto w = random_floats(static_cast<size_t>(n) * kk, 4);
-    bench::OpenblasSgemm g(m, kk, n, w.data(), a.data(), 1);
-    bench::OpenblasSgemm::set_threads(threads);
+    measure::OpenblasSgemm g(m, kk, n, w.data(), a.data(), 1);
+    measure::OpenblasSgemm::set_threads(threads);
     return best_seconds(repeats, [&] { g.run(0); });
 }
 
@@ -170,7 +170,8 @@ double time_onednn(const ConvCase& c, int threads, int repeats) {
     });
 }
 
-int usage() {
+int usage(const Status& why = {}) {
+    if (!why.ok()) std::fprintf(stderr, "svla-vision bench: %s\n", why.message());
     std::fprintf(stderr, "usage: svla-vision bench [--threads N] [--size S] [--quick] [--model M.svm] [--jpeg FILE] [--json FILE]\n");
     return 2;
 }
@@ -179,23 +180,23 @@ int usage() {
 
 int run_bench(int argc, char** argv, int first) {
     Options opt;
-    for (int i = first; i < argc; i++) {
-        const std::string a = argv[i];
-        auto value = [&]() -> const char* { return i + 1 < argc ? argv[++i] : ""; };
-        if (a == "--threads") opt.threads = std::max(1, std::atoi(value()));
-        else if (a == "--size") opt.size = std::atoi(value());
-        else if (a == "--quick") opt.quick = true;
-        else if (a == "--model") opt.model = value();
-        else if (a == "--jpeg") opt.jpeg = value();
-        else if (a == "--json") opt.json_path = value();
-        else return usage();
+    cli::Args a(argc, argv, first);
+    while (a.more()) {
+        if (a.option("threads", &opt.threads)) opt.threads = std::max(1, opt.threads);
+        else if (a.option("size", &opt.size)) {}
+        else if (a.flag("quick")) opt.quick = true;
+        else if (a.option("model", &opt.model)) {}
+        else if (a.option("jpeg", &opt.jpeg)) {}
+        else if (a.option("json", &opt.json_path)) {}
+        else return usage(a.unexpected());
     }
+    if (!a.ok()) return usage(a.status());
     if (opt.size <= 0 || opt.size % 8) return usage();
     const int repeats = opt.quick ? 2 : 4;
     json out;
     std::printf("svla-vision bench: kernels %s, image %dx%d, up to %d thread(s)%s\n", kernels::isa_name(kernels::active().isa),
                 opt.size, opt.size, opt.threads, opt.quick ? ", quick" : "");
-    bench::Limits limits = bench::measure_limits(opt.threads, opt.quick, false);
+    measure::Limits limits = measure::measure_limits(opt.threads, opt.quick, false);
     std::vector<std::unique_ptr<runtime::ThreadPool>> pools;
     for (int t = 1; t <= opt.threads; t++) {
         auto p = runtime::ThreadPool::create(t);
@@ -222,7 +223,7 @@ int run_bench(int argc, char** argv, int first) {
                                            {"openblas_gflops", blas}, {"fp32_peak_gflops", peak}});
         }
     }
-    bench::merge_best(&limits, bench::measure_limits(opt.threads, true, false));
+    measure::merge_best(&limits, measure::measure_limits(opt.threads, true, false));
     std::printf("\nfp32 peak (register-resident FMA, this run):");
     for (const auto& [t, g] : limits.fp32_gflops) std::printf("  %d thread(s) %.1f GFLOPS", t, g);
     std::printf("\n");
@@ -242,7 +243,7 @@ int run_bench(int argc, char** argv, int first) {
             for (int t = 1; t <= opt.threads; t++) {
                 runtime::vq::VqEncoderOptions eo;
                 eo.width = eo.height = opt.size;
-                eo.parallel = parallel_over(pools[t - 1].get());
+                eo.parallel = pools[t - 1]->as_parallel_for();
                 eo.int8_convs = int8;
                 auto enc = runtime::vq::VqEncoder::create(*config, *weights, eo);
                 if (!enc.ok()) return std::fprintf(stderr, "svla-vision: %s\n", enc.message()), 1;
