@@ -78,7 +78,7 @@ public:
         out->chunk_id = ++chunk_id_;
         out->n_tokens = static_cast<int>(s.generated.size());
         out->fallback = s.fallback;
-        fast::fallback_names(s.fallback, out->fallback_reason, sizeof out->fallback_reason);
+        runtime::fast::fallback_names(s.fallback, out->fallback_reason, sizeof out->fallback_reason);
         out->n_stages = 0;
         out->add_stage("jpeg", s.timing.jpeg_decode_ms);
         out->add_stage("resize", s.timing.resize_ms);

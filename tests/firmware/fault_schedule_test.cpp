@@ -108,7 +108,7 @@ TEST(FaultSchedule, RunsInTheExecutiveAndReportsTheEndState) {
     auto ex = Executive::create(sim_config(), std::move(o));
     ASSERT_TRUE(ex.ok()) << ex.message();
     w.ex = std::move(*ex);
-    w.checker = std::make_unique<CommandChecker>(w.ex->config().robot_model, box_of(w.ex->config()));
+    w.checker = std::make_unique<CommandChecker>(w.ex->config().robot_model, w.ex->config().control_rate_hz, box_of(w.ex->config()));
     ASSERT_TRUE(w.boot().ok());
     ASSERT_TRUE(w.run_until([&] { return !find_event(events, "fault 1 heartbeat_loss: ended").empty(); }, 12 * 20'000))
         << w.checker->first_violation();

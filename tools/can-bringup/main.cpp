@@ -119,21 +119,25 @@ struct MotionGuard {
     bool have_box = false;
 };
 
-// Out and back in `seconds`, at rest at both ends: A·(1 − cos(2πt/T))/2, alternate joints opposite
-// (joints 2 and 4 forward: from the ready pose the hand moves away from the base, into the box).
+// Out and back in `seconds`, at rest at both ends with zero acceleration there, so the jerk stays
+// finite: A·64·u³(1 − u)³, u = t/T (the HAL checks velocity, acceleration and jerk; A·(1 − cos 2πu)/2
+// would start with a step of acceleration). Alternate joints opposite (joints 2 and 4 forward: from
+// the ready pose the hand moves away from the base, into the box).
 arm::JointPositions move_target(const arm::JointPositions& start, const Options& o, double t) {
     arm::JointPositions q = start;
-    const double phase = t < o.seconds ? (1 - std::cos(2 * M_PI * t / o.seconds)) / 2 : 0;
+    const double u = t / o.seconds;
+    const double phase = u < 1 ? 64 * u * u * u * (1 - u) * (1 - u) * (1 - u) : 0;
     for (int j = 0; j < arm::kJoints; j++) q.q[j] = start.q[j] + o.move * phase * ((j % 2) ? 1 : -1);
     return q;
 }
 
-// The whole path, before anything moves: inside the joint limits (position and one-cycle velocity,
+// The whole path, before anything moves: inside the joint limits (position, and the velocity, acceleration and jerk of each cycle,
 // the arm's own FrankaLimitCheck) and with the TCP inside the workspace box.
 Status check_path(const arm::JointPositions& start, const Options& o, const MotionGuard& g, double dt) {
     const arm::FrankaLimitCheck limits(g.model);
     const arm::FrankaModel kinematics(g.model);
-    arm::JointPositions previous = start;
+    arm::CommandHistory previous;
+    previous.reset(start.q);
     const int cycles = static_cast<int>(o.seconds / dt);
     for (int k = 1; k <= cycles; k++) {
         const arm::JointPositions q = move_target(start, o, k * dt);
@@ -144,7 +148,7 @@ Status check_path(const arm::JointPositions& start, const Options& o, const Moti
             return Error::make(ErrorCode::kInvalidArgument, "--move %.3f rad at t = %.3f s: the end effector at (%.3f, %.3f, "
                                "%.3f) m leaves the workspace box [%.2f..%.2f, %.2f..%.2f, %.2f..%.2f]", o.move, k * dt, p[0], p[1],
                                p[2], g.box.min[0], g.box.max[0], g.box.min[1], g.box.max[1], g.box.min[2], g.box.max[2]);
-        previous = q;
+        previous.accept(q, dt);
     }
     return {};
 }
@@ -178,7 +182,7 @@ int run(arm::FrankaCanArm& a, const Options& o, const MotionGuard& guard) {
             return p;
         }();
         // svla-run's safety filter between the path and the arm: the same limits and box.
-        firmware::SafetyFilter filter(a, guard.model, guard.box, a.config().gripper.max_width_m, 0.1);
+        firmware::SafetyFilter filter(a, guard.model, dt, guard.box, a.config().gripper.max_width_m, 0.1);
         Status started = filter.start(st.robot.q);
         if (!started.ok()) return fail("safety filter", started);
         const int cycles = static_cast<int>(o.seconds / dt);
