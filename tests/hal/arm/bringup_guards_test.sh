@@ -36,7 +36,7 @@ check "a path over the velocity limit is refused before enabling" \
 check "a path that leaves the workspace box is refused before enabling" \
     expect 1 "leaves the workspace box" --sim --enable --move 0.1 --seconds 1 --workspace 0.25,-0.35,0.05,0.32,0.35,0.70
 check "a path inside the limits and box runs through the safety filter" \
-    expect 0 "safety filter: " --sim --config "$root/hal/arm/config/franka_sim.yaml" --enable --move 0.1 --seconds 0.5 \
+    expect 0 "safety filter: " --sim --config "$root/hal/arm/config/franka_sim.yaml" --enable --move 0.1 --seconds 0.6 \
     --exec-config "$root/firmware/config/demo.yaml"
 echo "$passed passed, $failed failed"
 [[ $failed -eq 0 ]]

@@ -95,13 +95,14 @@ TEST(Calibration, AppliedToFeedbackCommandsAndDriveLimits) {
     arm::JointPositions q;
     q.q = s.robot.q_d;
     double max_dq = 0;
-    for (int k = 1; k <= 50; k++) {
-        q.q[1] = s.robot.q_d[1] + 0.0002 * k;
+    for (int k = 1; k <= 100; k++) {  // +0.01 rad along a minimum-jerk quintic (the HAL checks q̈ and q⃛)
+        const double u = k / 100.0, p = u * u * u * (10 - 15 * u + 6 * u * u);
+        q.q[1] = s.robot.q_d[1] + 0.01 * p;
         ASSERT_TRUE(w.arm.write_command(q).ok());
         ASSERT_TRUE(w.arm.cycle().ok());
         max_dq = std::fmax(max_dq, w.state().robot.dq[1]);
     }
-    EXPECT_GT(max_dq, 0.1) << "the joint moves at +0.2 rad/s: its velocity must read positive";
+    EXPECT_GT(max_dq, 0.1) << "the joint moves at up to +0.19 rad/s: its velocity must read positive";
     w.cycles(100);
     EXPECT_NEAR(w.robot.drive(1).position() - before, -0.01 * cpr, 0.001 * cpr);
     EXPECT_NEAR(w.state().robot.q[1], q.q[1], 1e-4);

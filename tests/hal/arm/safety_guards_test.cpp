@@ -286,13 +286,11 @@ TEST(SafetyGuards, LowCommandSuccessRateFaults) {
 double move_joint1(SimWorld& w) {
     arm::ArmState s = w.state();
     const double q0 = s.robot.q_d[0];
-    arm::JointPositions q;
-    q.q = s.robot.q_d;
-    for (int k = 1; k <= 100; k++) {
-        q.q[0] = q0 + 0.0002 * k;
-        EXPECT_TRUE(w.arm.write_command(q).ok());
-        EXPECT_TRUE(w.arm.cycle().ok());
-    }
+    arm::JointPositions from, to;
+    from.q = to.q = s.robot.q_d;
+    to.q[0] = q0 + 0.02;
+    const Status moved = w.move_smoothly(from, to, 100);  // within q̇, q̈, q⃛ (the HAL's check)
+    EXPECT_TRUE(moved.ok()) << moved.message();
     w.cycles(50);
     return q0;
 }
