@@ -9,6 +9,7 @@
 #pragma once
 
 #include <chrono>
+#include <cstdlib>
 #include <string>
 #include <thread>
 
@@ -40,4 +41,14 @@ bool wait_until(F&& condition, std::chrono::milliseconds timeout) {
         static std::string svla_netns_why;                                                        \
         static const bool svla_netns_ok = ::svla::test::enter_private_network(&svla_netns_why);   \
         if (!svla_netns_ok) SVLA_PEER_MISSING("no private network namespace (" << svla_netns_why << ")"); \
+    } while (0)
+
+// Under qemu-user (tests/run.sh's cross runs set SVLA_TOOL_PREFIX) two Fast DDS participants of one
+// process never discover each other over UDP in the private namespace (0 matches in 30 s, Fast DDS
+// 2.9.1 under Debian's qemu-user 7.2); a test that needs two participants says so and runs on the
+// host only. Tests of one participant run under emulation as everywhere.
+#define SVLA_SKIP_TWO_PARTICIPANTS_UNDER_EMULATION()                                                  \
+    do {                                                                                          \
+        if (std::getenv("SVLA_TOOL_PREFIX"))                                                      \
+            GTEST_SKIP() << "two DDS participants never discover each other under qemu-user; this test runs on the host"; \
     } while (0)

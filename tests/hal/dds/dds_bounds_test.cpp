@@ -221,6 +221,7 @@ public:
 
 TEST(DdsBounds, AnOversizedOrLyingFrameOnTheWireNeverReachesTheReader) {
     SVLA_REQUIRE_PRIVATE_NETWORK();
+    SVLA_SKIP_TWO_PARTICIPANTS_UNDER_EMULATION();
     auto robot = Participant::create({.name = "robot", .udp_only = true});
     auto peer = Participant::create({.name = "hostile-camera", .udp_only = true});
     ASSERT_TRUE(robot.ok() && peer.ok());
@@ -259,6 +260,7 @@ TEST(DdsBounds, AnOversizedOrLyingFrameOnTheWireNeverReachesTheReader) {
 
 TEST(DdsBounds, AnInputTopicIsPinnedToItsFirstWriter) {
     SVLA_REQUIRE_PRIVATE_NETWORK();
+    SVLA_SKIP_TWO_PARTICIPANTS_UNDER_EMULATION();
     auto robot = Participant::create({.name = "robot"});
     auto first = Participant::create({.name = "camera"});
     auto second = Participant::create({.name = "another-camera"});
@@ -291,6 +293,7 @@ TEST(DdsBounds, AnInputTopicIsPinnedToItsFirstWriter) {
 
 TEST(DdsBounds, RepliesThatFailTheSessionCheckAreDroppedAndTheCallWaits) {
     SVLA_REQUIRE_PRIVATE_NETWORK();
+    SVLA_SKIP_TWO_PARTICIPANTS_UNDER_EMULATION();
     auto robot = Participant::create({.name = "robot"});
     auto server = Participant::create({.name = "server"});
     ASSERT_TRUE(robot.ok() && server.ok());
