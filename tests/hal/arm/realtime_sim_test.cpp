@@ -4,6 +4,8 @@
 // is not a real-time system, so the timing limits are relaxed (see figures in the output).
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -25,6 +27,12 @@ arm::CanArmConfig relaxed_config() {
     c.heartbeat_consumer_ms = 1000;
     c.enable_timeout_ns = 5'000'000'000;
     c.sdo_timeout_ns = 500'000'000;
+    // As svla-run's real-time simulation does (firmware/arm_hal.cpp): on a shared or emulated host a
+    // descheduled thread is the host, not the arm, so the deadline and success-rate guards are off and
+    // the drives' heartbeat consumer is generous.
+    c.drive_heartbeat_consumer_ms = std::max<std::uint16_t>(c.drive_heartbeat_consumer_ms, 500);
+    c.max_missed_deadlines = 0;
+    c.min_command_success_rate = 0.0;
     return c;
 }
 
