@@ -13,7 +13,7 @@
 #include "firmware/config.h"
 #include "firmware/policy_backend.h"
 #include "hal/camera/file_source.h"
-#include "hal/dds/latest.h"
+#include "kernels/base/latest_value.h"
 
 namespace svla::hal::dds {
 class Participant;
@@ -36,7 +36,7 @@ public:
     // view has a new frame or a new error.
     void poll(std::int64_t now_ns);
 
-    hal::dds::LatestValue<FrameSet>& frames() { return frames_; }
+    svla::LatestValue<FrameSet>& frames() { return frames_; }
     int views() const { return n_; }
     const char* view_name(int i) const { return names_[i]; }
     const CameraStats& stats() const { return stats_; }
@@ -53,7 +53,7 @@ private:
     Status status_[kMaxViews];
     bool have_[kMaxViews] = {};
     std::uint64_t next_set_id_ = 1;
-    hal::dds::LatestValue<FrameSet> frames_;
+    svla::LatestValue<FrameSet> frames_;
     CameraStats stats_;
     std::atomic<bool> corrupt_frames_{false};
 };

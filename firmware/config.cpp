@@ -12,7 +12,7 @@
 
 #include "hal/arm/franka_limits.h"
 #include "hal/arm/franka_model.h"
-#include "hal/arm/yaml_reader.h"
+#include "kernels/base/yaml_reader.h"
 
 namespace svla::firmware {
 
@@ -49,7 +49,7 @@ bool action_convention_preset(const char* name, ActionConvention* out) {
 
 namespace {
 
-using Reader = hal::arm::YamlReader;
+using Reader = svla::YamlReader;
 
 constexpr const char* kRoleWords[] = {"robot", "policy-server"};
 constexpr Role kRoles[] = {Role::kRobot, Role::kPolicyServer};

@@ -26,11 +26,11 @@
 #include "firmware/histogram.h"
 #include "firmware/policy_backend.h"
 #include "firmware/safety_filter.h"
-#include "firmware/spsc_ring.h"
+#include "kernels/base/spsc_ring.h"
 #include "firmware/state_machine.h"
 #include "hal/arm/arm.h"
 #include "hal/can/clock.h"
-#include "hal/dds/latest.h"
+#include "kernels/base/latest_value.h"
 
 namespace svla::firmware {
 
@@ -101,9 +101,9 @@ struct ControlStats {
 };
 
 struct ControllerIo {
-    hal::dds::LatestValue<ActionChunk>* chunks = nullptr;         // in: from the policy worker
-    hal::dds::LatestValue<RobotSnapshot>* robot = nullptr;        // out: to the policy worker
-    hal::dds::LatestValue<ControlStatus>* status = nullptr;       // out: to the observer
+    svla::LatestValue<ActionChunk>* chunks = nullptr;         // in: from the policy worker
+    svla::LatestValue<RobotSnapshot>* robot = nullptr;        // out: to the policy worker
+    svla::LatestValue<ControlStatus>* status = nullptr;       // out: to the observer
     SpscRing<TraceRecord>* trace = nullptr;                       // out: to the observer (may be null)
     SpscRing<ExecutedRecord>* executed = nullptr;                 // out: to the observer (may be null)
     std::atomic<bool>* estop = nullptr;                           // in: e-stop input

@@ -9,7 +9,7 @@
 //
 // Threads (created in run(), none later): control (SCHED_FIFO when permitted, the servo rate),
 // policy worker, camera, the simulated drives (hal.kind sim), and the observer on the caller's
-// thread. Handoffs between them are lock-free (hal/dds/latest.h, spsc_ring.h); the control thread
+// thread. Handoffs between them are lock-free (kernels/base/latest_value.h, spsc_ring.h); the control thread
 // never waits on another.
 //
 // In simulated time (ExecutiveOptions::simulated_time, for tests) there are no threads: each
@@ -75,7 +75,7 @@ public:
     PolicyWorker& worker() { return *worker_; }
     ArmHal& hal() { return *hal_; }
     CameraInput* cameras() { return cameras_.get(); }
-    hal::dds::LatestValue<ActionChunk>& chunk_inbox() { return chunks_; }
+    svla::LatestValue<ActionChunk>& chunk_inbox() { return chunks_; }
     std::int64_t now_ns() { return hal_->clock().now_ns(); }
     double elapsed_s() { return static_cast<double>(now_ns() - t0_ns_) * 1e-9; }
     const TraceWriter& trace() const { return trace_; }
@@ -100,9 +100,9 @@ private:
     std::unique_ptr<ArmHal> hal_;
     std::unique_ptr<CameraInput> cameras_;
     std::unique_ptr<PolicyBackend> backend_;
-    hal::dds::LatestValue<ActionChunk> chunks_;
-    hal::dds::LatestValue<RobotSnapshot> robot_;
-    hal::dds::LatestValue<ControlStatus> status_;
+    svla::LatestValue<ActionChunk> chunks_;
+    svla::LatestValue<RobotSnapshot> robot_;
+    svla::LatestValue<ControlStatus> status_;
     SpscRing<TraceRecord> trace_ring_;
     SpscRing<ExecutedRecord> executed_ring_;
     SpscRing<ActionChunk> chunk_ring_;

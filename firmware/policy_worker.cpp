@@ -9,8 +9,8 @@
 
 namespace svla::firmware {
 
-PolicyWorker::PolicyWorker(const ExecutiveConfig& c, PolicyBackend& backend, EventLog& log, hal::dds::LatestValue<FrameSet>* frames,
-                           hal::dds::LatestValue<RobotSnapshot>& robot, hal::dds::LatestValue<ActionChunk>& chunks,
+PolicyWorker::PolicyWorker(const ExecutiveConfig& c, PolicyBackend& backend, EventLog& log, svla::LatestValue<FrameSet>* frames,
+                           svla::LatestValue<RobotSnapshot>& robot, svla::LatestValue<ActionChunk>& chunks,
                            SpscRing<ActionChunk>* published)
     : backend_(backend), log_(log), frames_(frames), robot_(robot), chunks_(chunks), published_(published) {
     // Sync: the next observation follows the chunk's execution, no pacing of its own; async: at most

@@ -14,9 +14,9 @@
 #include "firmware/config.h"
 #include "firmware/histogram.h"
 #include "firmware/policy_backend.h"
-#include "firmware/spsc_ring.h"
+#include "kernels/base/spsc_ring.h"
 #include "firmware/state_machine.h"
-#include "hal/dds/latest.h"
+#include "kernels/base/latest_value.h"
 
 namespace svla::firmware {
 
@@ -36,8 +36,8 @@ struct PolicyStats {
 
 class PolicyWorker {
 public:
-    PolicyWorker(const ExecutiveConfig& config, PolicyBackend& backend, EventLog& log, hal::dds::LatestValue<FrameSet>* frames,
-                 hal::dds::LatestValue<RobotSnapshot>& robot, hal::dds::LatestValue<ActionChunk>& chunks,
+    PolicyWorker(const ExecutiveConfig& config, PolicyBackend& backend, EventLog& log, svla::LatestValue<FrameSet>* frames,
+                 svla::LatestValue<RobotSnapshot>& robot, svla::LatestValue<ActionChunk>& chunks,
                  SpscRing<ActionChunk>* published = nullptr);
 
     // One iteration at time now_ns (the executive's clock). True when it produced a chunk.
@@ -47,7 +47,7 @@ public:
     const PolicyStats& stats() const { return stats_; }
     // A copy of the counters for another thread (the observer): published after every poll that
     // changed them (lock-free, newest wins); take() it there, then read front().
-    hal::dds::LatestValue<PolicyStats>& shared_stats() { return shared_stats_; }
+    svla::LatestValue<PolicyStats>& shared_stats() { return shared_stats_; }
     PolicyBackend& backend() { return backend_; }
 
 private:
@@ -57,9 +57,9 @@ private:
 
     PolicyBackend& backend_;
     EventLog& log_;
-    hal::dds::LatestValue<FrameSet>* frames_;
-    hal::dds::LatestValue<RobotSnapshot>& robot_;
-    hal::dds::LatestValue<ActionChunk>& chunks_;
+    svla::LatestValue<FrameSet>* frames_;
+    svla::LatestValue<RobotSnapshot>& robot_;
+    svla::LatestValue<ActionChunk>& chunks_;
     SpscRing<ActionChunk>* published_;
     std::int64_t step_period_ns_;
     std::int64_t camera_timeout_ns_;
@@ -79,7 +79,7 @@ private:
     std::int64_t sync_timeout_ns_ = 0;
     PolicyStats stats_;
     bool stats_changed_ = false;
-    hal::dds::LatestValue<PolicyStats> shared_stats_;
+    svla::LatestValue<PolicyStats> shared_stats_;
 };
 
 }  // namespace svla::firmware

@@ -21,7 +21,7 @@
 #include <cstdarg>
 #include <cstdint>
 
-#include "firmware/spsc_ring.h"
+#include "kernels/base/spsc_ring.h"
 
 namespace svla::firmware {
 

@@ -10,7 +10,7 @@
 #include <sstream>
 #include <string>
 
-#include "hal/arm/yaml_reader.h"
+#include "kernels/base/yaml_reader.h"
 #include "hal/canopen/cia402.h"
 
 namespace svla::hal::arm {

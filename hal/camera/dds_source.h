@@ -12,7 +12,7 @@
 #include <string>
 
 #include "hal/camera/frame.h"
-#include "hal/dds/latest.h"
+#include "kernels/base/latest_value.h"
 #include "hal/dds/messages.h"
 
 namespace svla::hal::camera {
@@ -40,7 +40,7 @@ private:
     void on_image(const dds::CompressedImageMsg& image);
 
     std::string topic_;
-    dds::LatestValue<Slot> latest_;
+    svla::LatestValue<Slot> latest_;
     std::unique_ptr<dds::Subscriber<dds::CompressedImageType>> subscriber_;
     std::atomic<std::uint64_t> received_{0}, rejected_{0};
     std::uint64_t sequence_ = 0;  // listener thread

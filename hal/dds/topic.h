@@ -26,7 +26,7 @@
 #include <string>
 
 #include "hal/dds/bounds.h"
-#include "hal/dds/latest.h"
+#include "kernels/base/latest_value.h"
 #include "hal/dds/participant.h"
 
 namespace svla::hal::dds {

@@ -18,8 +18,8 @@ namespace {
 using namespace std::chrono_literals;
 using test::wait_until;
 
-TEST(LatestValue, ConsumerSeesOnlyNewerValuesAndTheLastOne) {
-    LatestValue<std::uint64_t> latest;
+TEST(LatestValueTest, ConsumerSeesOnlyNewerValuesAndTheLastOne) {
+    svla::LatestValue<std::uint64_t> latest;
     constexpr std::uint64_t kValues = 200000;
     std::thread producer([&] {
         for (std::uint64_t v = 1; v <= kValues; ++v) {

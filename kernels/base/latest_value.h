@@ -1,4 +1,4 @@
-// svla DDS — a lock-free "newest value" handoff between one producer and one consumer thread.
+// svla base — a lock-free "newest value" handoff between one producer and one consumer thread.
 //
 // Three preallocated slots (a triple buffer): the producer fills its back slot and publishes it with
 // one atomic exchange; the consumer takes the newest published slot with one atomic exchange and
@@ -11,7 +11,7 @@
 #include <atomic>
 #include <cstdint>
 
-namespace svla::hal::dds {
+namespace svla {
 
 template <class T>
 class LatestValue {
@@ -54,4 +54,4 @@ private:
     std::atomic<std::uint64_t> published_{0}, overwritten_{0};
 };
 
-}  // namespace svla::hal::dds
+}  // namespace svla

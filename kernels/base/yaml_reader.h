@@ -1,4 +1,4 @@
-// svla hal — a reader for YAML configuration files with errors that say file:line.
+// svla base — a reader for YAML configuration files with errors that say file:line.
 #pragma once
 
 #include <yaml-cpp/yaml.h>
@@ -14,7 +14,7 @@
 
 #include "kernels/base/status.h"
 
-namespace svla::hal::arm {
+namespace svla {
 
 // Reads one YAML configuration into typed values: every mistake becomes one Error naming the file,
 // the line (yaml-cpp's Marks are 0-based) and the key, and reading stops at the first. yaml-cpp
@@ -138,4 +138,4 @@ struct YamlReader {
 };
 
 
-}  // namespace svla::hal::arm
+}  // namespace svla

@@ -1,4 +1,4 @@
-// svla executive — a fixed-capacity single-producer single-consumer ring of trivially copyable
+// svla base — a fixed-capacity single-producer single-consumer ring of trivially copyable
 // records: the control thread's trace and events go to the observer thread through these. Neither
 // side blocks or allocates; a full ring drops the new record and counts it (the control loop never
 // waits for a slow disk).
@@ -9,7 +9,7 @@
 #include <memory>
 #include <type_traits>
 
-namespace svla::firmware {
+namespace svla {
 
 template <class T>
 class SpscRing {
@@ -55,4 +55,4 @@ private:
     std::atomic<std::uint64_t> dropped_{0};
 };
 
-}  // namespace svla::firmware
+}  // namespace svla
