@@ -440,7 +440,7 @@ void Executive::print_summary(std::FILE* out) const {
                  (unsigned long long)ps.steps, (unsigned long long)ps.failures, (unsigned long long)ps.timeouts,
                  (unsigned long long)ps.frame_errors, ps.total_ms.percentile(0.5), ps.total_ms.percentile(0.99), ps.total_ms.max());
     for (int i = 0; i < ps.n_stages; ++i)
-        std::fprintf(out, "           stage %-12s p50 %8.3f ms  p99 %8.3f ms  max %8.3f ms\n", ps.stage_names[i], ps.stage_ms[i].percentile(0.5),
+        std::fprintf(out, "           stage %-12s p50 %8.3f ms  p99 %8.3f ms  max %8.3f ms\n", stage_name(ps.stages[i]), ps.stage_ms[i].percentile(0.5),
                      ps.stage_ms[i].percentile(0.99), ps.stage_ms[i].max());
     std::fprintf(out, "chunks     %llu received, %llu executed, %llu superseded, %llu refused (%llu non-finite, %llu stale, %llu out of order, "
                       "%llu future, %llu shape, %llu IK, %llu fallback); %llu actions executed, %llu IK failures, %llu holds for want of a chunk\n",

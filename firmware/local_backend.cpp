@@ -3,18 +3,27 @@
 
 #include <chrono>
 #include <cstdio>
+#include <iterator>
 
-#if __has_include("runtime/policy.h")
-#define SVLA_HAVE_POLICY 1
 #include "runtime/model_image.h"
 #include "runtime/policy.h"
 #include "runtime/policy_config.h"
-#endif
 
 namespace svla::firmware {
-
-#ifdef SVLA_HAVE_POLICY
 namespace {
+
+// The runtime's step timings, field by field, as the executive's stages.
+struct TimedStage {
+    Stage stage;
+    double runtime::PolicyTimings::*field;
+};
+constexpr TimedStage kTimedStages[] = {
+    {Stage::kJpegDecode, &runtime::PolicyTimings::jpeg_decode_ms}, {Stage::kResize, &runtime::PolicyTimings::resize_ms},
+    {Stage::kVqEncode, &runtime::PolicyTimings::vq_encode_ms},     {Stage::kPrompt, &runtime::PolicyTimings::prompt_ms},
+    {Stage::kPrefill, &runtime::PolicyTimings::prefill_ms},        {Stage::kDecode, &runtime::PolicyTimings::decode_ms},
+    {Stage::kFastDecode, &runtime::PolicyTimings::fast_decode_ms}, {Stage::kStep, &runtime::PolicyTimings::total_ms},
+};
+static_assert(std::size(kTimedStages) <= kMaxStages);
 
 class LocalBackend final : public PolicyBackend {
 public:
@@ -80,14 +89,7 @@ public:
         out->fallback = s.fallback;
         runtime::fast::fallback_names(s.fallback, out->fallback_reason, sizeof out->fallback_reason);
         out->n_stages = 0;
-        out->add_stage("jpeg", s.timing.jpeg_decode_ms);
-        out->add_stage("resize", s.timing.resize_ms);
-        out->add_stage("vq", s.timing.vq_encode_ms);
-        out->add_stage("prompt", s.timing.prompt_ms);
-        out->add_stage("prefill", s.timing.prefill_ms);
-        out->add_stage("decode", s.timing.decode_ms);
-        out->add_stage("fast", s.timing.fast_decode_ms);
-        out->add_stage("step", s.timing.total_ms);
+        for (const TimedStage& t : kTimedStages) out->add_stage(t.stage, s.timing.*t.field);
         std::snprintf(out->source, sizeof out->source, "local step %llu, %d tokens", (unsigned long long)s.step_index, out->n_tokens);
         return Status();
     }
@@ -104,25 +106,10 @@ private:
 
 }  // namespace
 
-bool local_backend_available() { return true; }
-
 Result<std::unique_ptr<PolicyBackend>> create_local_backend(const ExecutiveConfig& c, ActionConvention* convention) {
     std::unique_ptr<LocalBackend> b(new LocalBackend());
     SVLA_TRY(b->init(c, convention));
     return std::unique_ptr<PolicyBackend>(std::move(b));
 }
-
-#else
-
-bool local_backend_available() { return false; }
-
-Result<std::unique_ptr<PolicyBackend>> create_local_backend(const ExecutiveConfig& c, ActionConvention*) {
-    return Error::make(ErrorCode::kUnsupported,
-                       "policy.backend local ('%s'): this build has no runtime Policy (runtime/policy.h); use policy.backend "
-                       "replay or remote",
-                       c.model.c_str());
-}
-
-#endif
 
 }  // namespace svla::firmware

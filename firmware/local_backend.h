@@ -1,6 +1,5 @@
 // svla executive — the local policy backend: the runtime StructVLA Policy (runtime/policy.h) on this
-// computer, fed the camera views in the model's view order. Built when the tree has runtime/policy.h;
-// otherwise create_local_backend() says that this build has none.
+// computer, fed the camera views in the model's view order.
 #pragma once
 
 #include <memory>
@@ -15,8 +14,5 @@ namespace svla::firmware {
 // policy.decoding auto: StructVLA's reference decoding, or — for a synthetic (random-weight) image
 // only — the grammar-constrained decoding that always yields a decodable chunk.
 Result<std::unique_ptr<PolicyBackend>> create_local_backend(const ExecutiveConfig& c, ActionConvention* convention);
-
-// True when this build has the runtime Policy.
-bool local_backend_available();
 
 }  // namespace svla::firmware

@@ -122,8 +122,8 @@ int main(int argc, char** argv) {
         else if (!std::strcmp(a, "--quiet")) quiet = true;
         else if (!std::strcmp(a, "--verbose")) verbose = true;
         else if (!std::strcmp(a, "--features")) {
-            // What this build can do (tools/demo/run-demo.sh asks).
-            std::printf("local-policy: %s\n", local_backend_available() ? "yes" : "no");
+            // What this build can do (tools/demo/run-demo.sh asks). Every build has the runtime Policy.
+            std::printf("local-policy: yes\n");
 #ifndef SVLA_NO_DDS
             std::printf("dds: yes\n");
 #else

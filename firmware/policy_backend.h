@@ -2,7 +2,7 @@
 //
 // A backend turns an observation (the newest camera frames, the arm's state) into one action chunk:
 // K steps × 7 dims in the model's action units (already un-normalised from [q01, q99]). Backends:
-//   local   the runtime Policy on this computer (firmware/local_backend.cpp, when runtime/policy.h is in)
+//   local   the runtime Policy on this computer (firmware/local_backend.cpp)
 //   remote  a policy server over DDS request/reply (firmware/remote_dds.cpp)
 //   replay  real recorded actions from BridgeData episodes (firmware/replay_backend.cpp): the arm
 //           moves as the demonstrator's commands said — a bring-up mode for the whole chain from
@@ -24,9 +24,40 @@ inline constexpr int kMaxChunkSteps = 64;  // ≥ K of every StructVLA setting (
 inline constexpr int kMaxViews = 4;
 inline constexpr int kMaxStages = 8;
 
-// One stage of a policy step and how long it took (vision, prefill, decode, FAST; or the round trip).
+// The stages of a policy step a backend times, typed from the backend to the summary (the names are
+// for people only). Local: runtime::PolicyTimings field by field; replay: the episode lookup; remote:
+// the server's own prefill and decode, its whole step, and the round trip.
+enum class Stage : std::uint8_t {
+    kJpegDecode, kResize, kVqEncode, kPrompt, kPrefill, kDecode, kFastDecode, kStep,  // local
+    kReplay,                                                                         // replay
+    kServerPrefill, kServerDecode, kServer, kRoundtrip,                              // remote
+};
+// The stage's name in the summary and in test figures.
+constexpr const char* stage_name(Stage stage) {
+    switch (stage) {
+        case Stage::kJpegDecode: return "jpeg";
+        case Stage::kResize: return "resize";
+        case Stage::kVqEncode: return "vq";
+        case Stage::kPrompt: return "prompt";
+        case Stage::kPrefill: return "prefill";
+        case Stage::kDecode: return "decode";
+        case Stage::kFastDecode: return "fast";
+        case Stage::kStep: return "step";
+        case Stage::kReplay: return "replay";
+        case Stage::kServerPrefill: return "srv prefill";
+        case Stage::kServerDecode: return "srv decode";
+        case Stage::kServer: return "server";
+        case Stage::kRoundtrip: return "roundtrip";
+    }
+    return "?";
+}
+// The model's prefill (here or on the server) and its token decode: what telemetry reports.
+constexpr bool is_prefill(Stage s) { return s == Stage::kPrefill || s == Stage::kServerPrefill; }
+constexpr bool is_decode(Stage s) { return s == Stage::kDecode || s == Stage::kServerDecode; }
+
+// One stage of a policy step and how long it took.
 struct StageTime {
-    char name[16] = {};
+    Stage stage = Stage::kStep;
     double ms = 0;
 };
 
@@ -47,7 +78,10 @@ struct ActionChunk {
     std::uint32_t fallback = 0;
     char fallback_reason[64] = {};
 
-    void add_stage(const char* name, double ms);
+    void add_stage(Stage stage, double ms);
+    // The sums of the prefill and of the decode stages (0 when the backend has none).
+    double prefill_ms() const;
+    double decode_ms() const;
 };
 
 // The arm as the policy sees it (proprioception), handed from the control thread.
@@ -101,11 +135,23 @@ public:
     virtual int reference_execute_actions() const { return 0; }
 };
 
-inline void ActionChunk::add_stage(const char* name, double ms) {
+inline void ActionChunk::add_stage(Stage stage, double ms) {
     if (n_stages >= kMaxStages) return;
-    StageTime& s = stages[n_stages++];
-    std::snprintf(s.name, sizeof s.name, "%s", name);
-    s.ms = ms;
+    stages[n_stages++] = {stage, ms};
+}
+
+inline double ActionChunk::prefill_ms() const {
+    double sum = 0;
+    for (int i = 0; i < n_stages; ++i)
+        if (is_prefill(stages[i].stage)) sum += stages[i].ms;
+    return sum;
+}
+
+inline double ActionChunk::decode_ms() const {
+    double sum = 0;
+    for (int i = 0; i < n_stages; ++i)
+        if (is_decode(stages[i].stage)) sum += stages[i].ms;
+    return sum;
 }
 
 inline void FrameSet::reserve(int views, std::size_t frame_bytes) {

@@ -43,10 +43,10 @@ void PolicyWorker::report(EventKind kind, std::int64_t now, const char* fmt, ...
 void PolicyWorker::record_stages(const ActionChunk& c) {
     for (int s = 0; s < c.n_stages; ++s) {
         int k = 0;
-        while (k < stats_.n_stages && std::strcmp(stats_.stage_names[k], c.stages[s].name) != 0) ++k;
+        while (k < stats_.n_stages && stats_.stages[k] != c.stages[s].stage) ++k;
         if (k == stats_.n_stages) {
             if (k == kMaxStages) continue;
-            std::snprintf(stats_.stage_names[k], sizeof stats_.stage_names[k], "%s", c.stages[s].name);
+            stats_.stages[k] = c.stages[s].stage;
             ++stats_.n_stages;
         }
         stats_.stage_ms[k].record(c.stages[s].ms);

@@ -28,9 +28,15 @@ struct PolicyStats {
     std::uint64_t camera_silences = 0; // times a camera went quiet past the timeout
     std::uint64_t sync_timeouts = 0;   // sync stepping: a chunk never settled, stepped again
     Histogram total_ms{0.001};         // observation → chunk
-    int n_stages = 0;
-    char stage_names[kMaxStages][16] = {};
+    int n_stages = 0;                  // the stages seen, in the order they first came
+    Stage stages[kMaxStages] = {};
     Histogram stage_ms[kMaxStages];
+    // The histogram of a stage, or null when no chunk had it.
+    const Histogram* stage(Stage s) const {
+        for (int i = 0; i < n_stages; ++i)
+            if (stages[i] == s) return &stage_ms[i];
+        return nullptr;
+    }
     char last_error[200] = {};
 };
 

@@ -101,10 +101,10 @@ public:
         out->chunk_id = ++chunk_id_;
         out->n_stages = 0;
         out->n_tokens = static_cast<int>(c.action_token_ids_().size());
-        if (c.prefill_ms_() > 0) out->add_stage("srv prefill", c.prefill_ms_());
-        if (c.decode_ms_() > 0) out->add_stage("srv decode", c.decode_ms_());
-        out->add_stage("server", c.total_ms_());
-        out->add_stage("roundtrip", (steady_ns() - t0) * 1e-6);
+        if (c.prefill_ms_() > 0) out->add_stage(Stage::kServerPrefill, c.prefill_ms_());
+        if (c.decode_ms_() > 0) out->add_stage(Stage::kServerDecode, c.decode_ms_());
+        out->add_stage(Stage::kServer, c.total_ms_());
+        out->add_stage(Stage::kRoundtrip, (steady_ns() - t0) * 1e-6);
         std::snprintf(out->source, sizeof out->source, "remote #%llu", (unsigned long long)request_id_);
         return Status();
     }
@@ -187,13 +187,8 @@ Status serve_policy(const ExecutiveConfig& c, Participant& participant, PolicyBa
             m.actions_().clear();
             for (int st = 0; st < chunk.steps; ++st)
                 for (int d = 0; d < kActionDims; ++d) m.actions_().push_back(chunk.actions[st][d]);
-            double prefill = 0, decode = 0;
-            for (int i = 0; i < chunk.n_stages; ++i) {
-                if (std::strstr(chunk.stages[i].name, "prefill")) prefill += chunk.stages[i].ms;
-                if (std::strstr(chunk.stages[i].name, "decode")) decode += chunk.stages[i].ms;
-            }
-            m.prefill_ms_(prefill);
-            m.decode_ms_(decode);
+            m.prefill_ms_(chunk.prefill_ms());
+            m.decode_ms_(chunk.decode_ms());
             m.total_ms_((steady_ns() - t0) * 1e-6);
             ++served;
             total_ms += m.total_ms_();

@@ -87,7 +87,7 @@ Status ReplayBackend::step(const Observation& obs, ActionChunk* out) {
     out->n_tokens = 0;
     std::snprintf(out->source, sizeof out->source, "replay rec%d t%d", ep->record_index, cursor_);
     cursor_ += advance_;
-    out->add_stage("replay", (steady_ns() - t0) * 1e-6);
+    out->add_stage(Stage::kReplay, (steady_ns() - t0) * 1e-6);
     return Status();
 }
 

@@ -61,13 +61,8 @@ public:
         m.actions_().clear();
         for (int s = 0; s < c.steps; ++s)
             for (int d = 0; d < kActionDims; ++d) m.actions_().push_back(c.actions[s][d]);
-        double prefill = 0, decode = 0;
-        for (int i = 0; i < c.n_stages; ++i) {
-            if (std::strstr(c.stages[i].name, "prefill")) prefill += c.stages[i].ms;
-            if (std::strstr(c.stages[i].name, "decode")) decode += c.stages[i].ms;
-        }
-        m.prefill_ms_(prefill);
-        m.decode_ms_(decode);
+        m.prefill_ms_(c.prefill_ms());
+        m.decode_ms_(c.decode_ms());
         m.total_ms_(c.total_ms);
         (void)chunks_->write(m);
     }

@@ -42,14 +42,6 @@ struct JointLimits {
     JointVector dtau_max;  // Nm/s
 };
 
-// Translation (m/s, m/s², m/s³), rotation (rad/s, rad/s², rad/s³) and elbow (rad/s …) limits of the
-// Cartesian interfaces, [docs] control_parameters.rst.
-struct CartesianLimits {
-    double translation_velocity, translation_acceleration, translation_jerk;
-    double rotation_velocity, rotation_acceleration, rotation_jerk;
-    double elbow_velocity, elbow_acceleration, elbow_jerk;
-};
-
 namespace panda {
 
 // [docs] control-parameters-joint-panda.csv; identical in [fd] robots/fer/joint_limits.yaml and in
@@ -62,14 +54,6 @@ inline constexpr JointLimits kJointLimits{
     .dddq_max = {7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0},
     .tau_max = {87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0},
     .dtau_max = {1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0},
-};
-
-// [docs] control_parameters.rst, Panda column. Note: [lf-0.9.2] uses 2.0 m/s for the translational
-// velocity (kMaxTranslationalVelocity) where the docs say 1.7; svla keeps the smaller, documented one.
-inline constexpr CartesianLimits kCartesianLimits{
-    .translation_velocity = 1.7, .translation_acceleration = 13.0, .translation_jerk = 6500.0,
-    .rotation_velocity = 2.5, .rotation_acceleration = 25.0, .rotation_jerk = 12500.0,
-    .elbow_velocity = 2.1750, .elbow_acceleration = 10.0, .elbow_jerk = 5000.0,
 };
 
 // [lf-0.9.2] franka::kTolNumberPacketsLost: velocity limits leave room for three lost packets.
@@ -101,14 +85,6 @@ inline constexpr JointLimits kRectangularJointLimits{
     .dddq_max = {5000.0, 5000.0, 5000.0, 5000.0, 5000.0, 5000.0, 5000.0},
     .tau_max = {87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0},
     .dtau_max = {1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0},
-};
-
-// [docs] control_parameters.rst, FR3 column. Note: [lf-0.15] uses kMaxElbowVelocity = 1.5 rad/s where
-// the docs say 2.62; svla keeps the smaller, libfranka one for the elbow.
-inline constexpr CartesianLimits kCartesianLimits{
-    .translation_velocity = 3.0, .translation_acceleration = 9.0, .translation_jerk = 4500.0,
-    .rotation_velocity = 2.5, .rotation_acceleration = 17.0, .rotation_jerk = 8500.0,
-    .elbow_velocity = 1.5, .elbow_acceleration = 10.0, .elbow_jerk = 5000.0,
 };
 
 // [lf-0.15] franka::kTolNumberPacketsLost: "For FR3 there are no expected package loses".
@@ -149,9 +125,6 @@ inline double velocity_lower_curve(std::size_t joint, double q) {
 
 inline const JointLimits& joint_limits(RobotModel model) {
     return model == RobotModel::kFr3 ? fr3::kJointLimits : panda::kJointLimits;
-}
-inline const CartesianLimits& cartesian_limits(RobotModel model) {
-    return model == RobotModel::kFr3 ? fr3::kCartesianLimits : panda::kCartesianLimits;
 }
 inline double tol_number_packets_lost(RobotModel model) {
     return model == RobotModel::kFr3 ? fr3::kTolNumberPacketsLost : panda::kTolNumberPacketsLost;

@@ -2,7 +2,7 @@
 //
 // Every decoder sees bus traffic, so each one checks the COB-ID, the DLC and every field, and
 // refuses what the standard does not allow with kCorrupt. They never allocate and are fuzzed
-// (tests/fuzz/canopen_*_fuzz.cpp).
+// (tests/fuzz/: heartbeat, NMT and SYNC in heartbeat_fuzz.cpp; emcy_, sdo_ and pdo_fuzz.cpp).
 #pragma once
 
 #include <cstdint>

@@ -45,7 +45,6 @@ ExecutiveConfig local_config(const std::string& model) {
 }
 
 TEST(LocalPolicy, SyntheticModelDrivesTheSimulatedArmWithinTheLimits) {
-    if (!firmware::local_backend_available()) GTEST_SKIP() << "this build has no runtime Policy";
     const std::string& model = synthetic_model();
     ASSERT_FALSE(model.empty()) << "svla-convert --synthetic bridge-tiny failed";
     SimExecutive w;
@@ -71,14 +70,14 @@ TEST(LocalPolicy, SyntheticModelDrivesTheSimulatedArmWithinTheLimits) {
     EXPECT_EQ(w.ex->controller().filter().stats().violations, 0);
     bool prefill = false, decode = false;
     for (int i = 0; i < ps.n_stages; ++i) {
-        prefill |= std::string(ps.stage_names[i]) == "prefill";
-        decode |= std::string(ps.stage_names[i]) == "decode";
+        prefill |= ps.stages[i] == firmware::Stage::kPrefill;
+        decode |= ps.stages[i] == firmware::Stage::kDecode;
     }
     EXPECT_TRUE(prefill && decode);
     std::string stages;
     for (int i = 0; i < ps.n_stages; ++i) {
         char b[64];
-        std::snprintf(b, sizeof b, " %s %.2f", ps.stage_names[i], ps.stage_ms[i].percentile(0.5));
+        std::snprintf(b, sizeof b, " %s %.2f", firmware::stage_name(ps.stages[i]), ps.stage_ms[i].percentile(0.5));
         stages += b;
     }
     std::printf("[ figures  ] synthetic bridge-tiny through the runtime Policy: %llu steps, %llu failed, %llu chunks executed; "
@@ -89,7 +88,6 @@ TEST(LocalPolicy, SyntheticModelDrivesTheSimulatedArmWithinTheLimits) {
 }
 
 TEST(LocalPolicy, ViewCountMustMatchTheModel) {
-    if (!firmware::local_backend_available()) GTEST_SKIP() << "this build has no runtime Policy";
     const std::string& model = synthetic_model();
     ASSERT_FALSE(model.empty());
     ExecutiveConfig c = local_config(model);

@@ -269,7 +269,7 @@ TEST(ExecutiveDds, RemoteInferencePairRunsAnEpisodeThenTheServerGoes) {
     const firmware::PolicyStats& ps = (*ex)->worker().stats();
     int roundtrip = -1;
     for (int i = 0; i < ps.n_stages; ++i)
-        if (std::strcmp(ps.stage_names[i], "roundtrip") == 0) roundtrip = i;
+        if (ps.stages[i] == firmware::Stage::kRoundtrip) roundtrip = i;
     std::printf("[ figures  ] remote inference over DDS: %llu chunks executed from the server (%llu steps, round trip p50 %.2f ms, "
                 "max %.2f ms); server killed → HOLD: %s; robot reported: %s",
                 (unsigned long long)remote_chunks, (unsigned long long)ps.steps, roundtrip >= 0 ? ps.stage_ms[roundtrip].percentile(0.5) : -1.0,
