@@ -7,11 +7,12 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <iterator>
 #include <map>
-#include <new>
 #include <vector>
 
 #include "kernels/kernels.h"
+#include "runtime/arena.h"
 
 namespace svla::runtime::vq {
 namespace {
@@ -66,8 +67,8 @@ struct VqEncoder::Impl {
     Geometry geo[VqConfig::kMaxLevels];
     Geometry top;  // the last level's geometry
 
-    // Arena and the buffers planned in it.
-    std::unique_ptr<float[]> arena;
+    // Arena and the buffers planned in it (runtime/arena.h).
+    Arena arena;
     size_t arena_floats = 0;
     float* image = nullptr;        // in_channels planes at level 0
     float* big[3] = {};            // x and two spares, rotated
@@ -133,28 +134,34 @@ struct VqEncoder::Impl {
         const size_t latent_floats = static_cast<size_t>(config.embed_dim) * top.h * top.w;
         const size_t codebook_floats = static_cast<size_t>(config.codebook_size) * config.embed_dim;
 
-        // Lay out the arena: each piece after a margin, 64-byte aligned.
-        size_t offset = 0;
-        std::vector<std::pair<float**, size_t>> pieces = {
-            {&image, static_cast<size_t>(config.in_channels) * geo[0].plane},
-            {&big[0], big_floats}, {&big[1], big_floats}, {&big[2], big_floats}, {&scratch, scratch_floats},
-            {&frames[0], frame_buffer}, {&frames[1], frame_buffer}, {&frames[2], frame_buffer},
-            {&latent, latent_floats}, {&latent_rows, latent_floats}, {&codebook_t, codebook_floats},
-            {&code_norms, static_cast<size_t>(config.codebook_size)}};
-        std::vector<size_t> offsets;
-        for (auto& p : pieces) {
-            offset += kMargin;
-            offsets.push_back(offset);
-            offset = round_up(offset + p.second + kMargin, kAlignFloats);
-        }
-        arena_floats = offset;
-        // Value-initialised: borders, causal zero frames and margins start (and stay) zero.
-        arena.reset(new (std::nothrow) float[arena_floats + kAlignFloats]());
-        if (!arena)
-            return Error::make(ErrorCode::kOutOfMemory, "VQ encoder: cannot reserve %zu MB of activations for %dx%d",
-                               arena_floats * sizeof(float) >> 20, options.width, options.height);
-        float* base = reinterpret_cast<float*>(round_up(reinterpret_cast<uintptr_t>(arena.get()), 64));
-        for (size_t i = 0; i < pieces.size(); i++) *pieces[i].first = base + offsets[i];
+        // The arena: every piece lives for the whole encode (their zero borders, causal zero frames
+        // and margins must stay zero, so none may share bytes), each with a margin on both sides.
+        struct Piece {
+            const char* name;
+            float** at;
+            size_t floats;
+        };
+        const Piece pieces[] = {
+            {"image", &image, static_cast<size_t>(config.in_channels) * geo[0].plane},
+            {"x", &big[0], big_floats}, {"spare 1", &big[1], big_floats}, {"spare 2", &big[2], big_floats},
+            {"scratch", &scratch, scratch_floats},
+            {"frames 0", &frames[0], frame_buffer}, {"frames 1", &frames[1], frame_buffer}, {"frames 2", &frames[2], frame_buffer},
+            {"latent", &latent, latent_floats}, {"latent rows", &latent_rows, latent_floats},
+            {"codebook^T", &codebook_t, codebook_floats}, {"code norms", &code_norms, static_cast<size_t>(config.codebook_size)}};
+        std::vector<BufferRequest> requests;
+        for (const Piece& p : pieces)
+            requests.push_back({p.name, sizeof(float) * round_up(kMargin + p.floats + kMargin, kAlignFloats), 0, 0});
+        std::vector<PlannedBuffer> planned;
+        const uint64_t bytes = plan_buffers(requests, &planned);
+        arena_floats = bytes / sizeof(float);
+        // Zeroed by reserve(): borders, causal zero frames and margins start (and stay) zero.
+        Result<Arena> reserved = Arena::reserve(bytes);
+        if (!reserved.ok())
+            return reserved.error().with_context("VQ encoder: activations for %dx%d", options.width, options.height);
+        arena = std::move(*reserved);
+        SVLA_ASSIGN_OR_RETURN(Arena::Carved whole, arena.carve("VQ activations", bytes));
+        for (size_t i = 0; i < std::size(pieces); i++)
+            *pieces[i].at = whole.as<float>() + planned[i].offset / sizeof(float) + kMargin;
 
         plan_taps();
         prepare_codebook();
@@ -315,7 +322,7 @@ struct VqEncoder::Impl {
         int32_t zero_point = 0;
     };
     std::map<const float*, Int8Conv> int8_convs;  // by the fp32 weights they replace
-    std::unique_ptr<uint8_t[]> qbuf_storage;
+    Arena int8_arena;  // the activations quantised for the int8 convolutions
     uint8_t* qbuf = nullptr;
     std::vector<float> call_scale;                 // per output channel: weight scale × activation scale
     std::vector<float> worker_min, worker_max;
@@ -383,9 +390,13 @@ struct VqEncoder::Impl {
         res(weights.mid_block_2, top);
         // Groups of 4 read 4·plane bytes per group; taps may read a few bytes past the last plane.
         q_bytes += static_cast<size_t>(kMargin) * 8;
-        qbuf_storage.reset(new (std::nothrow) uint8_t[q_bytes + 2 * kMargin * 4]());
-        if (!qbuf_storage) return Error::make(ErrorCode::kOutOfMemory, "VQ encoder: cannot reserve %zu MB of int8 activations", q_bytes >> 20);
-        qbuf = reinterpret_cast<uint8_t*>(round_up(reinterpret_cast<uintptr_t>(qbuf_storage.get()) + kMargin * 4, 64));
+        // Its own arena, after a margin: taps may read before the first group too.
+        const uint64_t bytes = round_up(kMargin * 4 + q_bytes + kMargin * 4, 64);
+        Result<Arena> reserved = Arena::reserve(bytes);
+        if (!reserved.ok()) return reserved.error().with_context("VQ encoder: int8 activations");
+        int8_arena = std::move(*reserved);
+        SVLA_ASSIGN_OR_RETURN(Arena::Carved whole, int8_arena.carve("VQ int8 activations", bytes));
+        qbuf = whole.ptr + kMargin * 4;
         call_scale.assign(max_out, 0.0f);
         worker_min.assign(std::max(1, options.parallel.workers), 0.0f);
         worker_max.assign(worker_min.size(), 0.0f);
