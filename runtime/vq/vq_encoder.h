@@ -10,10 +10,9 @@
 // it runs once and its output is copied to the four frame slots; the temporal stack then runs on the
 // four frames as it would for a clip. encode() and encode_clip() of four copies give the same bits.
 //
-// Memory is planned once for the configured image size: every activation lives in one arena
-// (runtime/arena.h: plan_buffers places the pieces, Arena::reserve holds them; int8 activations in a
-// second),
-// reserved by create(); encode() allocates nothing and reports its time per stage.
+// Memory is planned once for the configured image size: every activation lives in an arena
+// (runtime/arena.h: plan_buffers places the pieces, Arena::reserve holds them; the int8 activations
+// have a second one), reserved by create(); encode() allocates nothing and reports its time per stage.
 //
 // Feature maps are channel planes with a one-pixel zero border ((h+2)·(w+2) floats, see
 // kernels/kernels.h): a 3×3 convolution is then conv_taps_f32 over 9 fixed offsets, the padded
