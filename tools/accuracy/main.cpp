@@ -20,6 +20,7 @@
 #include "runtime/llama2c_tokenizer.h"
 #include "runtime/llama_config.h"
 #include "runtime/thread_pool.h"
+#include "tools/cli/args.h"
 #include "tools/int8/accuracy.h"
 #include "tools/int8/smooth.h"
 
@@ -41,24 +42,26 @@ int main(int argc, char** argv) {
     int threads = 1;
     bool show_text = false;
     tools::AccuracyOptions options;
-    for (int i = 1; i < argc; i++) {
-        const std::string a = argv[i];
-        auto value = [&]() -> std::string {
-            if (i + 1 >= argc) std::exit(usage());
-            return argv[++i];
-        };
-        if (a == "--model") model = value();
-        else if (a == "--prompts") prompts_path = value();
-        else if (a == "--steps") options.steps = std::atoi(value().c_str());
-        else if (a == "--schemes") schemes = value();
-        else if (a == "--threads") threads = std::atoi(value().c_str());
-        else if (a == "--isa") isa = value();
-        else if (a == "--json") json_path = value();
-        else if (a == "--show-text") show_text = true;
-        else if (a == "--smooth") smooth_path = value();
-        else if (a == "--alpha") alpha = std::strtof(value().c_str(), nullptr);
-        else return usage();
+    double alpha_arg = alpha;
+    tools::cli::Args a(argc, argv);
+    while (a.more()) {
+        if (a.option("model", &model)) {}
+        else if (a.option("prompts", &prompts_path)) {}
+        else if (a.option("steps", &options.steps)) {}
+        else if (a.option("schemes", &schemes)) {}
+        else if (a.option("threads", &threads)) {}
+        else if (a.option("isa", &isa)) {}
+        else if (a.option("json", &json_path)) {}
+        else if (a.flag("show-text")) show_text = true;
+        else if (a.option("smooth", &smooth_path)) {}
+        else if (a.option("alpha", &alpha_arg)) {}
+        else (void)a.unexpected();  // recorded: a.ok() is false now
+        if (!a.ok()) {
+            std::fprintf(stderr, "svla-accuracy: %s\n", a.status().message());
+            return usage();
+        }
     }
+    alpha = static_cast<float>(alpha_arg);
     if (model.empty() || prompts_path.empty() || options.steps < 1) return usage();
     if (!isa.empty()) {
         if (Status s = kernels::select_isa(isa.c_str()); !s.ok()) {

@@ -33,6 +33,7 @@
 #include "kernels/kernels.h"
 #include "quant/int8.h"
 #include "runtime/thread_pool.h"
+#include "tools/cli/args.h"
 #include "tools/bench/decode.h"
 #include "tools/measure/limits.h"
 #include "tools/measure/peers.h"
@@ -419,42 +420,39 @@ int main(int argc, char** argv) {
     using namespace svla::tools::bench;
     Options opt;
     std::vector<char*> rest{argv[0]};
-    for (int i = 1; i < argc; i++) {
-        const std::string a = argv[i];
-        auto value = [&](const char* what) -> std::string {
-            if (i + 1 >= argc) {
-                std::fprintf(stderr, "svla-bench: %s needs a value\n", what);
-                std::exit(usage());
-            }
-            return argv[++i];
-        };
-        if (a == "--quick") opt.quick = true;
-        else if (a == "--json") opt.json_path = value("--json");
-        else if (a == "--threads") opt.max_threads = std::atoi(value("--threads").c_str());
-        else if (a == "--isa") opt.isa = value("--isa");
-        else if (a == "--no-peers") opt.peers = false;
-        else if (a == "--no-huge") opt.huge = false;
-        else if (a == "--policy") opt.policy.policy_model = value("--policy");
-        else if (a == "--policy-layers") opt.policy.layers_model = value("--policy-layers");
-        else if (a == "--policy-only") opt.policy_only = true;
-        else if (a == "--data") opt.policy.data_dir = value("--data");
-        else if (a == "--decode") opt.decode_model = value("--decode");
-        else if (a == "--residency") {
-            auto r = svla::runtime::parse_residency(value("--residency"));
+    std::string residency;
+    svla::tools::cli::Args a(argc, argv);
+    while (a.more()) {
+        if (a.flag("help") || std::strcmp(a.peek(), "-h") == 0) return usage();
+        else if (a.flag("quick")) opt.quick = true;
+        else if (a.option("json", &opt.json_path)) {}
+        else if (a.option("threads", &opt.max_threads)) {}
+        else if (a.option("isa", &opt.isa)) {}
+        else if (a.flag("no-peers")) opt.peers = false;
+        else if (a.flag("no-huge")) opt.huge = false;
+        else if (a.option("policy", &opt.policy.policy_model)) {}
+        else if (a.option("policy-layers", &opt.policy.layers_model)) {}
+        else if (a.flag("policy-only")) opt.policy_only = true;
+        else if (a.option("data", &opt.policy.data_dir)) {}
+        else if (a.option("decode", &opt.decode_model)) {}
+        else if (a.option("residency", &residency)) {
+            if (!a.ok()) break;
+            auto r = svla::runtime::parse_residency(residency);
             if (!r.ok()) {
                 std::fprintf(stderr, "svla-bench: %s\n", r.message());
                 return usage();
             }
             opt.residency = *r;
         }
-        else if (a == "--decode-tokens") opt.decode_tokens = std::atoi(value("--decode-tokens").c_str());
-        else if (a == "--decode-context") opt.decode_context = std::atoi(value("--decode-context").c_str());
-        else if (a == "--help" || a == "-h") return usage();
-        else if (a.rfind("--benchmark_", 0) == 0) rest.push_back(argv[i]);
-        else {
-            std::fprintf(stderr, "svla-bench: unknown argument '%s'\n", a.c_str());
-            return usage();
-        }
+        else if (a.option("decode-tokens", &opt.decode_tokens)) {}
+        else if (a.option("decode-context", &opt.decode_context)) {}
+        else if (a.option_name().rfind("benchmark_", 0) == 0) rest.push_back(const_cast<char*>(a.next()));  // argv's own
+        else (void)a.unexpected();  // recorded: a.ok() is false now
+        if (!a.ok()) break;
+    }
+    if (!a.ok()) {
+        std::fprintf(stderr, "svla-bench: %s\n", a.status().message());
+        return usage();
     }
     if (opt.max_threads < 1 || opt.max_threads > svla::runtime::ThreadPool::kMaxThreads) return usage();
     int gb_argc = static_cast<int>(rest.size());

@@ -15,6 +15,7 @@
 #include "runtime/model_image.h"
 #include "runtime/policy.h"
 #include "runtime/vocab.h"
+#include "tools/cli/files.h"
 
 namespace svla::tools::bench {
 
@@ -29,9 +30,10 @@ double at_threads(const std::map<int, double>& m, int threads) {
     return it == m.end() ? 0.0 : it->second;
 }
 
+// The file's bytes; none when it cannot be read (the caller reports the missing frames).
 std::vector<uint8_t> read_bytes(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    return std::vector<uint8_t>((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    Result<std::string> bytes = cli::read_file(path);
+    return bytes.ok() ? std::vector<uint8_t>(bytes->begin(), bytes->end()) : std::vector<uint8_t>();
 }
 
 struct Stat {

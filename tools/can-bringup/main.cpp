@@ -33,6 +33,7 @@
 #include "hal/can/sim_bus.h"
 #include "hal/can/socketcan_bus.h"
 #include "hal/sim/sim_robot.h"
+#include "tools/cli/args.h"
 
 using namespace svla;
 using namespace svla::hal;
@@ -60,27 +61,26 @@ void usage() {
                  "                        [--exec-config SVLA_RUN_YAML | --workspace XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX]\n");
 }
 
+// False (after saying why) for an argument it does not know or a missing or malformed value.
 bool parse(int argc, char** argv, Options& o) {
-    for (int i = 1; i < argc; i++) {
-        const char* a = argv[i];
-        auto value = [&](const char*& out) {
-            if (i + 1 >= argc) return false;
-            out = argv[++i];
-            return true;
-        };
-        const char* v = nullptr;
-        if (!std::strcmp(a, "--config")) { if (!value(o.config)) return false; }
-        else if (!std::strcmp(a, "--interface")) { if (!value(o.interface)) return false; }
-        else if (!std::strcmp(a, "--log")) { if (!value(o.log)) return false; }
-        else if (!std::strcmp(a, "--model")) { if (!value(o.model)) return false; }
-        else if (!std::strcmp(a, "--exec-config")) { if (!value(o.exec_config)) return false; }
-        else if (!std::strcmp(a, "--workspace")) { if (!value(o.workspace)) return false; }
-        else if (!std::strcmp(a, "--sim")) o.sim = true;
-        else if (!std::strcmp(a, "--sim-realtime")) o.sim_realtime = true;
-        else if (!std::strcmp(a, "--enable")) o.enable = true;
-        else if (!std::strcmp(a, "--move")) { if (!value(v)) return false; o.move = std::atof(v); }
-        else if (!std::strcmp(a, "--seconds")) { if (!value(v)) return false; o.seconds = std::atof(v); }
-        else return false;
+    svla::tools::cli::Args a(argc, argv);
+    while (a.more()) {
+        if (a.option("config", &o.config)) {}
+        else if (a.option("interface", &o.interface)) {}
+        else if (a.option("log", &o.log)) {}
+        else if (a.option("model", &o.model)) {}
+        else if (a.option("exec-config", &o.exec_config)) {}
+        else if (a.option("workspace", &o.workspace)) {}
+        else if (a.flag("sim")) o.sim = true;
+        else if (a.flag("sim-realtime")) o.sim_realtime = true;
+        else if (a.flag("enable")) o.enable = true;
+        else if (a.option("move", &o.move)) {}
+        else if (a.option("seconds", &o.seconds)) {}
+        else (void)a.unexpected();  // recorded: a.ok() is false now
+        if (!a.ok()) {
+            std::fprintf(stderr, "svla-can-bringup: %s\n", a.status().message());
+            return false;
+        }
     }
     return true;
 }

@@ -6,6 +6,7 @@
 
 #include "kernels/int8.h"
 #include "quant/int8.h"
+#include "tools/cli/files.h"
 #include "tools/int8/int8_convert.h"
 
 namespace svla::tools {
@@ -89,7 +90,7 @@ Result<LoraConfig> parse_lora_config(const json& j) {
 }
 
 Result<LoraAdapter> LoraAdapter::open(const std::string& dir) {
-    SVLA_ASSIGN_OR_RETURN(std::string text, read_text_file(dir + "/adapter_config.json"));
+    SVLA_ASSIGN_OR_RETURN(std::string text, cli::read_file(dir + "/adapter_config.json"));
     json j = json::parse(text, nullptr, false);
     if (j.is_discarded()) return Error::make(ErrorCode::kCorrupt, "%s/adapter_config.json is not valid JSON", dir.c_str());
     auto config = parse_lora_config(j);

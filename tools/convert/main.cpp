@@ -8,6 +8,7 @@
 
 #include "runtime/model_image.h"
 #include "quant/int8.h"
+#include "tools/cli/args.h"
 #include "tools/convert/convert.h"
 #include "tools/int8/int8_convert.h"
 #include "tools/convert/policy_convert.h"
@@ -67,51 +68,61 @@ int main(int argc, char** argv) {
     float alpha = svla::tools::kDefaultSmoothAlpha;
     uint64_t seed = 1;
     svla::tools::ConvertOptions options;
-    for (int i = 1; i < argc; i++) {
-        const std::string a = argv[i];
-        auto value = [&]() -> std::string {
-            if (i + 1 >= argc) {
-                std::fprintf(stderr, "svla-convert: %s needs a value\n", a.c_str());
-                std::exit(2);
+    double alpha_arg = alpha;
+    long long seed_arg = static_cast<long long>(seed);
+    std::string view_size;
+    svla::tools::cli::Args a(argc, argv);
+    while (a.more()) {
+        const std::string word = a.peek();
+        if (a.flag("help") || word == "-h") {
+            usage();
+            return 0;
+        }
+        else if (word == "-o") {
+            a.next();
+            if (!a.more()) {
+                std::fprintf(stderr, "svla-convert: -o needs a value\n");
+                return 2;
             }
-            return argv[++i];
-        };
-        if (a == "--llama2c") llama2c = value();
-        else if (a == "--tokenizer") tokenizer = value();
-        else if (a == "--gguf") gguf = value();
-        else if (a == "--hf") hf = value();
-        else if (a == "--vq") vq = value();
-        else if (a == "-o" || a == "--output") out = value();
-        else if (a == "--f32") options.weights_to_f32 = true;
-        else if (a == "--quant") quant = value();
-        else if (a == "--synthetic") synthetic = value();
-        else if (a == "--image") image = value();
-        else if (a == "--smooth") smooth = value();
-        else if (a == "--alpha") alpha = std::strtof(value().c_str(), nullptr);
-        else if (a == "--seed") seed = std::strtoull(value().c_str(), nullptr, 10);
-        else if (a == "--data") data_dir = value();
-        else if (a == "--lora") options.lora_dir = value();
-        else if (a == "--policy") policy = value();
-        else if (a == "--tiktoken") tiktoken = value();
-        else if (a == "--fast") fast_dir = value();
-        else if (a == "--norm-stats") norm_stats = value();
-        else if (a == "--norm-stats-key") overrides.norm_stats_key = value();
-        else if (a == "--view-size") {
+            out = a.next();
+        }
+        else if (a.option("llama2c", &llama2c)) {}
+        else if (a.option("tokenizer", &tokenizer)) {}
+        else if (a.option("gguf", &gguf)) {}
+        else if (a.option("hf", &hf)) {}
+        else if (a.option("vq", &vq)) {}
+        else if (a.option("output", &out)) {}
+        else if (a.flag("f32")) options.weights_to_f32 = true;
+        else if (a.option("quant", &quant)) {}
+        else if (a.option("synthetic", &synthetic)) {}
+        else if (a.option("image", &image)) {}
+        else if (a.option("smooth", &smooth)) {}
+        else if (a.option("alpha", &alpha_arg)) {}
+        else if (a.option("seed", &seed_arg)) {}
+        else if (a.option("data", &data_dir)) {}
+        else if (a.option("lora", &options.lora_dir)) {}
+        else if (a.option("policy", &policy)) {}
+        else if (a.option("tiktoken", &tiktoken)) {}
+        else if (a.option("fast", &fast_dir)) {}
+        else if (a.option("norm-stats", &norm_stats)) {}
+        else if (a.option("norm-stats-key", &overrides.norm_stats_key)) {}
+        else if (a.option("view-size", &view_size)) {
             int w = 0, h = 0;
-            const std::string v = value();
-            if (std::sscanf(v.c_str(), "%dx%d", &w, &h) != 2 || w < 8 || h < 8) {
-                std::fprintf(stderr, "svla-convert: --view-size %s is not WxH\n", v.c_str());
+            if (a.ok() && (std::sscanf(view_size.c_str(), "%dx%d", &w, &h) != 2 || w < 8 || h < 8)) {
+                std::fprintf(stderr, "svla-convert: --view-size %s is not WxH\n", view_size.c_str());
                 return 2;
             }
             overrides.view_sizes.push_back({w, h});
         }
-        else if (a == "-h" || a == "--help") { usage(); return 0; }
-        else {
-            std::fprintf(stderr, "svla-convert: unknown argument %s\n", a.c_str());
+        else (void)a.unexpected();  // recorded: a.ok() is false now
+        if (!a.ok()) {
+            std::fprintf(stderr, "svla-convert: %s\n", a.status().message());
             usage();
             return 2;
         }
     }
+    alpha = static_cast<float>(alpha_arg);
+    seed = static_cast<uint64_t>(seed_arg);
     // With --policy, --vq names the policy's VQ encoder, not an image of its own.
     const bool policy_image = !policy.empty();
     const int inputs =

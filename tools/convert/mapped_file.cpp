@@ -52,19 +52,4 @@ MappedFile::~MappedFile() {
     if (data_) munmap(const_cast<uint8_t*>(data_), static_cast<size_t>(size_));
 }
 
-Result<std::string> read_text_file(const std::string& path) {
-    FILE* f = std::fopen(path.c_str(), "rb");
-    if (!f)
-        return Error::make(errno == ENOENT ? ErrorCode::kNotFound : ErrorCode::kIo, "cannot open %s: %s", path.c_str(),
-                           std::strerror(errno));
-    std::string s;
-    char buf[65536];
-    size_t n;
-    while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) s.append(buf, n);
-    const bool bad = std::ferror(f);
-    std::fclose(f);
-    if (bad) return Error::make(ErrorCode::kIo, "reading %s failed", path.c_str());
-    return s;
-}
-
 }  // namespace svla::tools

@@ -29,7 +29,4 @@ private:
     std::string path_;
 };
 
-// The whole file as a string (small files: config.json, tokenizer files).
-Result<std::string> read_text_file(const std::string& path);
-
 }  // namespace svla::tools

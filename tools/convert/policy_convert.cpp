@@ -16,6 +16,7 @@
 #include "runtime/text/qwen_tokenizer.h"
 #include "runtime/vocab.h"
 #include "runtime/vq/vq_weights.h"
+#include "tools/cli/files.h"
 #include "tools/convert/mapped_file.h"
 #include "tools/convert/synthetic.h"
 
@@ -111,7 +112,7 @@ PolicyAssets PolicyAssets::bundled(const std::string& data_dir, const PolicyProf
 Result<bool> read_clean_up_spaces(const std::string& fast_dir) {
     const std::string path = fast_dir + "/tokenizer_config.json";
     if (!std::filesystem::exists(path)) return true;
-    SVLA_ASSIGN_OR_RETURN(std::string text, read_text_file(path));
+    SVLA_ASSIGN_OR_RETURN(std::string text, cli::read_file(path));
     const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
     if (j.is_discarded() || !j.is_object()) return Error::make(ErrorCode::kCorrupt, "%s is not a JSON object", path.c_str());
     auto it = j.find("clean_up_tokenization_spaces");
@@ -140,10 +141,10 @@ std::string ranks_content_sha256(const std::string& ranks) {
 
 Status add_policy_parts(ModelImageWriter& w, const PolicyConfig& config, const PolicyAssets& assets) {
     SVLA_TRY(config.validate());
-    SVLA_ASSIGN_OR_RETURN(std::string ranks, read_text_file(assets.tiktoken));
-    SVLA_ASSIGN_OR_RETURN(std::string tokenizer_json, read_text_file(assets.fast_dir + "/tokenizer.json"));
-    SVLA_ASSIGN_OR_RETURN(std::string processor_json, read_text_file(assets.fast_dir + "/processor_config.json"));
-    SVLA_ASSIGN_OR_RETURN(std::string stats_json, read_text_file(assets.norm_stats));
+    SVLA_ASSIGN_OR_RETURN(std::string ranks, cli::read_file(assets.tiktoken));
+    SVLA_ASSIGN_OR_RETURN(std::string tokenizer_json, cli::read_file(assets.fast_dir + "/tokenizer.json"));
+    SVLA_ASSIGN_OR_RETURN(std::string processor_json, cli::read_file(assets.fast_dir + "/processor_config.json"));
+    SVLA_ASSIGN_OR_RETURN(std::string stats_json, cli::read_file(assets.norm_stats));
     // What the policy will load at start-up must load now.
     {
         auto text = text::QwenTokenizer::load_emu3(ranks);

@@ -6,6 +6,8 @@
 #include <cstring>
 #include <set>
 
+#include "tools/cli/files.h"
+
 namespace svla::tools {
 
 using nlohmann::json;
@@ -157,13 +159,13 @@ Result<TensorSpec> spec_of(const SafeTensor& t) {
 Result<HfCheckpoint> HfCheckpoint::open(const std::string& dir) {
     HfCheckpoint c;
     c.dir_ = dir;
-    SVLA_ASSIGN_OR_RETURN(std::string config_text, read_text_file(dir + "/config.json"));
+    SVLA_ASSIGN_OR_RETURN(std::string config_text, cli::read_file(dir + "/config.json"));
     c.config_ = std::make_unique<json>(json::parse(config_text, nullptr, false));
     if (c.config_->is_discarded() || !c.config_->is_object())
         return Error::make(ErrorCode::kCorrupt, "%s/config.json is not a JSON object", dir.c_str());
     // Which files: the index's weight map, else model.safetensors, else every *.safetensors.
     std::vector<std::string> files;
-    auto index_text = read_text_file(dir + "/model.safetensors.index.json");
+    auto index_text = cli::read_file(dir + "/model.safetensors.index.json");
     if (index_text.ok()) {
         const json index = json::parse(*index_text, nullptr, false);
         const auto wm = index.is_object() ? index.find("weight_map") : index.end();

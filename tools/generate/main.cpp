@@ -14,6 +14,7 @@
 #include "runtime/llama2c_tokenizer.h"
 #include "runtime/model_image.h"
 #include "runtime/sampler.h"
+#include "tools/cli/args.h"
 #include "tools/generate/generate_text.h"
 
 using namespace svla;
@@ -56,37 +57,37 @@ int main(int argc, char** argv) {
     long long seed = 0;
     int steps = 256, context = 0, batch = 32;
     bool memory_report = false, token_by_token = false;
-    for (int i = 1; i < argc; i++) {
-        const std::string a = argv[i];
-        auto value = [&]() -> const char* {
-            if (i + 1 >= argc) {
-                std::fprintf(stderr, "svla-generate: %s needs a value\n", a.c_str());
-                std::exit(2);
-            }
-            return argv[++i];
-        };
-        if (a == "--model") model = value();
-        else if (a == "--prompt") prompt = value();
-        else if (a == "--steps") steps = std::atoi(value());
-        else if (a == "--temperature") temperature = std::strtof(value(), nullptr);
-        else if (a == "--topp") topp = std::strtof(value(), nullptr);
-        else if (a == "--seed") seed = std::atoll(value());
-        else if (a == "--context") context = std::atoi(value());
-        else if (a == "--batch") batch = std::atoi(value());
-        else if (a == "--isa") isa = value();
-        else if (a == "--residency") residency_name = value();
-        else if (a == "--tokens") tokens_arg = value();
-        else if (a == "--dump-logits") dump_path = value();
-        else if (a == "--mode") mode = value();
-        else if (a == "--memory-report") memory_report = true;
-        else if (a == "--prompt-token-by-token") token_by_token = true;
-        else if (a == "-h" || a == "--help") { usage(); return 0; }
-        else {
-            std::fprintf(stderr, "svla-generate: unknown argument %s\n", a.c_str());
+    double temperature_arg = temperature, topp_arg = topp;
+    tools::cli::Args a(argc, argv);
+    while (a.more()) {
+        if (a.flag("help") || std::strcmp(a.peek(), "-h") == 0) {
+            usage();
+            return 0;
+        }
+        else if (a.option("model", &model)) {}
+        else if (a.option("prompt", &prompt)) {}
+        else if (a.option("steps", &steps)) {}
+        else if (a.option("temperature", &temperature_arg)) {}
+        else if (a.option("topp", &topp_arg)) {}
+        else if (a.option("seed", &seed)) {}
+        else if (a.option("context", &context)) {}
+        else if (a.option("batch", &batch)) {}
+        else if (a.option("isa", &isa)) {}
+        else if (a.option("residency", &residency_name)) {}
+        else if (a.option("tokens", &tokens_arg)) {}
+        else if (a.option("dump-logits", &dump_path)) {}
+        else if (a.option("mode", &mode)) {}
+        else if (a.flag("memory-report")) memory_report = true;
+        else if (a.flag("prompt-token-by-token")) token_by_token = true;
+        else (void)a.unexpected();  // recorded: a.ok() is false now
+        if (!a.ok()) {
+            std::fprintf(stderr, "svla-generate: %s\n", a.status().message());
             usage();
             return 2;
         }
     }
+    temperature = static_cast<float>(temperature_arg);
+    topp = static_cast<float>(topp_arg);
     if (model.empty()) {
         usage();
         return 2;

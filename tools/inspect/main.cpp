@@ -10,6 +10,7 @@
 #include "runtime/decoder.h"
 #include "runtime/model_image.h"
 #include "runtime/sha256.h"
+#include "tools/cli/args.h"
 
 using namespace svla;
 using namespace svla::runtime;
@@ -70,24 +71,21 @@ int main(int argc, char** argv) {
     DecoderOptions opts;
     bool tensors = true;
     OpenOptions open_opts;
-    for (int i = 1; i < argc; i++) {
-        const std::string a = argv[i];
-        auto value = [&]() -> int {
-            if (i + 1 >= argc) {
-                std::fprintf(stderr, "svla-inspect: %s needs a value\n", a.c_str());
-                std::exit(2);
-            }
-            return std::atoi(argv[++i]);
-        };
-        if (a == "--context") opts.max_context = value();
-        else if (a == "--batch") opts.max_batch = value();
-        else if (a == "--workers") opts.parallel.workers = value();
-        else if (a == "--no-tensors") tensors = false;
-        else if (a == "--no-verify") open_opts.verify_checksums = false;
-        else if (a == "-h" || a == "--help") { usage(); return 0; }
-        else if (path.empty() && a[0] != '-') path = a;
-        else {
-            std::fprintf(stderr, "svla-inspect: unknown argument %s\n", a.c_str());
+    svla::tools::cli::Args a(argc, argv);
+    while (a.more()) {
+        if (a.flag("help") || std::strcmp(a.peek(), "-h") == 0) {
+            usage();
+            return 0;
+        }
+        else if (a.option("context", &opts.max_context)) {}
+        else if (a.option("batch", &opts.max_batch)) {}
+        else if (a.option("workers", &opts.parallel.workers)) {}
+        else if (a.flag("no-tensors")) tensors = false;
+        else if (a.flag("no-verify")) open_opts.verify_checksums = false;
+        else if (path.empty() && a.peek()[0] != '-') path = a.next();
+        else (void)a.unexpected();  // recorded: a.ok() is false now
+        if (!a.ok()) {
+            std::fprintf(stderr, "svla-inspect: %s\n", a.status().message());
             usage();
             return 2;
         }

@@ -12,6 +12,7 @@
 #include <cctype>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -22,6 +23,8 @@
 
 #include "runtime/policy.h"
 #include "runtime/thread_pool.h"
+#include "tools/cli/args.h"
+#include "tools/cli/files.h"
 
 namespace {
 
@@ -51,12 +54,12 @@ void usage() {
 }
 
 std::vector<uint8_t> read_bytes(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) {
+    svla::Result<std::string> bytes = svla::tools::cli::read_file(path);
+    if (!bytes.ok()) {
         std::fprintf(stderr, "svla-policy: cannot read %s\n", path.c_str());
         std::exit(2);
     }
-    return std::vector<uint8_t>((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    return std::vector<uint8_t>(bytes->begin(), bytes->end());
 }
 
 std::vector<std::string> jpegs_in(const std::filesystem::path& dir) {
@@ -140,36 +143,31 @@ int main(int argc, char** argv) {
     bool dump_tokens = false, memory = false, have_instruction = false;
     int threads = 1;
     svla::runtime::PolicyOptions options;
-    for (int i = 1; i < argc; i++) {
-        const std::string a = argv[i];
-        auto value = [&]() -> std::string {
-            if (i + 1 >= argc) {
-                std::fprintf(stderr, "svla-policy: %s needs a value\n", a.c_str());
-                std::exit(2);
-            }
-            return argv[++i];
-        };
-        if (a == "--model") model = value();
-        else if (a == "--instruction") instruction = value(), have_instruction = true;
-        else if (a == "--front") front = value();
-        else if (a == "--wrist") wrist = value();
-        else if (a == "--history") history = value();
-        else if (a == "--dump-tokens") dump_tokens = true;
-        else if (a == "--memory") memory = true;
-        else if (a == "--grammar") options.decoding = svla::runtime::PolicyDecoding::kGrammar;
-        else if (a == "--relaxed") options.lengths = svla::runtime::fast::LengthPolicy::kRelaxed;
-        else if (a == "--strict") options.lengths = svla::runtime::fast::LengthPolicy::kStrict;
-        else if (a == "--raw-render") options.raw_simulator_frames = true;
-        else if (a == "--force-tokens") force_file = value();
-        else if (a == "--no-kv-reuse") options.reuse_kv_cache = false;
-        else if (a == "--threads") threads = std::atoi(value().c_str());
-        else if (a == "--max-new-tokens") options.max_new_tokens = std::atoi(value().c_str());
-        else if (a == "--history-length") options.history = std::atoi(value().c_str());
-        else if (a == "-h" || a == "--help") {
+    svla::tools::cli::Args a(argc, argv);
+    while (a.more()) {
+        if (a.flag("help") || std::strcmp(a.peek(), "-h") == 0) {
             usage();
             return 0;
-        } else {
-            std::fprintf(stderr, "svla-policy: unknown argument %s\n", a.c_str());
+        }
+        else if (a.option("model", &model)) {}
+        else if (a.option("instruction", &instruction)) have_instruction = true;
+        else if (a.option("front", &front)) {}
+        else if (a.option("wrist", &wrist)) {}
+        else if (a.option("history", &history)) {}
+        else if (a.flag("dump-tokens")) dump_tokens = true;
+        else if (a.flag("memory")) memory = true;
+        else if (a.flag("grammar")) options.decoding = svla::runtime::PolicyDecoding::kGrammar;
+        else if (a.flag("relaxed")) options.lengths = svla::runtime::fast::LengthPolicy::kRelaxed;
+        else if (a.flag("strict")) options.lengths = svla::runtime::fast::LengthPolicy::kStrict;
+        else if (a.flag("raw-render")) options.raw_simulator_frames = true;
+        else if (a.option("force-tokens", &force_file)) {}
+        else if (a.flag("no-kv-reuse")) options.reuse_kv_cache = false;
+        else if (a.option("threads", &threads)) {}
+        else if (a.option("max-new-tokens", &options.max_new_tokens)) {}
+        else if (a.option("history-length", &options.history)) {}
+        else (void)a.unexpected();  // recorded: a.ok() is false now
+        if (!a.ok()) {
+            std::fprintf(stderr, "svla-policy: %s\n", a.status().message());
             usage();
             return 2;
         }

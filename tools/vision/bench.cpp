@@ -24,6 +24,7 @@
 #include "runtime/vq/vq_encoder.h"
 #include "tools/measure/limits.h"
 #include "tools/cli/args.h"
+#include "tools/cli/files.h"
 #include "tools/measure/peers.h"
 
 namespace svla::tools::vision {
@@ -264,8 +265,9 @@ int run_bench(int argc, char** argv, int first) {
         }
     }
     if (!opt.jpeg.empty()) {
-        std::ifstream f(opt.jpeg, std::ios::binary);
-        const std::vector<uint8_t> jpeg((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+        Result<std::string> file = cli::read_file(opt.jpeg);
+        if (!file.ok()) return std::fprintf(stderr, "svla-vision: %s\n", file.message()), 1;
+        const std::vector<uint8_t> jpeg(file->begin(), file->end());
         for (bool prescale : {false, true}) {
             runtime::image::FrameConfig fc;
             fc.width = fc.height = opt.size;
