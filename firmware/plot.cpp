@@ -9,7 +9,8 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
-#include <sstream>
+
+#include "kernels/base/svg_writer.h"
 
 namespace svla::firmware {
 namespace {
@@ -113,27 +114,31 @@ const char* state_colour(const std::string& s) {
     return "#ffffff";
 }
 
-std::string escape(const std::string& s) {
-    std::string o;
-    for (char c : s) {
-        if (c == '<') o += "&lt;";
-        else if (c == '>') o += "&gt;";
-        else if (c == '&') o += "&amp;";
-        else if (c == '"') o += "&quot;";
-        else o += c;
-    }
-    return o;
-}
-
 // One figure of stacked panels sharing the time axis.
 class Figure {
 public:
     static constexpr double kLeft = 80, kRight = 20, kTop = 64, kPanel = 120, kGap = 28, kWidth = 1100;
-    Figure(std::string title, int panels, double t0, double t1)
-        : title_(std::move(title)), panels_(panels), t0_(t0), t1_(t1 > t0 ? t1 : t0 + 1) {}
+    Figure(const std::string& title, int panels, double t0, double t1)
+        : panels_(panels), t0_(t0), t1_(t1 > t0 ? t1 : t0 + 1), svg_(kWidth, height(), "font-family=\"sans-serif\"") {
+        svg_.rect(0, 0, kWidth, height(), "white");
+        svg_.text(kLeft, 22, 16, title, kBold);
+    }
 
     double height() const { return kTop + panels_ * (kPanel + kGap) + 40; }
     double x(double t) const { return kLeft + (t - t0_) / (t1_ - t0_) * (kWidth - kLeft - kRight); }
+
+    // The legend under the title (before any panel), in lines of at most ~150 characters, broken at "; ".
+    void legend(const std::string& text) {
+        std::string rest = text;
+        double y = 36;
+        while (!rest.empty()) {
+            std::size_t cut = rest.size() <= 150 ? rest.size() : rest.rfind("; ", 150);
+            if (cut == std::string::npos || cut == 0) cut = std::min<std::size_t>(rest.size(), 150);
+            svg_.text(kLeft, y, 10, rest.substr(0, cut), "fill=\"#333\"");
+            rest = cut < rest.size() ? rest.substr(std::min(rest.size(), cut + 2)) : "";
+            y += 12;
+        }
+    }
 
     // Panel p with y range [lo, hi].
     void panel(int p, const char* label, double lo, double hi, const Trace& tr) {
@@ -147,29 +152,24 @@ public:
             std::size_t k = i;
             while (k + 1 < tr.samples.size() && tr.samples[k + 1].state == tr.samples[i].state) ++k;
             const double xa = x(tr.samples[i].t), xb = x(k + 1 < tr.samples.size() ? tr.samples[k + 1].t : tr.samples[k].t);
-            body_ << "<rect x='" << xa << "' y='" << top << "' width='" << std::max(0.5, xb - xa) << "' height='" << kPanel << "' fill='"
-                  << state_colour(tr.samples[i].state) << "'/>\n";
+            svg_.rect(xa, top, std::max(0.5, xb - xa), kPanel, state_colour(tr.samples[i].state));
             i = k + 1;
         }
-        body_ << "<rect x='" << kLeft << "' y='" << top << "' width='" << kWidth - kLeft - kRight << "' height='" << kPanel
-              << "' fill='none' stroke='#888'/>\n";
+        svg_.rect(kLeft, top, kWidth - kLeft - kRight, kPanel, "none", "stroke=\"#888\"");
         char buf[64];
         for (int g = 0; g <= 4; ++g) {
             const double v = lo_[p] + (hi_[p] - lo_[p]) * g / 4.0;
             const double yy = y(p, v);
             std::snprintf(buf, sizeof buf, "%.4g", v);
-            body_ << "<line x1='" << kLeft << "' x2='" << kWidth - kRight << "' y1='" << yy << "' y2='" << yy
-                  << "' stroke='#ccc' stroke-width='0.5'/>\n<text x='" << kLeft - 6 << "' y='" << yy + 4
-                  << "' font-size='10' text-anchor='end' font-family='sans-serif'>" << buf << "</text>\n";
+            svg_.line(kLeft, yy, kWidth - kRight, yy, "#ccc", "stroke-width=\"0.5\"");
+            svg_.text(kLeft - 6, yy + 4, 10, buf, "text-anchor=\"end\"");
         }
-        body_ << "<text x='" << kLeft + 6 << "' y='" << top + 14 << "' font-size='12' font-family='sans-serif' font-weight='bold'>"
-              << escape(label) << "</text>\n";
+        svg_.text(kLeft + 6, top + 14, 12, label, kBold);
         // Time axis labels under every panel.
         const double step = nice_step((t1_ - t0_) / 10);
         for (double t = std::ceil(t0_ / step) * step; t <= t1_ + 1e-9; t += step) {
             std::snprintf(buf, sizeof buf, "%g", std::round(t / step) * step);
-            body_ << "<text x='" << x(t) << "' y='" << top + kPanel + 12 << "' font-size='9' text-anchor='middle' font-family='sans-serif'>"
-                  << buf << "</text>\n";
+            svg_.text(x(t), top + kPanel + 12, 9, buf, "text-anchor=\"middle\"");
         }
     }
     double y(int p, double v) const {
@@ -180,21 +180,15 @@ public:
     void series(int p, const Trace& tr, Fn&& value, const char* colour, bool dashed) {
         const std::size_t n = tr.samples.size();
         const std::size_t stride = std::max<std::size_t>(1, n / 3000);
-        body_ << "<polyline fill='none' stroke='" << colour << "' stroke-width='1.3'" << (dashed ? " stroke-dasharray='4,3'" : "")
-              << " points='";
-        char buf[48];
-        for (std::size_t i = 0; i < n; i += stride) {
-            const double v = value(tr.samples[i]);
-            std::snprintf(buf, sizeof buf, "%.1f,%.1f ", x(tr.samples[i].t), y(p, std::clamp(v, lo_[p], hi_[p])));
-            body_ << buf;
-        }
-        body_ << "'/>\n";
+        svg_.polyline_begin(colour, 1.3, dashed ? "4,3" : "");
+        for (std::size_t i = 0; i < n; i += stride)
+            svg_.point(x(tr.samples[i].t), y(p, std::clamp(value(tr.samples[i]), lo_[p], hi_[p])));
+        svg_.polyline_end();
     }
     void hline(int p, double v, const char* colour, const char* label) {
         const double yy = y(p, v);
-        body_ << "<line x1='" << kLeft << "' x2='" << kWidth - kRight << "' y1='" << yy << "' y2='" << yy << "' stroke='" << colour
-              << "' stroke-width='1' stroke-dasharray='2,2'/>\n<text x='" << kWidth - kRight - 4 << "' y='" << yy - 3
-              << "' font-size='9' text-anchor='end' fill='" << colour << "' font-family='sans-serif'>" << escape(label) << "</text>\n";
+        svg_.line(kLeft, yy, kWidth - kRight, yy, colour, "stroke-width=\"1\" stroke-dasharray=\"2,2\"");
+        svg_.text(kWidth - kRight - 4, yy - 3, 9, label, std::string("text-anchor=\"end\" fill=\"") + colour + "\"");
     }
     void marks(int p, const Trace& tr, bool with_actions) {
         const double top = kTop + p * (kPanel + kGap);
@@ -209,50 +203,36 @@ public:
             else if (m.kind == "transition") colour = "#000", len = kPanel;
             if (!colour) continue;
             const double xx = x(m.t);
-            body_ << "<line x1='" << xx << "' x2='" << xx << "' y1='" << top + kPanel << "' y2='" << top + kPanel - len << "' stroke='"
-                  << colour << "' stroke-width='" << (len == kPanel ? 0.8 : 1) << "' opacity='0.7'><title>" << m.t << " s " << escape(m.kind)
-                  << ": " << escape(m.text) << "</title></line>\n";
+            char title[32];
+            std::snprintf(title, sizeof title, "%g s ", m.t);
+            svg_.line(xx, top + kPanel, xx, top + kPanel - len, colour,
+                      len == kPanel ? "stroke-width=\"0.8\" opacity=\"0.7\"" : "stroke-width=\"1\" opacity=\"0.7\"",
+                      title + m.kind + ": " + m.text);
         }
     }
-    void legend(const std::string& text) { legend_ = text; }
 
-    Status write(const std::string& path) const {
+    Status write(const std::string& path) {
+        svg_.text((kLeft + kWidth - kRight) / 2, height() - 10, 11, "time [s]", "text-anchor=\"middle\"");
+        const std::string doc = svg_.finish();
         std::FILE* f = std::fopen(path.c_str(), "w");
         if (!f) return Error::make(ErrorCode::kIo, "plot '%s': %s", path.c_str(), std::strerror(errno));
-        std::fprintf(f, "<?xml version='1.0' encoding='UTF-8'?>\n<svg xmlns='http://www.w3.org/2000/svg' width='%g' height='%g' "
-                        "viewBox='0 0 %g %g'>\n<rect width='100%%' height='100%%' fill='white'/>\n",
-                     kWidth, height(), kWidth, height());
-        std::fprintf(f, "<text x='%g' y='22' font-size='16' font-family='sans-serif' font-weight='bold'>%s</text>\n", kLeft, escape(title_).c_str());
-        // The legend in lines of at most ~150 characters, broken at "; ".
-        std::string rest = legend_;
-        double y = 36;
-        while (!rest.empty()) {
-            std::size_t cut = rest.size() <= 150 ? rest.size() : rest.rfind("; ", 150);
-            if (cut == std::string::npos || cut == 0) cut = std::min<std::size_t>(rest.size(), 150);
-            std::fprintf(f, "<text x='%g' y='%g' font-size='10' font-family='sans-serif' fill='#333'>%s</text>\n", kLeft, y,
-                         escape(rest.substr(0, cut)).c_str());
-            rest = cut < rest.size() ? rest.substr(std::min(rest.size(), cut + 2)) : "";
-            y += 12;
-        }
-        std::fputs(body_.str().c_str(), f);
-        std::fprintf(f, "<text x='%g' y='%g' font-size='11' text-anchor='middle' font-family='sans-serif'>time [s]</text>\n</svg>\n",
-                     (kLeft + kWidth - kRight) / 2, height() - 10);
-        std::fclose(f);
+        const bool written = std::fwrite(doc.data(), 1, doc.size(), f) == doc.size();
+        if (std::fclose(f) != 0 || !written) return Error::make(ErrorCode::kIo, "plot '%s': write failed", path.c_str());
         return Status();
     }
 
 private:
+    static constexpr const char* kBold = "font-weight=\"bold\"";
     static double nice_step(double raw) {
         const double p = std::pow(10, std::floor(std::log10(raw)));
         for (double m : {1.0, 2.0, 5.0, 10.0})
             if (m * p >= raw) return m * p;
         return 10 * p;
     }
-    std::string title_, legend_;
     int panels_;
     double t0_, t1_;
     double lo_[16] = {}, hi_[16] = {};
-    std::ostringstream body_;
+    SvgWriter svg_;
 };
 
 const char* kStateLegend =

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <memory>
 
+#include "kernels/base/svg_writer.h"
 #include "tools/keysteps/pyformat.h"
 #include "tools/keysteps/textio.h"
 
@@ -37,26 +38,6 @@ std::string colour_text(KeystepType type) {
     return buf;
 }
 
-std::string num(double v) {
-    char buf[32];
-    std::snprintf(buf, sizeof buf, "%.2f", v);
-    return buf;
-}
-
-std::string xml_escape(const std::string& s) {
-    std::string o;
-    for (char c : s) {
-        switch (c) {
-            case '<': o += "&lt;"; break;
-            case '>': o += "&gt;"; break;
-            case '&': o += "&amp;"; break;
-            case '"': o += "&quot;"; break;
-            default: o.push_back(static_cast<unsigned char>(c) < 0x20 ? ' ' : c);
-        }
-    }
-    return o;
-}
-
 // One panel: a y range, a box on the page, and helpers to map values into it.
 struct Panel {
     double x0, y0, w, h;   // page box
@@ -70,35 +51,33 @@ struct Panel {
     }
 };
 
-void polyline(std::string& s, const Panel& p, const std::vector<float>& v, const char* colour, double width,
-              const char* dash = nullptr) {
-    s += "<polyline fill=\"none\" stroke=\"";
-    s += colour;
-    s += "\" stroke-width=\"" + num(width) + "\"";
-    if (dash) s += std::string(" stroke-dasharray=\"") + dash + "\"";
-    s += " points=\"";
-    for (size_t t = 0; t < v.size(); ++t) s += num(p.px(static_cast<double>(t))) + "," + num(p.py(v[t])) + " ";
-    s += "\"/>\n";
+std::string num(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.2f", v);
+    return buf;
+}
+
+void polyline(SvgWriter& svg, const Panel& p, const std::vector<float>& v, const char* colour, double width,
+              const char* dash = "") {
+    svg.polyline_begin(colour, width, dash);
+    for (size_t t = 0; t < v.size(); ++t) svg.point(p.px(static_cast<double>(t)), p.py(v[t]));
+    svg.polyline_end();
 }
 
 // A threshold line, labelled right of the panel (or, with `left`, just inside its left edge).
-void hline(std::string& s, const Panel& p, double v, const char* colour, const char* dash, const std::string& label,
+void hline(SvgWriter& svg, const Panel& p, double v, const char* colour, const char* dash, const std::string& label,
            bool left = false) {
     if (!std::isfinite(v) || v > p.ymax) return;
     const double y = p.py(v);
-    s += "<line x1=\"" + num(p.x0) + "\" x2=\"" + num(p.x0 + p.w) + "\" y1=\"" + num(y) + "\" y2=\"" + num(y) +
-         "\" stroke=\"" + colour + "\" stroke-dasharray=\"" + dash + "\"/>\n";
-    s += "<text x=\"" + num(left ? p.x0 + 4 : p.x0 + p.w + 4) + "\" y=\"" + num(left ? y - 3 : y + 4) +
-         "\" font-size=\"10\" fill=\"" + colour + "\">" + xml_escape(label) + "</text>\n";
+    svg.line(p.x0, y, p.x0 + p.w, y, colour, std::string("stroke-dasharray=\"") + dash + "\"");
+    svg.text(left ? p.x0 + 4 : p.x0 + p.w + 4, left ? y - 3 : y + 4, 10, label, std::string("fill=\"") + colour + "\"");
 }
 
-void frame(std::string& s, const Panel& p, const std::string& title) {
-    s += "<rect x=\"" + num(p.x0) + "\" y=\"" + num(p.y0) + "\" width=\"" + num(p.w) + "\" height=\"" + num(p.h) +
-         "\" fill=\"none\" stroke=\"#888\"/>\n";
-    s += "<text x=\"" + num(p.x0) + "\" y=\"" + num(p.y0 - 5) + "\" font-size=\"12\">" + xml_escape(title) + "</text>\n";
-    s += "<text x=\"" + num(p.x0 - 6) + "\" y=\"" + num(p.y0 + 10) + "\" font-size=\"10\" text-anchor=\"end\">" +
-         num(p.ymax) + "</text>\n";
-    s += "<text x=\"" + num(p.x0 - 6) + "\" y=\"" + num(p.y0 + p.h) + "\" font-size=\"10\" text-anchor=\"end\">0</text>\n";
+void frame(SvgWriter& svg, const Panel& p, const std::string& title) {
+    svg.rect(p.x0, p.y0, p.w, p.h, "none", "stroke=\"#888\"");
+    svg.text(p.x0, p.y0 - 5, 12, title);
+    svg.text(p.x0 - 6, p.y0 + 10, 10, num(p.ymax), "text-anchor=\"end\"");
+    svg.text(p.x0 - 6, p.y0 + p.h, 10, "0", "text-anchor=\"end\"");
 }
 
 double finite_max(const std::vector<float>& v, double floor) {
@@ -115,63 +94,64 @@ Status write_episode_svg(const std::string& path, const std::string& title, cons
     const int T = static_cast<int>(ex.pos().size());
     const Thresholds& th = r.thresholds;
     const bool smoothed = p.logic != Logic::kLibero && p.flip_ema_win > 1;
-    std::string s;
-    s += "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"960\" height=\"600\" font-family=\"sans-serif\">\n";
-    s += "<rect width=\"960\" height=\"600\" fill=\"white\"/>\n";
-    s += "<text x=\"60\" y=\"22\" font-size=\"14\">" + xml_escape(title) + "</text>\n";
-    s += "<text x=\"60\" y=\"40\" font-size=\"11\" fill=\"#555\">logic " + std::string(logic_name(p.logic)) + ", " +
-         std::to_string(T) + " steps, gripper bits " + binarize_mode_name(r.mode) + ", " +
-         std::to_string(r.raw_change_points.size()) + " change points" + (r.skipped ? ", SKIPPED" : "") + "</text>\n";
+    SvgWriter svg(960, 600, "font-family=\"sans-serif\"");
+    svg.rect(0, 0, 960, 600, "white");
+    svg.text(60, 22, 14, title);
+    svg.text(60, 40, 11,
+             "logic " + std::string(logic_name(p.logic)) + ", " + std::to_string(T) + " steps, gripper bits " +
+                 binarize_mode_name(r.mode) + ", " + std::to_string(r.raw_change_points.size()) + " change points" +
+                 (r.skipped ? ", SKIPPED" : ""),
+             "fill=\"#555\"");
 
     Panel pos{60, 70, 760, 170, T, 0}, rot{60, 280, 760, 170, T, 0}, grip{60, 490, 760, 60, T, 1.0};
     pos.ymax = 1.1 * finite_max(ex.pos(), std::max({th.flip_enter_pos, th.still_pos > 100 ? 0.0 : th.still_pos, 1e-6}));
     rot.ymax = 1.1 * finite_max(ex.rot(), std::max({th.flip_enter_rot, th.still_rot > 100 ? 0.0 : th.still_rot, 1e-6}));
-    frame(s, pos, "translational speed |a[0:3]|  (grey raw" + std::string(smoothed ? ", blue EMA" : "") + ")");
-    frame(s, rot, "rotational speed |a[3:6]|  (grey raw" + std::string(smoothed ? ", blue EMA" : "") + ")");
-    frame(s, grip, "gripper command (grey, -1 .. 1) and bit (black, 0 / 1)");
+    frame(svg, pos, "translational speed |a[0:3]|  (grey raw" + std::string(smoothed ? ", blue EMA" : "") + ")");
+    frame(svg, rot, "rotational speed |a[3:6]|  (grey raw" + std::string(smoothed ? ", blue EMA" : "") + ")");
+    frame(svg, grip, "gripper command (grey, -1 .. 1) and bit (black, 0 / 1)");
 
     // Keystep markers across all panels.
     for (const Keystep& k : r.keysteps) {
         const std::string c = colour_text(k.type);
         const double x = pos.px(k.step_keystep);
-        s += "<line x1=\"" + num(x) + "\" x2=\"" + num(x) + "\" y1=\"" + num(pos.y0) + "\" y2=\"" + num(grip.y0 + grip.h) +
-             "\" stroke=\"" + c + "\" stroke-width=\"2\" opacity=\"0.6\"/>\n";
-        s += "<text x=\"" + num(x + 2) + "\" y=\"" + num(pos.y0 + 12) + "\" font-size=\"10\" fill=\"" + c + "\">" +
-             keystep_type_name(k.type) + " " + std::to_string(k.step_keystep) + "</text>\n";
+        svg.line(x, pos.y0, x, grip.y0 + grip.h, c, "stroke-width=\"2\" opacity=\"0.6\"");
+        svg.text(x + 2, pos.y0 + 12, 10, std::string(keystep_type_name(k.type)) + " " + std::to_string(k.step_keystep),
+                 "fill=\"" + c + "\"");
     }
     for (int cp : r.change_points) {
         const double x = pos.px(cp);
-        s += "<line x1=\"" + num(x) + "\" x2=\"" + num(x) + "\" y1=\"" + num(grip.y0) + "\" y2=\"" + num(grip.y0 + grip.h) +
-             "\" stroke=\"black\" stroke-dasharray=\"2,2\"/>\n";
+        svg.line(x, grip.y0, x, grip.y0 + grip.h, "black", "stroke-dasharray=\"2,2\"");
     }
-    polyline(s, pos, ex.pos(), "#999", 1);
-    polyline(s, rot, ex.rot(), "#999", 1);
+    polyline(svg, pos, ex.pos(), "#999", 1);
+    polyline(svg, rot, ex.rot(), "#999", 1);
     if (smoothed) {
-        polyline(s, pos, ex.pos_smooth(), "#1f77b4", 1.5);
-        polyline(s, rot, ex.rot_smooth(), "#1f77b4", 1.5);
+        polyline(svg, pos, ex.pos_smooth(), "#1f77b4", 1.5);
+        polyline(svg, rot, ex.rot_smooth(), "#1f77b4", 1.5);
     }
-    hline(s, pos, th.flip_enter_pos, "#d62728", "6,3", "onset " + num(th.flip_enter_pos));
-    hline(s, rot, th.flip_enter_rot, "#d62728", "6,3", "onset " + num(th.flip_enter_rot));
+    hline(svg, pos, th.flip_enter_pos, "#d62728", "6,3", "onset " + num(th.flip_enter_pos));
+    hline(svg, rot, th.flip_enter_rot, "#d62728", "6,3", "onset " + num(th.flip_enter_rot));
     if (p.logic != Logic::kLibero) {
-        hline(s, pos, th.flip_enter_pos * p.flip_hysteresis, "#ff7f0e", "2,2", "hyst");
-        hline(s, rot, th.flip_enter_rot * p.flip_hysteresis, "#ff7f0e", "2,2", "hyst");
+        hline(svg, pos, th.flip_enter_pos * p.flip_hysteresis, "#ff7f0e", "2,2", "hyst");
+        hline(svg, rot, th.flip_enter_rot * p.flip_hysteresis, "#ff7f0e", "2,2", "hyst");
     }
-    hline(s, pos, th.still_pos, "#2ca02c", "6,3", "still " + num(th.still_pos), true);
-    hline(s, rot, th.still_rot, "#2ca02c", "6,3", "still " + num(th.still_rot), true);
+    hline(svg, pos, th.still_pos, "#2ca02c", "6,3", "still " + num(th.still_pos), true);
+    hline(svg, rot, th.still_rot, "#2ca02c", "6,3", "still " + num(th.still_rot), true);
 
     // Gripper: the command mapped from [-1, 1] onto the panel, and the bit.
     std::vector<float> command(ex.gripper().size());
     for (size_t t = 0; t < command.size(); ++t) command[t] = 0.5f * (ex.gripper()[t] + 1.0f);
-    polyline(s, grip, command, "#999", 1);
+    polyline(svg, grip, command, "#999", 1);
     const std::vector<uint8_t>& bits = ex.gripper_bits();
     std::vector<float> bitf(bits.begin(), bits.end());
-    polyline(s, grip, bitf, "black", 1.5);
-    s += "<text x=\"60\" y=\"580\" font-size=\"11\">";
-    for (int t = 0; t < kKeystepTypeCount; ++t)
-        s += "<tspan fill=\"" + colour_text(static_cast<KeystepType>(t)) + "\">&#9632; " +
-             keystep_type_name(static_cast<KeystepType>(t)) + " (" + std::to_string(r.counts[static_cast<size_t>(t)]) +
-             ")  </tspan>";
-    s += "</text>\n</svg>\n";
+    polyline(svg, grip, bitf, "black", 1.5);
+    svg.text_begin(60, 580, 11);
+    for (int t = 0; t < kKeystepTypeCount; ++t) {
+        const KeystepType type = static_cast<KeystepType>(t);
+        svg.tspan(colour_text(type), "\u25A0 " + std::string(keystep_type_name(type)) + " (" +
+                                         std::to_string(r.counts[static_cast<size_t>(t)]) + ")  ");
+    }
+    svg.text_end();
+    const std::string s = svg.finish();
     OutFile f;
     SVLA_TRY(f.open(path));
     SVLA_TRY(f.write(s));
