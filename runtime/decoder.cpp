@@ -8,6 +8,7 @@
 // table, so the numbers are the kernels' numbers (the scalar references reproduce llama2.c's run.c).
 #include "runtime/decoder.h"
 
+#include <algorithm>
 #include <cinttypes>
 #include <cmath>
 #include <cstdio>
@@ -252,6 +253,10 @@ Result<Decoder> Decoder::create(const ModelImage& image, const DecoderOptions& o
     SVLA_ASSIGN_OR_RETURN(d.plan_, make_plan(d.config_, options, image.tensor_bytes(), d.dequant_floats_needed_, d.int8_));
     SVLA_TRY(d.reserve_memory());
     d.linear_.parallel = options.parallel;
+    // The reference builds its table at construction for max_position_embeddings with the plain base.
+    d.rope_table_len_ = d.config_.rope_max_position_embeddings();
+    d.rope_base_ = d.config_.rope_theta;
+    d.position_base_.assign(static_cast<size_t>(d.plan_.max_context), 0.0f);
     return d;
 }
 
@@ -277,22 +282,49 @@ Status Decoder::set_output_mask(const TokenMask* mask) {
 
 Result<float*> Decoder::prefill(const int32_t* tokens, int n) {
     if (n < 1) return Error::make(ErrorCode::kInvalidArgument, "prefill of %d tokens", n);
+    const int end = pos_ + n;  // the batches are one pass of the reference: one RoPE table
     for (int done = 0; done < n; done += plan_.max_batch) {
         const int m = std::min(plan_.max_batch, n - done);
-        SVLA_TRY(forward(tokens + done, m, done + m == n));
+        SVLA_TRY(forward(tokens + done, m, done + m == n, end));
     }
     return act_.logits;
 }
 
 Status Decoder::append(const int32_t* tokens, int n) {
     if (n < 0) return Error::make(ErrorCode::kInvalidArgument, "append of %d tokens", n);
-    for (int done = 0; done < n; done += plan_.max_batch) SVLA_TRY(forward(tokens + done, std::min(plan_.max_batch, n - done), false));
+    const int end = pos_ + n;
+    for (int done = 0; done < n; done += plan_.max_batch)
+        SVLA_TRY(forward(tokens + done, std::min(plan_.max_batch, n - done), false, end));
     return {};
 }
 
 Result<float*> Decoder::decode(int32_t token) {
-    SVLA_TRY(forward(&token, 1, true));
+    SVLA_TRY(forward(&token, 1, true, pos_ + 1));
     return act_.logits;
+}
+
+// Emu3DynamicNTKScalingRotaryEmbedding._set_cos_sin_cache, in Python floats (double):
+// base · ((factor · seq_len / max_position_embeddings) − (factor − 1)) ** (dim / (dim − 2)).
+double Decoder::dynamic_base(int table_len) const {
+    const LlamaConfig& c = config_;
+    const double factor = c.rope_scaling_factor, mpe = c.rope_max_position_embeddings(), d = c.head_dim;
+    return static_cast<double>(c.rope_theta) * std::pow(factor * table_len / mpe - (factor - 1.0), d / (d - 2.0));
+}
+
+float Decoder::rope_base_for(int end) const {
+    if (config_.rope_scaling != RopeScaling::kDynamic || end <= rope_table_len_) return rope_base_;
+    // The table grows to `end`; only then is the base recomputed (and end > max_position_embeddings,
+    // as the table starts at that length). torch takes the Python base as float32 for `base ** t`.
+    return static_cast<float>(dynamic_base(end));
+}
+
+int Decoder::rope_reusable_prefix(int keep, int end) const {
+    keep = std::clamp(keep, 0, pos_);
+    if (config_.rope_scaling != RopeScaling::kDynamic) return keep;
+    const float base = rope_base_for(end);
+    int k = 0;
+    while (k < keep && position_base_[static_cast<size_t>(k)] == base) k++;
+    return k;
 }
 
 Status Decoder::rewind(int pos) {
@@ -302,7 +334,7 @@ Status Decoder::rewind(int pos) {
     return {};
 }
 
-Status Decoder::forward(const int32_t* tokens, int m, bool want_logits) {
+Status Decoder::forward(const int32_t* tokens, int m, bool want_logits, int rope_end) {
     const LlamaConfig& c = config_;
     if (pos_ + m > plan_.max_context)
         return Error::make(ErrorCode::kOutOfMemory, "context full: %d positions cached, %d more do not fit in %d", pos_, m,
@@ -315,17 +347,28 @@ Status Decoder::forward(const int32_t* tokens, int m, bool want_logits) {
     const int dim = c.dim, hd = c.head_dim, half = hd / 2, qd = c.q_dim(), kvd = c.kv_dim(), hidden = c.hidden_dim;
     Activations& a = act_;
 
-    // Embedding rows, and the rotary angles of each position: pair i turns by pos · θ^(−2i/head_dim),
-    // computed as llama2.c does (fp32 powf, then the product with the integer position).
+    // The RoPE table of this pass: with dynamic NTK scaling, a pass ending beyond the longest table
+    // so far rebuilds it with a new base (Emu3RotaryEmbedding.forward: seq_len > max_seq_len_cached).
+    const float base = rope_base_for(rope_end);
+    if (c.rope_scaling == RopeScaling::kDynamic && rope_end > rope_table_len_) rope_table_len_ = rope_end;
+    rope_base_ = base;
+    // Linear scaling divides the positions (t / factor, in fp32 as torch does).
+    const float position_divisor = c.rope_scaling == RopeScaling::kLinear ? c.rope_scaling_factor : 1.0f;
+
+    // Embedding rows, and the rotary angles of each position: pair i turns by pos · base^(−2i/head_dim),
+    // computed as llama2.c and the reference do (fp32 powf, then the product with the position).
     for (int t = 0; t < m; t++) {
         dequantize_rows(*embedding_, tokens[t], 1, a.x + static_cast<size_t>(t) * dim);
         float* cs = a.rope + static_cast<size_t>(t) * hd;  // cos[half] then sin[half]
+        float position = static_cast<float>(pos_ + t);
+        if (position_divisor != 1.0f) position /= position_divisor;
         for (int i = 0; i < half; i++) {
-            const float freq = 1.0f / std::pow(c.rope_theta, static_cast<float>(2 * i) / static_cast<float>(hd));
-            const float angle = static_cast<float>(pos_ + t) * freq;
+            const float freq = 1.0f / std::pow(base, static_cast<float>(2 * i) / static_cast<float>(hd));
+            const float angle = position * freq;
             cs[i] = std::cos(angle);
             cs[half + i] = std::sin(angle);
         }
+        position_base_[static_cast<size_t>(pos_ + t)] = base;
     }
 
     for (int l = 0; l < c.n_layers; l++) {

@@ -90,6 +90,21 @@ public:
     // Forgets positions ≥ pos, so a shared prefix (an instruction) stays cached.
     Status rewind(int pos);
 
+    // RoPE scaling (LlamaConfig::rope_scaling). A call (prefill, append, decode) that ends at position
+    // E is one forward pass of the reference with seq_len E: with dynamic NTK scaling its base comes
+    // from the longest such E seen so far (the reference's max_seq_len_cached, never reset, as its
+    // rotary module lives as long as the model), and the keys it caches keep that rotation.
+    // The base positions 0 .. n−1 were rotated with (cached positions only).
+    float rope_base_of_position(int pos) const { return position_base_[static_cast<size_t>(pos)]; }
+    // The base a call ending at position `end` would rotate with (nothing changes).
+    float rope_base_for(int end) const;
+    // The longest prefix of the first `keep` cached positions whose rotation a call ending at `end`
+    // would reproduce: `keep` without dynamic scaling; with it, up to the first position rotated with
+    // another base (their keys must be computed again, as the reference recomputes the whole prompt).
+    int rope_reusable_prefix(int keep, int end) const;
+    // The reference's max_seq_len_cached: the longest sequence the RoPE table was built for.
+    int rope_table_length() const { return rope_table_len_; }
+
     // Computes only the head rows the mask allows (the rest of the logits are -inf): a constrained
     // decode of a few thousand ids then skips most of the vocabulary. Null: all rows. The mask must
     // outlive its use.
@@ -112,7 +127,9 @@ private:
     };
     Status bind_weights(const ModelImage& image);
     Status reserve_memory();
-    Status forward(const int32_t* tokens, int m, bool want_logits);
+    // `rope_end`: the position the whole call ends at (the reference's seq_len for its one pass).
+    Status forward(const int32_t* tokens, int m, bool want_logits, int rope_end);
+    double dynamic_base(int table_len) const;
     void attention(int layer, int m);
     void output_head();
     kernels::Int8Rows* q8(kernels::Int8Rows* rows) { return int8_ ? rows : nullptr; }
@@ -142,6 +159,9 @@ private:
     int int8_region_ = -1;
     int pos_ = 0;
     int largest_batch_ = 0;
+    int rope_table_len_ = 0;            // max_seq_len_cached of the reference's rotary module
+    float rope_base_ = 0.0f;            // the base of that table
+    std::vector<float> position_base_;  // [max_context]: the base each cached position was rotated with
 };
 
 }  // namespace svla::runtime

@@ -29,6 +29,15 @@ const char* rope_layout_name(kernels::RopeLayout layout) {
     return layout == kernels::RopeLayout::kHalfSplit ? kRopeHalfSplit : kRopeInterleaved;
 }
 
+const char* rope_scaling_name(RopeScaling s) {
+    switch (s) {
+        case RopeScaling::kLinear: return "linear";
+        case RopeScaling::kDynamic: return "dynamic";
+        case RopeScaling::kNone: break;
+    }
+    return "none";
+}
+
 Status LlamaConfig::validate() const {
     struct Field { const char* key; int value, max; };
     const Field fields[] = {{keys::kDim, dim, kMaxModelDim},           {keys::kHiddenDim, hidden_dim, 4 * kMaxModelDim},
@@ -49,6 +58,12 @@ Status LlamaConfig::validate() const {
     if (!(rope_theta > 1.0f && std::isfinite(rope_theta)))
         return Error::make(ErrorCode::kCorrupt, "%s = %g is not a finite number above 1", keys::kRopeTheta,
                            static_cast<double>(rope_theta));
+    if (rope_scaling != RopeScaling::kNone && !(rope_scaling_factor > 1.0f && std::isfinite(rope_scaling_factor)))
+        return Error::make(ErrorCode::kCorrupt, "%s = %g with %s '%s'; the factor must be a finite number above 1 (as Emu3Config "
+                           "validates rope_scaling)", keys::kRopeScalingFactor, static_cast<double>(rope_scaling_factor),
+                           keys::kRopeScaling, rope_scaling_name(rope_scaling));
+    if (rope_max_positions < 0 || rope_max_positions > kMaxSeqLen)
+        return Error::make(ErrorCode::kCorrupt, "%s = %d is outside 1..%d", keys::kRopeMaxPositions, rope_max_positions, kMaxSeqLen);
     return {};
 }
 
@@ -84,6 +99,21 @@ Result<LlamaConfig> LlamaConfig::from_image(const ModelImage& img) {
     else
         return Error::make(ErrorCode::kCorrupt, "%s is '%.*s', expected '%s' or '%s'", keys::kRopeLayout,
                            static_cast<int>(layout.size()), layout.data(), kRopeHalfSplit, kRopeInterleaved);
+    if (img.has(keys::kRopeScaling)) {
+        SVLA_ASSIGN_OR_RETURN(std::string_view scaling, img.get_string(keys::kRopeScaling));
+        if (scaling == "none") c.rope_scaling = RopeScaling::kNone;
+        else if (scaling == "linear") c.rope_scaling = RopeScaling::kLinear;
+        else if (scaling == "dynamic") c.rope_scaling = RopeScaling::kDynamic;
+        else
+            return Error::make(ErrorCode::kCorrupt, "%s is '%.*s', expected 'none', 'linear' or 'dynamic'", keys::kRopeScaling,
+                               static_cast<int>(scaling.size()), scaling.data());
+        SVLA_ASSIGN_OR_RETURN(c.rope_scaling_factor, img.get_f32(keys::kRopeScalingFactor));
+    }
+    if (img.has(keys::kRopeMaxPositions)) {
+        SVLA_TRY(read_int(img, keys::kRopeMaxPositions, &c.rope_max_positions));
+        if (c.rope_max_positions < 1)
+            return Error::make(ErrorCode::kCorrupt, "%s = 0; it must be at least 1", keys::kRopeMaxPositions);
+    }
     SVLA_TRY(c.validate());
     return c;
 }
@@ -101,6 +131,9 @@ void LlamaConfig::write_to(ModelImageWriter& w) const {
     w.set_bool(keys::kTiedEmbeddings, tied_embeddings);
     w.set_string(keys::kRopeLayout, rope_layout_name(rope_layout));
     w.set_f32(keys::kRopeTheta, rope_theta);
+    w.set_string(keys::kRopeScaling, rope_scaling_name(rope_scaling));
+    w.set_f32(keys::kRopeScalingFactor, rope_scaling_factor);
+    w.set_u32(keys::kRopeMaxPositions, uint32_t(rope_max_position_embeddings()));
     w.set_f32(keys::kNormEps, norm_eps);
 }
 

@@ -33,6 +33,11 @@ inline constexpr char kTiedEmbeddings[] = "arch.tied_embeddings";   // [bool] he
 
 inline constexpr char kRopeLayout[] = "rope.layout";  // [string] "half_split" | "interleaved"
 inline constexpr char kRopeTheta[] = "rope.theta";    // [f32] base of the rotary frequencies
+// Optional (absent: no scaling, and the RoPE's max_position_embeddings is arch.max_seq_len):
+inline constexpr char kRopeScaling[] = "rope.scaling";                 // [string] "none" | "linear" | "dynamic"
+inline constexpr char kRopeScalingFactor[] = "rope.scaling_factor";    // [f32] rope_scaling.factor (> 1 when scaled)
+inline constexpr char kRopeMaxPositions[] = "rope.max_position_embeddings";  // [u32] what the RoPE sees as
+                                                                       // config.max_position_embeddings at inference
 inline constexpr char kNormEps[] = "norm.eps";        // [f32] RMSNorm epsilon
 
 inline constexpr char kBosId[] = "vocab.bos_id";  // [i32] beginning of sequence
@@ -46,6 +51,16 @@ inline constexpr char kLlama2cTokenizerBlob[] = "tokenizer.llama2c";  // blob na
 
 inline constexpr char kRopeHalfSplit[] = "half_split";
 inline constexpr char kRopeInterleaved[] = "interleaved";
+
+// config.json's rope_scaling, as Emu3's modeling code (modeling_emu3.py) applies it:
+//   kLinear   Emu3LinearScalingRotaryEmbedding: positions divided by the factor, t / factor.
+//   kDynamic  Emu3DynamicNTKScalingRotaryEmbedding: once the sequence length S seen by the module
+//             exceeds max_position_embeddings (mpe), the base becomes
+//             θ · (factor · S / mpe − (factor − 1))^(d / (d − 2)) for the whole table. The table is
+//             rebuilt only when S grows past the longest length seen so far, so a later, shorter
+//             sequence keeps the last base; keys already in the KV cache keep their rotation.
+enum class RopeScaling : uint8_t { kNone = 0, kLinear = 1, kDynamic = 2 };
+const char* rope_scaling_name(RopeScaling s);
 
 // Tensor names.
 enum class LlamaTensor {
@@ -76,7 +91,12 @@ struct LlamaConfig {
     float norm_eps = 1e-5f;
     float rope_theta = 10000.0f;
     kernels::RopeLayout rope_layout = kernels::RopeLayout::kHalfSplit;
+    RopeScaling rope_scaling = RopeScaling::kNone;
+    float rope_scaling_factor = 1.0f;
+    int rope_max_positions = 0;  // the RoPE's max_position_embeddings; 0: max_seq_len
     bool tied_embeddings = false;
+
+    int rope_max_position_embeddings() const { return rope_max_positions > 0 ? rope_max_positions : max_seq_len; }
 
     int q_dim() const { return n_heads * head_dim; }
     int kv_dim() const { return n_kv_heads * head_dim; }

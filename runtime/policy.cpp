@@ -403,6 +403,9 @@ Status Policy::Impl::prefill_prompt(float** logits, int* prefilled) {
         const int n = std::min(cached_len, prompt_len);
         while (keep < n && cached[keep] == prompt_ids[keep]) keep++;
         keep = std::min(keep, prompt_len - 1);  // the last token runs again: its logits are wanted
+        // With dynamic NTK RoPE the reference prefills the whole prompt with one base; cached keys
+        // rotated with another (an earlier, shorter table) are computed again.
+        keep = decoder->rope_reusable_prefix(keep, prompt_len);
     }
     if (Status s = decoder->rewind(keep); !s.ok()) return failed(PolicyFault::kInternal, s.error());
     cached_len = keep;

@@ -21,6 +21,7 @@
 #include "tests/support/alloc_counter.h"
 #include "tests/support/test_paths.h"
 #include "tools/convert/convert.h"
+#include "tools/convert/synthetic.h"
 #include "tools/generate/generate_text.h"
 
 namespace svla::runtime {
@@ -166,6 +167,82 @@ TEST(Decoder, RewindKeepsThePrefix) {
     const int vocab = m.decoder.vocab_size();
     EXPECT_EQ(std::vector<float>(first.begin() + 5 * vocab, first.end()), again);
     EXPECT_FALSE(m.decoder.rewind(100).ok());
+}
+
+// A tiny random model (f32) whose RoPE has dynamic NTK scaling above 16 positions (factor 2).
+std::string dynamic_rope_image() {
+    static const std::string path = [] {
+        const std::string out = testing::TempDir() + "/tiny_dynamic_rope.svm";
+        tools::SyntheticModel m;
+        m.preset = "tiny-dynamic-rope";
+        auto c = tools::synthetic_preset("tiny");
+        EXPECT_TRUE(c.ok());
+        m.config = *c;
+        m.config.max_seq_len = 64;
+        m.config.rope_scaling = RopeScaling::kDynamic;
+        m.config.rope_scaling_factor = 2.0f;
+        m.config.rope_max_positions = 16;
+        m.scheme = quant::Scheme::kF32;
+        Status s = tools::write_synthetic(m, out);
+        EXPECT_TRUE(s.ok()) << s.message();
+        return out;
+    }();
+    return path;
+}
+
+TEST(Decoder, DynamicRopeBaseFollowsTheLongestPassAndCachedKeysKeepTheirs) {
+    Loaded m = load(dynamic_rope_image());
+    const float theta = m.decoder.config().rope_theta;
+    std::vector<int32_t> x(24);
+    for (size_t i = 0; i < x.size(); i++) x[i] = static_cast<int32_t>(3 + (i * 37) % 200);
+    // Below the threshold: the plain base, the table stays at max_position_embeddings.
+    ASSERT_TRUE(m.decoder.prefill(x.data(), 12).ok());
+    EXPECT_EQ(m.decoder.rope_base_of_position(11), theta);
+    EXPECT_EQ(m.decoder.rope_table_length(), 16);
+    // One pass to 20 (in batches): every position of it with the base of 20, 12 cached ones kept.
+    const float b20 = m.decoder.rope_base_for(20);
+    EXPECT_GT(b20, theta);
+    ASSERT_TRUE(m.decoder.prefill(x.data() + 12, 8).ok());
+    EXPECT_EQ(m.decoder.rope_base_of_position(11), theta);
+    for (int p = 12; p < 20; p++) EXPECT_EQ(m.decoder.rope_base_of_position(p), b20) << p;
+    EXPECT_EQ(m.decoder.rope_table_length(), 20);
+    // Reuse: a pass to 20 would rotate the first 12 differently, so nothing of them is reusable; one to
+    // 18 uses the table of 20 (it never shrinks), so positions 12.. would be — but 0..11 are not.
+    EXPECT_EQ(m.decoder.rope_reusable_prefix(20, 20), 0);
+    EXPECT_EQ(m.decoder.rope_base_for(18), b20);
+    // After a rewind the table stays: a shorter sequence decoded again uses the base of 20.
+    ASSERT_TRUE(m.decoder.rewind(0).ok());
+    ASSERT_TRUE(m.decoder.prefill(x.data(), 20).ok());
+    EXPECT_EQ(m.decoder.rope_reusable_prefix(20, 20), 20);
+    EXPECT_EQ(m.decoder.rope_reusable_prefix(20, 21), 0);  // a longer pass moves the base again
+    auto next = m.decoder.decode(x[20]);
+    ASSERT_TRUE(next.ok());
+    EXPECT_EQ(m.decoder.rope_base_of_position(20), m.decoder.rope_base_for(21));
+    EXPECT_EQ(m.decoder.rope_base_of_position(19), b20);  // the cached key kept its rotation
+}
+
+TEST(Decoder, DynamicRopeReusingKeysOfAnotherBaseWouldChangeTheLogits) {
+    // What the policy's KV reuse must not do: keep keys rotated with an older base. The logits of a
+    // fresh pass (the reference's prefill) and of a pass over kept keys differ well beyond rounding.
+    std::vector<int32_t> x(40);
+    for (size_t i = 0; i < x.size(); i++) x[i] = static_cast<int32_t>(5 + (i * 53) % 250);
+    Loaded fresh = load(dynamic_rope_image());
+    ASSERT_TRUE(fresh.decoder.prefill(x.data(), 17).ok());  // the earlier step
+    ASSERT_TRUE(fresh.decoder.rewind(0).ok());
+    auto want = fresh.decoder.prefill(x.data(), 40);  // the next step's prompt, whole
+    ASSERT_TRUE(want.ok());
+    const std::vector<float> reference(*want, *want + fresh.decoder.vocab_size());
+    Loaded kept = load(dynamic_rope_image());
+    ASSERT_TRUE(kept.decoder.prefill(x.data(), 17).ok());
+    EXPECT_EQ(kept.decoder.rope_reusable_prefix(17, 40), 0);
+    auto stale = kept.decoder.prefill(x.data() + 17, 23);  // reuse regardless
+    ASSERT_TRUE(stale.ok());
+    float worst = 0, scale = 0;
+    for (int i = 0; i < kept.decoder.vocab_size(); i++) {
+        worst = std::max(worst, std::fabs((*stale)[i] - reference[i]));
+        scale = std::max(scale, std::fabs(reference[i]));
+    }
+    EXPECT_GT(worst, 1e-4f * scale) << "fp32 rounding alone differs by ~1e-7 of the scale";
 }
 
 TEST(Decoder, AppendFillsTheCacheLikePrefill) {

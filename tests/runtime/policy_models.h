@@ -21,10 +21,11 @@ namespace svla::test {
 // A policy image with the profile's tokenizer, norm stats, history, K and gripper rule, the views
 // resized to `side`×`side` pixels (0: the profile's own sizes), a 2-layer LM of width 64 and the
 // small VQ encoder. Written once per (profile, side, seed) per test binary.
+// `dynamic_rope_mpe` > 0: the LM's RoPE with dynamic NTK scaling (factor 2) above that many positions.
 inline std::string policy_image(const std::string& profile_name, int side = 32, uint64_t seed = 7,
-                                quant::Scheme scheme = quant::Scheme::kInt8) {
+                                quant::Scheme scheme = quant::Scheme::kInt8, int dynamic_rope_mpe = 0) {
     const std::string path = testing::TempDir() + "/policy_" + profile_name + "_" + std::to_string(side) + "_" + std::to_string(seed) +
-                             "_" + quant::scheme_name(scheme) + ".svm";
+                             "_" + quant::scheme_name(scheme) + (dynamic_rope_mpe ? "_ntk" + std::to_string(dynamic_rope_mpe) : "") + ".svm";
     if (std::ifstream(path).good()) return path;
     auto profile = tools::policy_profile(profile_name);
     EXPECT_TRUE(profile.ok()) << profile.message();
@@ -40,6 +41,11 @@ inline std::string policy_image(const std::string& profile_name, int side = 32, 
     m.config.vocab_size = 184622;  // Emu3's vocabulary
     m.config.max_seq_len = 8192;
     m.config.rope_theta = 1e6f;
+    if (dynamic_rope_mpe > 0) {
+        m.config.rope_scaling = runtime::RopeScaling::kDynamic;
+        m.config.rope_scaling_factor = 2.0f;
+        m.config.rope_max_positions = dynamic_rope_mpe;
+    }
     m.seed = seed;
     m.scheme = scheme;
     runtime::vq::VqConfig vq;

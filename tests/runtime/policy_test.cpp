@@ -189,6 +189,33 @@ TEST_P(PolicyKvReuse, GivesWhatAFullPrefillGives) {
 INSTANTIATE_TEST_SUITE_P(Weights, PolicyKvReuse, testing::Values(quant::Scheme::kInt8, quant::Scheme::kF32),
                          [](const testing::TestParamInfo<quant::Scheme>& i) { return std::string(quant::scheme_name(i.param)) == "int8" ? "int8" : "f32"; });
 
+// Dynamic NTK RoPE: the reference prefills every prompt with one base, from the longest sequence its
+// rotary table has seen; cached keys rotated with an older base are not reused, so KV reuse still
+// gives what a full prefill gives (which rebuilds the whole cache each step).
+TEST(Policy, KvReuseWithDynamicRopeGivesWhatAFullPrefillGives) {
+    const std::string image = test::policy_image("libero", 32, 7, quant::Scheme::kInt8, 100);
+    PolicyOptions full = grammar();
+    full.reuse_kv_cache = false;
+    auto a = make(image, grammar());
+    auto b = make(image, full);
+    ASSERT_TRUE(a && b);
+    int recomputed_over_threshold = 0;
+    for (int t = 0; t < 7; t++) {
+        Frames f = libero_frames(t % 9);
+        auto sa = a->step(f.obs());
+        auto sb = b->step(f.obs());
+        ASSERT_TRUE(sa.ok() && sb.ok()) << sa.message() << sb.message();
+        ASSERT_GT(sa->prompt_tokens, 100 * (t > 0)) << "the prompts must pass the threshold for this test to mean anything";
+        EXPECT_EQ(std::vector<int32_t>(sa->generated.begin(), sa->generated.end()),
+                  std::vector<int32_t>(sb->generated.begin(), sb->generated.end()))
+            << "step " << t;
+        EXPECT_EQ(std::vector<double>(sa->actions.begin(), sa->actions.end()), std::vector<double>(sb->actions.begin(), sb->actions.end()))
+            << "step " << t;
+        if (t > 0 && sa->prefilled_tokens == sa->prompt_tokens) recomputed_over_threshold++;
+    }
+    EXPECT_GT(recomputed_over_threshold, 0);  // the base moved: the instruction's keys were computed again
+}
+
 TEST(Policy, BridgeTinyGivesFiveBySevenWithTheBridgeGripper) {
     auto p = make(test::policy_image("bridge", 0), grammar());
     ASSERT_TRUE(p);

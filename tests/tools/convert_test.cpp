@@ -371,6 +371,17 @@ TEST(ConvertHf, ConvertsATinyLlamaAndRefusesWhatItCannotRun) {
     EXPECT_EQ(*img->get_string("rope.layout"), "half_split");
     EXPECT_EQ(img->find_tensor("model.layers.0.self_attn.rotary_emb.inv_freq"), nullptr);
     EXPECT_TRUE(Decoder::create(*img).ok());
+    EXPECT_EQ(*img->get_string("rope.scaling"), "none");
+
+    // rope_scaling as Emu3 applies it is kept (rope_scaling_torch_test checks the numbers).
+    ASSERT_TRUE(convert_tiny_hf([](json& c, auto&) { c["rope_scaling"] = {{"type", "dynamic"}, {"factor", 2.0}}; }).ok());
+    auto scaled = ModelImage::open(tmp("tiny_hf.svm"));
+    ASSERT_TRUE(scaled.ok());
+    EXPECT_EQ(*scaled->get_string("rope.scaling"), "dynamic");
+    EXPECT_EQ(*scaled->get_f32("rope.scaling_factor"), 2.0f);
+    auto scaled_config = LlamaConfig::from_image(*scaled);
+    ASSERT_TRUE(scaled_config.ok()) << scaled_config.message();
+    EXPECT_EQ(scaled_config->rope_scaling, RopeScaling::kDynamic);
 
     struct Case {
         const char* expected;
@@ -378,7 +389,8 @@ TEST(ConvertHf, ConvertsATinyLlamaAndRefusesWhatItCannotRun) {
     };
     const std::vector<Case> cases = {
         {"model_type is 'gpt2'", [](json& c, auto&) { c["model_type"] = "gpt2"; }},
-        {"rope_scaling is set", [](json& c, auto&) { c["rope_scaling"] = {{"type", "linear"}, {"factor", 2.0}}; }},
+        {"rope_scaling.type is \"yarn\"", [](json& c, auto&) { c["rope_scaling"] = {{"type", "yarn"}, {"factor", 2.0}}; }},
+        {"rope_scaling.factor is 1.0", [](json& c, auto&) { c["rope_scaling"] = {{"type", "dynamic"}, {"factor", 1.0}}; }},
         {"attention_bias is true", [](json& c, auto&) { c["attention_bias"] = true; }},
         {"hidden_act is not silu", [](json& c, auto&) { c["hidden_act"] = "gelu"; }},
         {"config.json has no hidden_size", [](json& c, auto&) { c.erase("hidden_size"); }},

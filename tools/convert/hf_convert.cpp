@@ -49,6 +49,25 @@ const std::map<std::string, LlamaTensor>& layer_names() {
     return m;
 }
 
+// rope_scaling as Emu3Config._rope_scaling_validation accepts it — null, or exactly {"type": "linear" |
+// "dynamic", "factor": a float above 1} — and Emu3Attention._init_rope applies it.
+Status read_rope_scaling(const json& j, LlamaConfig* c) {
+    const auto rs = j.find("rope_scaling");
+    if (rs == j.end() || rs->is_null()) return {};
+    if (!rs->is_object() || rs->size() != 2 || !rs->contains("type") || !rs->contains("factor"))
+        return Error::make(ErrorCode::kUnsupported, "rope_scaling is %s; Emu3 takes exactly {\"type\": \"linear\"|\"dynamic\", "
+                           "\"factor\": F}", rs->dump().c_str());
+    const json& type = (*rs)["type"];
+    const json& factor = (*rs)["factor"];
+    if (type == "linear") c->rope_scaling = RopeScaling::kLinear;
+    else if (type == "dynamic") c->rope_scaling = RopeScaling::kDynamic;
+    else return Error::make(ErrorCode::kUnsupported, "rope_scaling.type is %s; Emu3 knows linear and dynamic", type.dump().c_str());
+    if (!factor.is_number_float() || !(factor.get<double>() > 1.0))
+        return Error::make(ErrorCode::kUnsupported, "rope_scaling.factor is %s; it must be a float above 1", factor.dump().c_str());
+    c->rope_scaling_factor = static_cast<float>(factor.get<double>());
+    return {};
+}
+
 }  // namespace
 
 Status convert_hf(const std::string& dir, const std::string& out, const ConvertOptions& options) {
@@ -60,8 +79,6 @@ Status convert_hf(const std::string& dir, const std::string& out, const ConvertO
         return Error::make(ErrorCode::kUnsupported, "%s/config.json model_type is '%s'; svla-convert --hf reads llama and Emu3",
                            dir.c_str(), model_type.c_str());
     // What the decoder does not do is refused, not ignored.
-    if (const auto rs = j.find("rope_scaling"); rs != j.end() && !rs->is_null())
-        return Error::make(ErrorCode::kUnsupported, "%s: rope_scaling is set; svla's RoPE has no scaling", dir.c_str());
     for (const char* flag : {"attention_bias", "mlp_bias", "action_experts"})
         if (config_flag(j, flag)) return Error::make(ErrorCode::kUnsupported, "%s: %s is true; svla's decoder has no such part", dir.c_str(), flag);
     if (const auto act = j.find("hidden_act"); act != j.end() && !(act->is_string() && act->get<std::string>() == "silu"))
@@ -82,6 +99,13 @@ Status convert_hf(const std::string& dir, const std::string& out, const ConvertO
     c.norm_eps = static_cast<float>(eps);
     c.rope_theta = static_cast<float>(theta);
     c.rope_layout = kernels::RopeLayout::kHalfSplit;
+    if (Status s = read_rope_scaling(j, &c); !s.ok()) return s.error().with_context("%s/config.json", dir.c_str());
+    if (options.max_position_embeddings > 0) {
+        if (options.max_position_embeddings > kMaxSeqLen)
+            return Error::make(ErrorCode::kInvalidArgument, "--max-position-embeddings %d is above %d", options.max_position_embeddings,
+                               kMaxSeqLen);
+        c.rope_max_positions = options.max_position_embeddings;
+    }
     c.tied_embeddings = config_flag(j, "tie_word_embeddings");
     if (Status s = c.validate(); !s.ok()) return s.error().with_context("%s/config.json", dir.c_str());
 

@@ -31,6 +31,10 @@ struct ConvertOptions {
     int int8_group = -1;
     // --hf only: a PEFT LoRA adapter folder merged into the base weights first (tools/convert/lora.h).
     std::string lora_dir;
+    // --hf only: the inference-time override of config.max_position_embeddings, as an eval wrapper
+    // sets it before from_pretrained (the Bridge wrapper's 4400): what the RoPE sees (dynamic NTK's
+    // threshold), written as rope.max_position_embeddings. 0: config.json's own.
+    int max_position_embeddings = 0;
     // Runs before the image is written: more metadata, blobs and tensors (the policy parts).
     std::function<Status(runtime::ModelImageWriter&)> extend;
 };

@@ -6,6 +6,7 @@
 #include <optional>
 #include <string>
 
+#include "runtime/llama_config.h"
 #include "runtime/model_image.h"
 #include "quant/int8.h"
 #include "tools/convert/convert.h"
@@ -35,9 +36,11 @@ void usage() {
     std::fprintf(stderr,
                  "usage: svla-convert --llama2c FILE.bin --tokenizer TOK.bin -o OUT.svm\n"
                  "       svla-convert --gguf FILE.gguf -o OUT.svm\n"
-                 "       svla-convert --hf DIR [--lora ADAPTER_DIR] -o OUT.svm\n"
+                 "       svla-convert --hf DIR [--lora ADAPTER_DIR] [--max-position-embeddings N] -o OUT.svm\n"
                  "       svla-convert --hf DIR [--lora ADAPTER_DIR] --policy PROFILE --vq VQDIR --norm-stats FILE\n"
                  "                    [--tiktoken FILE] [--fast DIR] [--norm-stats-key KEY] [--view-size WxH]...\n"
+                 "                    [--max-position-embeddings N]  (the eval wrapper's config override: the RoPE's\n"
+                 "                    max_position_embeddings; default the profile's, bridge 4400, else config.json's)\n"
                  "                    -o OUT.svm   (a StructVLA policy; profiles: %s;\n"
                  "                    tokenizers default to the bundled copies under --data)\n"
                  "       svla-convert --vq DIR -o OUT.svm     (Emu3-VisionTokenizer: VQ encoder, quant_conv, codebook)\n"
@@ -96,6 +99,17 @@ int main(int argc, char** argv) {
         else if (a == "--fast") fast_dir = value();
         else if (a == "--norm-stats") norm_stats = value();
         else if (a == "--norm-stats-key") overrides.norm_stats_key = value();
+        else if (a == "--max-position-embeddings") {
+            const std::string v = value();
+            char* end = nullptr;
+            const long n = std::strtol(v.c_str(), &end, 10);
+            if (end == v.c_str() || *end != '\0' || n < 1 || n > svla::runtime::kMaxSeqLen) {
+                std::fprintf(stderr, "svla-convert: --max-position-embeddings %s is not a position count (1..%d)\n", v.c_str(),
+                             svla::runtime::kMaxSeqLen);
+                return 2;
+            }
+            overrides.max_position_embeddings = static_cast<int>(n);
+        }
         else if (a == "--view-size") {
             int w = 0, h = 0;
             const std::string v = value();
@@ -137,6 +151,7 @@ int main(int argc, char** argv) {
             return 2;
         }
         assets = svla::tools::PolicyAssets::bundled(data_dir, profile);
+        options.max_position_embeddings = profile.max_position_embeddings;
         if (!tiktoken.empty()) {
             assets.tiktoken = tiktoken;
         } else if (std::ifstream(hf + "/emu3.tiktoken").good()) {
@@ -162,6 +177,7 @@ int main(int argc, char** argv) {
             return svla::tools::add_vq_encoder(*vq_checkpoint, vq_config, w);
         };
     }
+    if (!policy_image && !hf.empty()) options.max_position_embeddings = overrides.max_position_embeddings;
     svla::quant::Scheme scheme = synthetic.empty() ? svla::quant::Scheme::kF32 : svla::quant::Scheme::kInt8;
     if (!quant.empty()) {
         auto parsed = svla::quant::parse_scheme(quant.c_str());

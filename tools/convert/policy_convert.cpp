@@ -69,6 +69,7 @@ Result<PolicyProfile> policy_profile(std::string_view name) {
         c.gripper = fast::GripperRule::kBridgeLateClose;
         c.late_close_steps = fast::kStructVlaBridgeLateClose;
         c.norm_stats_key = "bridge_robot";
+        p.max_position_embeddings = 4400;  // init_config: cfg.max_position_embeddings = 4400 before from_pretrained
         p.fast_tokenizer = "fast_bridge_t5_s50";
         p.norm_stats = "bridge.json";
     } else if (name == "real-franka") {
@@ -318,6 +319,9 @@ Status apply_overrides(PolicyProfile& profile, const PolicyOverrides& o) {
         for (int v = 0; v < c.n_views; v++) SVLA_TRY(set_view_resize(c, v, o.view_sizes[v].first, o.view_sizes[v].second));
     }
     if (!o.norm_stats_key.empty()) c.norm_stats_key = o.norm_stats_key;
+    if (o.max_position_embeddings < 0 || o.max_position_embeddings > kMaxSeqLen)
+        return Error::make(ErrorCode::kInvalidArgument, "--max-position-embeddings %d is outside 1..%d", o.max_position_embeddings, kMaxSeqLen);
+    if (o.max_position_embeddings > 0) profile.max_position_embeddings = o.max_position_embeddings;
     return c.validate();
 }
 
@@ -340,6 +344,7 @@ Status write_policy_synthetic(std::string_view preset_name, quant::Scheme scheme
     } else {
         m.config = tiny_policy_lm();
     }
+    if (profile.max_position_embeddings > 0) m.config.rope_max_positions = profile.max_position_embeddings;
     const vq::VqConfig vq_config = preset->full_size ? vq::VqConfig{} : tiny_vq();
     m.extend = [&](ModelImageWriter& w) -> Status {
         SVLA_TRY(add_policy_parts(w, profile.config, assets));

@@ -31,6 +31,9 @@ struct PolicyProfile {
     runtime::PolicyConfig config;
     std::string fast_tokenizer;  // the folder name under fast_tokenizers/ ("fast", "fast_bridge_t5_s50")
     std::string norm_stats;      // the file under fast_tokenizers/norm_stats/ ("libero.json", "bridge.json")
+    // The wrapper's inference-time config.max_position_embeddings (rope.max_position_embeddings);
+    // 0: the checkpoint's. Bridge: simpler/model_wrapper.py init_config, cfg.max_position_embeddings = 4400.
+    int max_position_embeddings = 0;
 };
 //   real-franka  front 256×144 and wrist 240×135 (VQ input 240×136 after Emu3's smart_resize), history 2
 //            with action history, K 5, max_new_tokens 100, FAST+, gripper open_above_half, norm stats
@@ -67,6 +70,7 @@ Status add_random_vq(runtime::ModelImageWriter& w, const runtime::vq::VqConfig& 
 struct PolicyOverrides {
     std::vector<std::pair<int, int>> view_sizes;
     std::string norm_stats_key;
+    int max_position_embeddings = 0;  // --max-position-embeddings N; 0: the profile's
 };
 Status apply_overrides(PolicyProfile& profile, const PolicyOverrides& o);
 

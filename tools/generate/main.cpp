@@ -26,7 +26,7 @@ void usage() {
                  "usage: svla-generate --model FILE.svm [--prompt TEXT] [--steps N] [--temperature T] [--topp P] [--seed S]\n"
                  "                     [--context N] [--batch N] [--isa NAME] [--memory-report] [--prompt-token-by-token]\n"
                  "                     [--residency mapped|huge-pages]\n"
-                 "       svla-generate --model FILE.svm --tokens ID,ID,... --dump-logits OUT.f32 [--mode decode|prefill]\n"
+                 "       svla-generate --model FILE.svm --tokens ID,ID,... --dump-logits OUT.f32 [--mode decode|prefill|decode-after-prefill]\n"
                  "  defaults as llama2.c's run: --steps 256 (0 = context), --temperature 1.0, --topp 0.9, --seed time\n");
 }
 
@@ -135,8 +135,17 @@ int main(int argc, char** argv) {
             auto logits = decoder->prefill(ids.data(), static_cast<int>(ids.size()));
             if (!logits.ok()) rc = fail("prefill", logits.error());
             else std::fwrite(*logits, sizeof(float), vocab, f);
-        } else if (mode == "decode") {
+        } else if (mode == "decode" || mode == "decode-after-prefill") {
+            // decode-after-prefill: a whole-sequence pass first, then the cache forgotten and the tokens
+            // decoded one by one — the reference's second generate() on a model whose RoPE table grew
+            // in the first (dynamic NTK keeps the longest table's base).
+            if (mode != "decode") {
+                auto first = decoder->prefill(ids.data(), static_cast<int>(ids.size()));
+                if (!first.ok()) rc = fail("prefill", first.error());
+                else if (Status s = decoder->rewind(0); !s.ok()) rc = fail("rewind", s.error());
+            }
             for (int32_t id : ids) {
+                if (rc != 0) break;
                 auto logits = decoder->decode(id);
                 if (!logits.ok()) {
                     rc = fail("decode", logits.error());
@@ -145,7 +154,7 @@ int main(int argc, char** argv) {
                 std::fwrite(*logits, sizeof(float), vocab, f);
             }
         } else {
-            std::fprintf(stderr, "svla-generate: --mode is decode or prefill\n");
+            std::fprintf(stderr, "svla-generate: --mode is decode, prefill or decode-after-prefill\n");
             rc = 2;
         }
         if (std::fclose(f) != 0 && rc == 0) rc = 1;
