@@ -101,6 +101,13 @@ public:
         out->chunk_id = ++chunk_id_;
         out->n_stages = 0;
         out->n_tokens = static_cast<int>(c.action_token_ids_().size());
+        // The server's decode fell back: the chunk is flagged here as a local one would be, so
+        // policy.on_fallback_chunk decides for remote chunks too (hold by default).
+        out->fallback = c.fallback_();
+        if (out->fallback == 0) out->fallback_reason[0] = '\0';
+        else if (c.fallback_reason_().size() == 0)
+            std::snprintf(out->fallback_reason, sizeof out->fallback_reason, "remote flags 0x%x", out->fallback);
+        else std::snprintf(out->fallback_reason, sizeof out->fallback_reason, "%s", c.fallback_reason_().c_str());
         if (c.prefill_ms_() > 0) out->add_stage("srv prefill", c.prefill_ms_());
         if (c.decode_ms_() > 0) out->add_stage("srv decode", c.decode_ms_());
         out->add_stage("server", c.total_ms_());
@@ -195,6 +202,8 @@ Status serve_policy(const ExecutiveConfig& c, Participant& participant, PolicyBa
             m.prefill_ms_(prefill);
             m.decode_ms_(decode);
             m.total_ms_((steady_ns() - t0) * 1e-6);
+            m.fallback_(chunk.fallback);
+            m.fallback_reason_() = chunk.fallback ? chunk.fallback_reason : "";
             ++served;
             total_ms += m.total_ms_();
         } else {
@@ -203,6 +212,8 @@ Status serve_policy(const ExecutiveConfig& c, Participant& participant, PolicyBa
             reply.error_() = s.message();  // fixed_string<256> keeps the first 256 characters
             m.steps_(0);
             m.actions_().clear();
+            m.fallback_(0);
+            m.fallback_reason_() = "";
         }
         Status sent = replier->send_reply(id, reply);
         if (!sent.ok()) std::fprintf(out, "policy server: reply: %s\n", sent.message());

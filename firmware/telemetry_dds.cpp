@@ -69,6 +69,8 @@ public:
         m.prefill_ms_(prefill);
         m.decode_ms_(decode);
         m.total_ms_(c.total_ms);
+        m.fallback_(c.fallback);
+        m.fallback_reason_() = c.fallback ? c.fallback_reason : "";
         (void)chunks_->write(m);
     }
     void status(const ControlStatus& s, const char* last_error, double policy_ms, double jitter_us) override {

@@ -87,7 +87,7 @@ bool action_chunk(CdrWalk& w) {
     if (!header(w) || !w.primitive(8, 2) || !time(w) || !w.primitive(4, 2)) return false;  // ids, stamp, steps, dims
     if (!w.count(kMaxChunkValues, &n) || !w.primitive(4, n)) return false;
     if (!w.count(kMaxChunkTokens, &n) || !w.primitive(4, n)) return false;
-    return w.primitive(8, 3);  // prefill, decode, total
+    return w.primitive(8, 3) && w.primitive(4) && w.string(kMaxFallbackReason);  // prefill, decode, total; fallback, reason
 }
 
 bool executed_action(CdrWalk& w) {

@@ -43,6 +43,7 @@ inline constexpr std::size_t kMaxJointName = 64;          // JointState_.name_ e
 inline constexpr std::size_t kMaxFrameId = 128;           // Header_.frame_id_
 inline constexpr std::size_t kMaxImageFormat = 64;        // CompressedImage_.format_
 inline constexpr std::size_t kMaxInstruction = 1024;      // InferPolicy_Request_.instruction_
+inline constexpr std::size_t kMaxFallbackReason = 63;    // ActionChunk_.fallback_reason_ (ActionChunk::fallback_reason)
 inline constexpr std::size_t kMaxErrorText = 256;         // InferPolicy_Response_.error_, ExecutiveStatus_.last_error_
 
 // ROS time (builtin_interfaces/Time: sec, nanosec ∈ [0, 1e9)) from and to the system clock.

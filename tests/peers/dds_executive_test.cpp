@@ -24,10 +24,12 @@
 #include <fstream>
 #include <iterator>
 #include <mutex>
+#include <random>
 #include <thread>
 #include <vector>
 
 #include "firmware/executive.h"
+#include "firmware/telemetry.h"
 #include "hal/dds/messages.h"
 #include "hal/dds/names.h"
 #include "tests/firmware/executive_world.h"
@@ -282,6 +284,87 @@ TEST(ExecutiveDds, RemoteInferencePairRunsAnEpisodeThenTheServerGoes) {
     EXPECT_NE(policy_errors.find("remote policy"), std::string::npos) << policy_errors;
     EXPECT_EQ((*ex)->controller().filter().stats().quick_stops, 0) << "a missing server is not a HAL fault";
     EXPECT_EQ((*ex)->exit_code(), 0);
+}
+
+// A chunk the server's decode made by a fallback reaches the robot flagged (ActionChunk_.fallback_,
+// fallback_reason_), so policy.on_fallback_chunk applies to remote chunks as to local ones: held by
+// default. The server runs in this process (serve_policy over a scripted backend), as svla-run
+// --role policy-server runs it.
+TEST(ExecutiveDds, RemoteFallbackChunksAreHeldByDefault) {
+    SVLA_REQUIRE_PRIVATE_NETWORK();
+    ExecutiveConfig c = sim_config();
+    c.dds = true;
+    c.backend = firmware::PolicyBackendKind::kRemote;
+    c.remote_deadline_ms = 1000;
+    c.remote_connect_ms = 15000;
+    firmware::CameraConfig cam;
+    cam.kind = firmware::CameraKind::kDirectory;
+    cam.path = bridge_frames();
+    cam.fps = 5;
+    c.cameras.push_back(cam);
+    ASSERT_FALSE(c.execute_fallback_chunks) << "the default is hold";
+
+    auto server_participant = hal::dds::Participant::create({.domain_id = c.dds_domain, .name = "policy-server"});
+    ASSERT_TRUE(server_participant.ok()) << server_participant.message();
+    std::atomic<bool> fallback{false}, stop{false};
+    std::mt19937_64 rng(5);
+    ScriptedBackend backend([&](const firmware::Observation&, ActionChunk* out) -> Status {
+        gentle_chunk(rng, out);
+        const bool fb = fallback.load();
+        out->fallback = fb ? 0x5u : 0u;  // two flags
+        std::snprintf(out->fallback_reason, sizeof out->fallback_reason, "%s", fb ? "no-eoa,truncated" : "");
+        return Status();
+    });
+    std::FILE* server_out = std::fopen("/dev/null", "w");
+    ASSERT_NE(server_out, nullptr);
+    std::thread server([&] { (void)firmware::serve_policy(c, **server_participant, backend, stop, server_out); });
+    auto stop_server = [&] {
+        stop = true;
+        server.join();
+        std::fclose(server_out);
+    };
+
+    std::vector<Event> events;
+    std::mutex events_mutex;
+    ExecutiveOptions o;
+    o.quiet = true;
+    o.on_event = [&](const Event& e) {
+        std::lock_guard<std::mutex> l(events_mutex);
+        events.push_back(e);
+    };
+    auto ex = Executive::create(c, std::move(o));
+    if (!ex.ok()) {
+        stop_server();
+        FAIL() << ex.message();
+    }
+    ASSERT_TRUE((*ex)->boot().ok());
+    std::thread runner([&] { (void)(*ex)->run(); });
+    const auto& cs = (*ex)->controller().stats();
+    const bool running = wait_until([&] { return cs.chunks_executed >= 3; }, 30s);
+    fallback = true;
+    const bool refused = wait_until([&] { return cs.refused_fallback >= 3; }, 30s);
+    const bool held = wait_until([&] { return (*ex)->controller().state() == ExecState::kHold; }, 15s);
+    const std::uint64_t executed = cs.chunks_executed, refused_before = cs.refused_fallback;
+    const bool more_refused = wait_until([&] { return cs.refused_fallback >= refused_before + 2; }, 15s);
+    const std::uint64_t executed_after = cs.chunks_executed, fallback_executed = cs.fallback_executed;
+    (*ex)->request_stop();
+    runner.join();
+    stop_server();
+    std::string refusals;
+    {
+        std::lock_guard<std::mutex> l(events_mutex);
+        for (const Event& e : events)
+            if (e.kind == EventKind::kChunkRefused) refusals += std::string(e.text) + "\n";
+    }
+    std::printf("[ figures  ] remote fallback chunks: %llu executed before, %llu refused under on_fallback_chunk hold, HOLD: %s\n",
+                (unsigned long long)executed, (unsigned long long)cs.refused_fallback, held ? "yes" : "no");
+    EXPECT_TRUE(running) << "no remote chunk ran before the fallbacks";
+    EXPECT_TRUE(refused && more_refused) << cs.refused_fallback << " refused";
+    EXPECT_TRUE(held) << firmware::exec_state_name((*ex)->controller().state());
+    EXPECT_EQ(executed_after, executed) << "a fallback chunk from the server was executed";
+    EXPECT_EQ(fallback_executed, 0u);
+    EXPECT_NE(refusals.find("no-eoa,truncated"), std::string::npos) << refusals;
+    EXPECT_EQ((*ex)->controller().filter().stats().quick_stops, 0);
 }
 
 // svla-run --config <config> in another process (same network namespace), output to `log`.
