@@ -10,7 +10,10 @@ duration_s: 20
 
 control:
   rate_hz: 1000               # servo rate; the HAL's SYNC period follows it
-  chunk_execute: 2            # k: execute the first 2 actions of each chunk (the paper's deployment)
+  # chunk_execute and policy.stepping are left to their defaults, as the reference evaluates: with the
+  # model (local backend) k comes from the image's profile — bridge: all K = 5, as the Bridge wrapper's
+  # eval loop runs the whole chunk — and stepping is sync (observe → step → execute k → observe).
+  # The replay fallback (no model) plays recorded actions, k = svla's default 2 (docs/executive.md).
   action_period_ms: 200       # one action per 200 ms: BridgeData's 5 Hz
   realtime: true              # SCHED_FIFO + mlockall when permitted (warns when not)
   priority: 80
