@@ -8,6 +8,8 @@
 #include <fastdds/dds/topic/TopicDataType.hpp>
 
 #include <cstring>
+#include <fstream>
+#include <iterator>
 #include <thread>
 #include <vector>
 
@@ -16,6 +18,7 @@
 #include "hal/dds/names.h"
 #include "hal/dds/service.h"
 #include "tests/support/netns.h"
+#include "tests/support/test_paths.h"
 
 namespace svla::hal::dds {
 namespace {
@@ -110,6 +113,44 @@ TEST(DdsBounds, WhatSvlaWritesIsWithinTheBoundsUpToTheBound) {
     // Big-endian CDR is read too.
     std::vector<std::uint8_t> be = {0x00, 0x00, 0x00, 0x00, 0x01};
     EXPECT_TRUE(within_bounds<BoolMsg>(be.data(), be.size()));
+}
+
+// The fuzz target's seeds (tests/fuzz/corpus/dds_samples: a type byte, then the payload) are samples
+// of today's types: within the bounds, deserialised, and serialised again to the same bytes — so a
+// changed IDL (ActionChunk_.fallback_) is caught here, not by a fuzz run that starts from refused seeds.
+template <class PubSubT>
+void expect_seed_round_trips(const std::vector<std::uint8_t>& seed, const char* name) {
+    using T = typename PubSubT::type;
+    const std::uint8_t* data = seed.data() + 1;
+    const std::size_t size = seed.size() - 1;
+    EXPECT_TRUE(within_bounds<T>(data, size)) << name;
+    Checked<PubSubT> type;
+    SerializedPayload_t payload(static_cast<std::uint32_t>(size));
+    std::memcpy(payload.data, data, size);
+    payload.length = static_cast<std::uint32_t>(size);
+    T sample;
+    ASSERT_TRUE(type.deserialize(&payload, &sample)) << name;
+    EXPECT_EQ(serialize<PubSubT>(sample), std::vector<std::uint8_t>(data, data + size)) << name;
+}
+
+TEST(DdsBounds, TheFuzzSeedsAreSamplesOfTheCurrentTypes) {
+    for (int i = 0; i <= 8; ++i) {
+        const std::string name = "seed0" + std::to_string(i);
+        std::ifstream f(test::repo_root() + "/tests/fuzz/corpus/dds_samples/" + name, std::ios::binary);
+        const std::vector<std::uint8_t> seed((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+        ASSERT_GT(seed.size(), 1u) << name;
+        switch (seed[0]) {
+            case 0: expect_seed_round_trips<BoolType>(seed, name.c_str()); break;
+            case 1: expect_seed_round_trips<JointStateType>(seed, name.c_str()); break;
+            case 2: expect_seed_round_trips<CompressedImageType>(seed, name.c_str()); break;
+            case 3: expect_seed_round_trips<ActionChunkType>(seed, name.c_str()); break;
+            case 4: expect_seed_round_trips<ExecutedActionType>(seed, name.c_str()); break;
+            case 5: expect_seed_round_trips<ExecutiveStatusType>(seed, name.c_str()); break;
+            case 6: expect_seed_round_trips<InferPolicyRequestType>(seed, name.c_str()); break;
+            case 7: expect_seed_round_trips<InferPolicyResponseType>(seed, name.c_str()); break;
+            default: ADD_FAILURE() << name << ": type byte " << int(seed[0]);
+        }
+    }
 }
 
 TEST(DdsBounds, OverTheBoundOrLyingLengthsAreRefusedBeforeDeserialising) {
