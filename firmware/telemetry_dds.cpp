@@ -64,6 +64,8 @@ public:
         m.prefill_ms_(c.prefill_ms());
         m.decode_ms_(c.decode_ms());
         m.total_ms_(c.total_ms);
+        m.fallback_(c.fallback);
+        m.fallback_reason_() = c.fallback ? c.fallback_reason : "";
         (void)chunks_->write(m);
     }
     void status(const ControlStatus& s, const char* last_error, double policy_ms, double jitter_us) override {

@@ -6,6 +6,7 @@
 #include <optional>
 #include <string>
 
+#include "runtime/llama_config.h"
 #include "runtime/model_image.h"
 #include "quant/int8.h"
 #include "tools/cli/args.h"
@@ -36,9 +37,11 @@ void usage() {
     std::fprintf(stderr,
                  "usage: svla-convert --llama2c FILE.bin --tokenizer TOK.bin -o OUT.svm\n"
                  "       svla-convert --gguf FILE.gguf -o OUT.svm\n"
-                 "       svla-convert --hf DIR [--lora ADAPTER_DIR] -o OUT.svm\n"
+                 "       svla-convert --hf DIR [--lora ADAPTER_DIR] [--max-position-embeddings N] -o OUT.svm\n"
                  "       svla-convert --hf DIR [--lora ADAPTER_DIR] --policy PROFILE --vq VQDIR --norm-stats FILE\n"
                  "                    [--tiktoken FILE] [--fast DIR] [--norm-stats-key KEY] [--view-size WxH]...\n"
+                 "                    [--max-position-embeddings N]  (the eval wrapper's config override: the RoPE's\n"
+                 "                    max_position_embeddings; default the profile's, bridge 4400, else config.json's)\n"
                  "                    -o OUT.svm   (a StructVLA policy; profiles: %s;\n"
                  "                    tokenizers default to the bundled copies under --data)\n"
                  "       svla-convert --vq DIR -o OUT.svm     (Emu3-VisionTokenizer: VQ encoder, quant_conv, codebook)\n"
@@ -70,6 +73,7 @@ int main(int argc, char** argv) {
     svla::tools::ConvertOptions options;
     double alpha_arg = alpha;
     long long seed_arg = static_cast<long long>(seed);
+    long long max_positions_arg = 0;
     std::string view_size;
     svla::tools::cli::Args a(argc, argv);
     while (a.more()) {
@@ -106,6 +110,14 @@ int main(int argc, char** argv) {
         else if (a.option("fast", &fast_dir)) {}
         else if (a.option("norm-stats", &norm_stats)) {}
         else if (a.option("norm-stats-key", &overrides.norm_stats_key)) {}
+        else if (a.option("max-position-embeddings", &max_positions_arg)) {
+            if (a.ok() && (max_positions_arg < 1 || max_positions_arg > svla::runtime::kMaxSeqLen)) {
+                std::fprintf(stderr, "svla-convert: --max-position-embeddings %lld is not a position count (1..%d)\n",
+                             max_positions_arg, svla::runtime::kMaxSeqLen);
+                return 2;
+            }
+            overrides.max_position_embeddings = static_cast<int>(max_positions_arg);
+        }
         else if (a.option("view-size", &view_size)) {
             int w = 0, h = 0;
             if (a.ok() && (std::sscanf(view_size.c_str(), "%dx%d", &w, &h) != 2 || w < 8 || h < 8)) {
@@ -148,6 +160,7 @@ int main(int argc, char** argv) {
             return 2;
         }
         assets = svla::tools::PolicyAssets::bundled(data_dir, profile);
+        options.max_position_embeddings = profile.max_position_embeddings;
         if (!tiktoken.empty()) {
             assets.tiktoken = tiktoken;
         } else if (std::ifstream(hf + "/emu3.tiktoken").good()) {
@@ -173,6 +186,7 @@ int main(int argc, char** argv) {
             return svla::tools::add_vq_encoder(*vq_checkpoint, vq_config, w);
         };
     }
+    if (!policy_image && !hf.empty()) options.max_position_embeddings = overrides.max_position_embeddings;
     svla::quant::Scheme scheme = synthetic.empty() ? svla::quant::Scheme::kF32 : svla::quant::Scheme::kInt8;
     if (!quant.empty()) {
         auto parsed = svla::quant::parse_scheme(quant.c_str());
