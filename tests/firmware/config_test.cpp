@@ -23,7 +23,9 @@ TEST(ExecutiveConfig, ShippedConfigurationsLoad) {
     }
     auto c = firmware::load_executive_config((repo_root() + "/firmware/config/demo.yaml").c_str());
     ASSERT_TRUE(c.ok());
-    EXPECT_EQ(c->chunk_execute, 2);
+    // The demo steps as the reference: k from the model's profile (not given), sync stepping.
+    EXPECT_FALSE(c->chunk_execute_given);
+    EXPECT_TRUE(c->stepping_sync);
     EXPECT_DOUBLE_EQ(c->control_rate_hz, 1000);
     EXPECT_EQ(c->backend, firmware::PolicyBackendKind::kReplay);
     ASSERT_EQ(c->cameras.size(), 1u);

@@ -10,7 +10,8 @@
 //   libero   agentview + wrist, 200×200 each, history 4, K 10, max_new_tokens 80, FAST+ (fast),
 //            gripper sign, norm stats "libero"
 //   bridge   one 256×256 view, history 4, K 5, max_new_tokens 100, fast_bridge_t5_s50, gripper
-//            bridge_late_close (late_close_gripper 1), norm stats "bridge_robot"
+//            bridge_late_close (late_close_gripper 1), norm stats "bridge_robot", the RoPE's
+//            max_position_embeddings 4400 (init_config's override)
 #pragma once
 
 #include <cstdint>
