@@ -1,8 +1,12 @@
-"""A PyTorch model of the Emu3 VQ encoder (Emu3VisionVQModel.encode), written for svla's peer test.
+"""A PyTorch model of the Emu3 VQ tokenizer (Emu3VisionVQModel.encode and .decode), written for svla's
+peer tests.
 
 Same architecture and state_dict names as baaivision/Emu3 emu3/tokenizer/modeling_emu3visionvq.py
 (docs/vision.md, docs/model-formats.md section 2), written here from that description so the
-check does not depend on transformers. Only the encoding half: encoder, quant_conv, quantize.
+check does not depend on transformers. VqEncoderModel is the encoding half (encoder, quant_conv,
+quantize); VqModel adds post_quant_conv and the decoder, whose decode() takes Emu3's literal path for
+an image: the codes as one latent frame, the temporal stack up to 4 frames, every frame through the 2-D
+decoder, frame 0 returned. emu3_postprocess is Emu3VisionVQImageProcessor.postprocess in numpy.
 
 Also: random weights with realistic statistics, and a hand-written safetensors writer (Debian has no
 safetensors package).
@@ -11,6 +15,7 @@ import json
 import math
 import struct
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -24,34 +29,58 @@ def group_norm(c):
     return nn.GroupNorm(num_groups=32, num_channels=c, eps=1e-6, affine=True)
 
 
-class ResBlock(nn.Module):
-    def __init__(self, c_in, c_out):
+class SpatialNorm(nn.Module):
+    """The decoder's norm: GroupNorm(x) * conv_y(zq) + conv_b(zq), zq resized (nearest) to x's size."""
+
+    def __init__(self, c, zq_ch):
         super().__init__()
-        self.norm1 = group_norm(c_in)
+        self.norm_layer = group_norm(c)
+        self.conv_y = nn.Conv2d(zq_ch, c, 1, 1, 0)
+        self.conv_b = nn.Conv2d(zq_ch, c, 1, 1, 0)
+
+    def forward(self, x, zq):
+        zq = F.interpolate(zq, size=x.shape[-2:], mode="nearest")
+        return self.norm_layer(x) * self.conv_y(zq) + self.conv_b(zq)
+
+
+def make_norm(c, zq_ch):
+    return group_norm(c) if zq_ch is None else SpatialNorm(c, zq_ch)
+
+
+def apply_norm(norm, x, zq):
+    return norm(x) if zq is None else norm(x, zq)
+
+
+class ResBlock(nn.Module):
+    """The encoder's block (zq_ch None: GroupNorm) or the decoder's (SpatialNorm on zq)."""
+
+    def __init__(self, c_in, c_out, zq_ch=None):
+        super().__init__()
+        self.norm1 = make_norm(c_in, zq_ch)
         self.conv1 = nn.Conv2d(c_in, c_out, 3, 1, 1)
-        self.norm2 = group_norm(c_out)
+        self.norm2 = make_norm(c_out, zq_ch)
         self.conv2 = nn.Conv2d(c_out, c_out, 3, 1, 1)
         self.changes = c_in != c_out
         if self.changes:
             self.nin_shortcut = nn.Conv2d(c_in, c_out, 1, 1, 0)
 
-    def forward(self, x):
-        h = self.conv1(swish(self.norm1(x)))
-        h = self.conv2(swish(self.norm2(h)))
+    def forward(self, x, zq=None):
+        h = self.conv1(swish(apply_norm(self.norm1, x, zq)))
+        h = self.conv2(swish(apply_norm(self.norm2, h, zq)))
         return (self.nin_shortcut(x) if self.changes else x) + h
 
 
 class AttnBlock(nn.Module):
-    def __init__(self, c):
+    def __init__(self, c, zq_ch=None):
         super().__init__()
-        self.norm = group_norm(c)
+        self.norm = make_norm(c, zq_ch)
         self.q = nn.Conv2d(c, c, 1)
         self.k = nn.Conv2d(c, c, 1)
         self.v = nn.Conv2d(c, c, 1)
         self.proj_out = nn.Conv2d(c, c, 1)
 
-    def forward(self, x):
-        n = self.norm(x)
+    def forward(self, x, zq=None):
+        n = apply_norm(self.norm, x, zq)
         q, k, v = self.q(n), self.k(n), self.v(n)
         b, c, h, w = q.shape
         q = q.reshape(b, c, h * w)
@@ -93,6 +122,30 @@ class TemporalDownsample(nn.Module):
         self.conv = CausalConv3d(c, c, (4, 3, 3), (2, 1, 1))
 
     def forward(self, x):
+        return self.conv(x)
+
+
+class Upsample(nn.Module):
+    def __init__(self, c):
+        super().__init__()
+        self.conv = nn.Conv2d(c, c, 3, 1, 1)
+
+    def forward(self, x):
+        return self.conv(F.interpolate(x, scale_factor=2.0, mode="nearest"))
+
+
+class TemporalUpsample(nn.Module):
+    """Every frame twice (nearest in time), then a causal 3x3x3 convolution."""
+
+    def __init__(self, c):
+        super().__init__()
+        self.conv = CausalConv3d(c, c, (3, 3, 3))
+
+    def forward(self, x):
+        b, c, t, h, w = x.shape
+        x = x.permute(0, 1, 3, 4, 2).contiguous().view(b, -1, t)
+        x = F.interpolate(x, scale_factor=2.0, mode="nearest")
+        x = x.view(b, c, h, w, -1).permute(0, 1, 4, 2, 3).contiguous()
         return self.conv(x)
 
 
@@ -170,6 +223,58 @@ class Encoder(nn.Module):
         return h.permute(0, 2, 1, 3, 4)
 
 
+class Decoder(nn.Module):
+    """Emu3's decoder: temporal stack on [z; zq], then the 2-D up path conditioned on zq."""
+
+    def __init__(self, cfg):
+        super().__init__()
+        ch, mult = cfg["ch"], cfg["ch_mult"]
+        self.levels = len(mult)
+        self.blocks = cfg["num_res_blocks"]
+        z, zq_ch = cfg["z_channels"], cfg["embed_dim"]
+        block_in = ch * mult[-1]
+        self.time_res_stack = nn.Sequential(*[TemporalResBlock(z) for _ in range(self.blocks)])
+        self.time_conv = nn.ModuleList(
+            [TemporalUpsample(z) for _ in range(int(math.log2(cfg["temporal_downsample_factor"])))])
+        self.conv_in = nn.Conv2d(z, block_in, 3, 1, 1)
+        self.mid = nn.Module()
+        self.mid.block_1 = ResBlock(block_in, block_in, zq_ch)
+        self.mid.attn_1 = AttnBlock(block_in, zq_ch)
+        self.mid.block_2 = ResBlock(block_in, block_in, zq_ch)
+        up = []
+        for l in reversed(range(self.levels)):
+            u = nn.Module()
+            u.block, u.attn = nn.ModuleList(), nn.ModuleList()
+            for _ in range(self.blocks + 1):
+                u.block.append(ResBlock(block_in, ch * mult[l], zq_ch))
+                block_in = ch * mult[l]
+                if l in cfg["attn_resolutions"]:
+                    u.attn.append(AttnBlock(block_in, zq_ch))
+            if l != 0:
+                u.upsample = Upsample(block_in)
+            up.insert(0, u)
+        self.up = nn.ModuleList(up)
+        self.norm_out = SpatialNorm(block_in, zq_ch)
+        self.conv_out = nn.Conv2d(block_in, cfg.get("out_channels", 3), 3, 1, 1)
+
+    def forward(self, z, zq):  # [B, T', C, h, w] each -> [B*T, 3, H, W]
+        z_zq = torch.cat((z, zq), dim=0).permute(0, 2, 1, 3, 4)
+        z_zq = self.time_res_stack(z_zq)
+        for conv in self.time_conv:
+            z_zq = swish(conv(z_zq))
+        h, zq = torch.chunk(z_zq.permute(0, 2, 1, 3, 4), 2, dim=0)
+        h, zq = h.reshape(-1, *h.shape[2:]), zq.reshape(-1, *zq.shape[2:])
+        h = self.mid.block_2(self.mid.attn_1(self.mid.block_1(self.conv_in(h), zq), zq), zq)
+        for l in reversed(range(self.levels)):
+            for i in range(self.blocks + 1):
+                h = self.up[l].block[i](h, zq)
+                if len(self.up[l].attn) > 0:
+                    h = self.up[l].attn[i](h, zq)
+            if l != 0:
+                h = self.up[l].upsample(h)
+        return self.conv_out(swish(self.norm_out(h, zq)))
+
+
 class Quantizer(nn.Module):
     def __init__(self, cfg):
         super().__init__()
@@ -204,6 +309,40 @@ class VqEncoderModel(nn.Module):
     def encode(self, x, frames_identical=False):
         lat = self.latent(x, frames_identical)
         return self.quantize(lat)[:, 0], lat[:, 0]
+
+
+class VqModel(VqEncoderModel):
+    """Emu3VisionVQModel: the encoder's half plus post_quant_conv and the decoder."""
+
+    def __init__(self, cfg):
+        super().__init__(cfg)
+        self.decoder = Decoder(cfg)
+        self.post_quant_conv = CausalConv3d(cfg["embed_dim"], cfg["z_channels"])
+
+    def decode(self, codes):
+        """Emu3VisionVQModel.decode of image codes [B, h, w] -> [B, 3, 8h, 8w] (frame 0 of the 4)."""
+        x = codes.unsqueeze(1)
+        b, t, h, w = x.shape
+        quant = self.quantize.embedding(x.flatten())
+        quant = quant.view(b, t, h, w, quant.shape[-1]).permute(0, 4, 1, 2, 3).contiguous()
+        quant2 = self.post_quant_conv(quant)
+        video = self.decoder(quant2.permute(0, 2, 1, 3, 4), quant.permute(0, 2, 1, 3, 4))
+        f = 2 ** (len(self.cfg["ch_mult"]) - 1)
+        video = video.reshape(b, t * self.cfg["temporal_downsample_factor"], -1, h * f, w * f)
+        return video[:, 0]
+
+
+def emu3_postprocess(chw):
+    """Emu3VisionVQImageProcessor.postprocess of one float32 [3, H, W] image -> uint8 [H, W, 3], in the
+    arithmetic of transformers' normalize (float32, (x - mean) / std with mean -m/s = -1, std 1/s = 2)
+    and rescale (float64 multiply by 1 / (1/255), cast to float32), then clip and astype(uint8)."""
+    image = chw.astype(np.float32)
+    mean = np.array([-0.5 / 0.5] * 3, dtype=image.dtype)
+    std = np.array([1 / 0.5] * 3, dtype=image.dtype)
+    image = ((image.T - mean) / std).T
+    image = (image.astype(np.float64) * (1 / (1 / 255))).astype(np.float32)
+    image = image.clip(0, 255).astype(np.uint8)
+    return image.transpose(1, 2, 0)
 
 
 def randomize(model, seed):

@@ -40,7 +40,7 @@ void usage() {
                  "                    [--tiktoken FILE] [--fast DIR] [--norm-stats-key KEY] [--view-size WxH]...\n"
                  "                    -o OUT.svm   (a StructVLA policy; profiles: %s;\n"
                  "                    tokenizers default to the bundled copies under --data)\n"
-                 "       svla-convert --vq DIR -o OUT.svm     (Emu3-VisionTokenizer: VQ encoder, quant_conv, codebook)\n"
+                 "       svla-convert --vq DIR -o OUT.svm     (Emu3-VisionTokenizer: VQ encoder, codebook and decoder)\n"
                  "       svla-convert --image IN.svm --quant SCHEME [--smooth PROMPTS [--alpha A]] -o OUT.svm\n"
                  "                   re-quantise an image; --smooth: SmoothQuant first, calibrated on PROMPTS\n"
                  "       svla-convert --synthetic PRESET [--seed N] [--data DIR] -o OUT.svm   (random weights; presets: %s,\n"

@@ -4,6 +4,7 @@
 #include <cstring>
 
 #include "runtime/llama_config.h"
+#include "runtime/vq/vq_decoder_weights.h"
 #include "runtime/vq/vq_weights.h"
 #include "tools/convert/llama_image.h"
 
@@ -85,9 +86,11 @@ Result<VqConfig> vq_config_from_json(const json& j) {
     return c;
 }
 
-Status add_vq_encoder(const HfCheckpoint& ckpt, const VqConfig& config, ModelImageWriter& writer) {
-    config.write_metadata(writer);
-    for (const vq::VqTensorInfo& info : vq::vq_encoder_tensors(config)) {
+namespace {
+
+// The tensors of `list` from the checkpoint, as f32 under "vq." + their names.
+Status add_vq_tensors(const HfCheckpoint& ckpt, const std::vector<vq::VqTensorInfo>& list, ModelImageWriter& writer) {
+    for (const vq::VqTensorInfo& info : list) {
         SVLA_ASSIGN_OR_RETURN(SourceTensor src, source_tensor(ckpt, info));
         TensorSpec out = src.spec;
         out.dtype = DType::kF32;
@@ -104,6 +107,24 @@ Status add_vq_encoder(const HfCheckpoint& ckpt, const VqConfig& config, ModelIma
     return {};
 }
 
+}  // namespace
+
+Status add_vq_encoder(const HfCheckpoint& ckpt, const VqConfig& config, ModelImageWriter& writer) {
+    config.write_metadata(writer);
+    return add_vq_tensors(ckpt, vq::vq_encoder_tensors(config), writer);
+}
+
+bool has_vq_decoder(const HfCheckpoint& ckpt) { return ckpt.find("decoder.conv_in.weight") != nullptr; }
+
+Status add_vq_decoder(const HfCheckpoint& ckpt, const VqConfig& config, ModelImageWriter& writer) {
+    SVLA_TRY(vq::validate_for_decoder(config));
+    if (const auto oc = ckpt.config().find("out_channels"); oc != ckpt.config().end() && !oc->is_null() &&
+                                                             (!oc->is_number_integer() || oc->get<int64_t>() != 3))
+        return Error(ErrorCode::kUnsupported, "config.json out_channels is not 3: the VQ decoder writes RGB");
+    writer.set_bool("vq.has_decoder", true);
+    return add_vq_tensors(ckpt, vq::vq_decoder_tensors(config), writer);
+}
+
 Status convert_vq(const std::string& dir, const std::string& out) {
     SVLA_ASSIGN_OR_RETURN(HfCheckpoint ckpt, HfCheckpoint::open(dir));
     SVLA_ASSIGN_OR_RETURN(VqConfig config, vq_config_from_json(ckpt.config()));
@@ -112,6 +133,8 @@ Status convert_vq(const std::string& dir, const std::string& out) {
     writer.set_string(keys::kSource, dir);
     writer.set_string(keys::kConverter, "svla-convert 1");
     SVLA_TRY(add_vq_encoder(ckpt, config, writer));
+    // The decoder beside the encoder when the tokenizer has it (BAAI/Emu3-VisionTokenizer does).
+    if (has_vq_decoder(ckpt)) SVLA_TRY(add_vq_decoder(ckpt, config, writer));
     return writer.write(out);
 }
 

@@ -1,8 +1,8 @@
 // svla tools — the Emu3 VQ tokenizer's encoder into a model image (svla-convert --vq DIR).
 //
 // DIR is a Hugging Face BAAI/Emu3-VisionTokenizer folder: config.json (Emu3VisionVQConfig) and
-// model.safetensors. Only what encoding needs is written: the encoder, quant_conv and the codebook,
-// under their Hugging Face names with the prefix "vq." ("vq.encoder.conv_in.weight", ...), as f32;
+// model.safetensors. Written: the encoder, quant_conv and the codebook, and (when the folder has
+// them) post_quant_conv and the decoder, under their Hugging Face names with the prefix "vq." ("vq.encoder.conv_in.weight", ...), as f32;
 // the configuration goes to the "vq.*" metadata (runtime/vq/vq_config.h, docs/vision.md).
 #pragma once
 
@@ -22,7 +22,13 @@ Result<runtime::vq::VqConfig> vq_config_from_json(const nlohmann::json& j);
 // Adds the VQ metadata and tensors of `ckpt` to `writer`; ckpt must outlive writer.write().
 Status add_vq_encoder(const HfCheckpoint& ckpt, const runtime::vq::VqConfig& config, runtime::ModelImageWriter& writer);
 
-// A model image of the VQ encoder alone.
+// True when the checkpoint holds the decoder (post_quant_conv and decoder.*).
+bool has_vq_decoder(const HfCheckpoint& ckpt);
+
+// Adds the decoder's tensors (runtime/vq/vq_decoder_weights.h) and "vq.has_decoder"; after add_vq_encoder.
+Status add_vq_decoder(const HfCheckpoint& ckpt, const runtime::vq::VqConfig& config, runtime::ModelImageWriter& writer);
+
+// A model image of the VQ tokenizer: the encoder, and the decoder when the checkpoint has it.
 Status convert_vq(const std::string& dir, const std::string& out);
 
 }  // namespace svla::tools

@@ -7,12 +7,19 @@
 //                      [--out-rgb OUT.rgb] [--out-chw OUT.f32] INPUT...
 //   svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--int8] [--clip] [--repeat N]
 //                      [--out-codes OUT.i32] [--out-latent OUT.f32] INPUT...
+//   svla-vision vq-decode --model M.svm --grid WxH [--isa NAME] [--threads N] [--repeat N]
+//                      [--out-image OUT.f32] [--out-rgb OUT.rgb] [--png OUT.png] CODES.i32
 //   svla-vision bench  [--threads N] [--size S] [--quick] [--model M.svm] [--jpeg FILE] [--json FILE]
 //                      (tools/vision/bench.h)
 //
 // encode: each INPUT through the frame path and the VQ encoder (or, with --clip, every 4 inputs as one
 // clip); codes as int32, latents (after quant_conv, [embed][h][w]) as float32; one timing line per
 // encode on stderr.
+//
+// vq-decode: each grid of W×H int32 codes in CODES.i32 (one after the other, as encode writes them)
+// through the VQ decoder (runtime/vq/vq_decoder.h): the image before postprocessing as float32 CHW,
+// Emu3's postprocess as packed RGB8, and a PNG (grid i > 0 of several goes to OUT_i.png); one timing
+// line per decode on stderr.
 //
 // INPUT is FILE.jpg, or FILE.rgb:WxH for a raw packed RGB frame. Outputs hold the frames one after
 // the other, raw (bytes, or little-endian float32); `decode` prints "W H" per frame on stdout.
@@ -27,9 +34,11 @@
 #include "runtime/image/frame_preprocessor.h"
 #include "runtime/model_image.h"
 #include "runtime/thread_pool.h"
+#include "runtime/vq/vq_decoder.h"
 #include "runtime/vq/vq_encoder.h"
 #include "tools/cli/args.h"
 #include "tools/cli/files.h"
+#include "tools/cli/png.h"
 #include "tools/vision/bench.h"
 
 namespace svla::tools::vision {
@@ -82,6 +91,8 @@ int usage(const Status& why = {}) {
                  "                          [--out-chw OUT.f32] INPUT...\n"
                  "       svla-vision encode --model M.svm --size WxH [--isa NAME] [--threads N] [--int8] [--clip] [--repeat N]\n"
                  "                          [--out-codes OUT.i32] [--out-latent OUT.f32] INPUT...\n"
+                 "       svla-vision vq-decode --model M.svm --grid WxH [--isa NAME] [--threads N] [--repeat N]\n"
+                 "                          [--out-image OUT.f32] [--out-rgb OUT.rgb] [--png OUT.png] CODES.i32\n"
                  "       svla-vision bench [--threads N] [--size S] [--quick] [--model M.svm] [--jpeg FILE] [--json FILE]\n"
                  "INPUT: FILE.jpg or FILE.rgb:WxH (raw packed RGB)\n");
     return 2;
@@ -239,6 +250,92 @@ int cmd_encode(Args& a) {
     return status;
 }
 
+// OUT.png for grid 0, OUT_i.png for grid i.
+std::string png_path(const std::string& out, int i) {
+    if (i == 0) return out;
+    const size_t dot = out.rfind('.');
+    const std::string stem = dot == std::string::npos ? out : out.substr(0, dot);
+    return stem + "_" + std::to_string(i) + (dot == std::string::npos ? ".png" : out.substr(dot));
+}
+
+int cmd_vq_decode(Args& a) {
+    const char *model = nullptr, *grid = nullptr, *isa = nullptr, *out_image = nullptr, *out_rgb = nullptr, *out_png = nullptr;
+    int threads = 1, repeat = 1, gw = 0, gh = 0;
+    while (a.more() && a.at_option()) {
+        if (a.option("grid", &grid)) { if (a.ok() && !parse_size(grid, &gw, &gh)) return usage(); }
+        else if (a.option("model", &model)) {}
+        else if (a.option("isa", &isa)) {}
+        else if (a.option("threads", &threads)) {}
+        else if (a.option("repeat", &repeat)) {}
+        else if (a.option("out-image", &out_image)) {}
+        else if (a.option("out-rgb", &out_rgb)) {}
+        else if (a.option("png", &out_png)) {}
+        else return usage(a.unexpected());
+    }
+    if (!a.ok()) return usage(a.status());
+    if (!model || !grid || !a.more() || repeat < 1) return usage();
+    const char* codes_path = a.next();
+    if (a.more()) return usage(Error(ErrorCode::kInvalidArgument, "vq-decode takes one CODES.i32 file"));
+    if (isa) {
+        if (Status s = kernels::select_isa(isa); !s.ok()) return fail(s);
+    }
+    auto image = runtime::ModelImage::open(model);
+    if (!image.ok()) return fail(image.status());
+    auto config = runtime::vq::VqConfig::from_model_image(*image);
+    if (!config.ok()) return fail(config.status());
+    const runtime::vq::ModelImageTensors tensors(*image, "vq.");
+    auto weights = runtime::vq::bind_vq_decoder_weights(*config, tensors);
+    if (!weights.ok()) return fail(weights.status().error().with_context("%s has no VQ decoder (svla-convert --vq of a "
+                                                                         "tokenizer with its decoder)", model));
+    auto pool = runtime::ThreadPool::create(threads < 1 ? 1 : threads);
+    if (!pool.ok()) return fail(pool.status());
+    runtime::vq::VqDecoderOptions o;
+    o.code_width = gw;
+    o.code_height = gh;
+    o.parallel = (*pool)->as_parallel_for();
+    auto decoder = runtime::vq::VqDecoder::create(*config, *weights, o);
+    if (!decoder.ok()) return fail(decoder.status());
+    auto bytes = cli::read_file(codes_path);
+    if (!bytes.ok()) return fail(bytes.status());
+    const size_t grid_bytes = decoder->code_count() * sizeof(int32_t);
+    if (bytes->empty() || bytes->size() % grid_bytes)
+        return fail(Error::make(ErrorCode::kInvalidArgument, "%s holds %zu bytes, not a whole number of %dx%d int32 grids",
+                                codes_path, bytes->size(), gw, gh));
+    std::fprintf(stderr, "svla-vision: VQ decoder %dx%d codes -> %dx%d image, isa %s, %d thread(s), arena %zu MB, %.2f GFLOP/image\n",
+                 gw, gh, decoder->width(), decoder->height(), kernels::isa_name(kernels::active().isa), threads,
+                 decoder->arena_bytes() >> 20, decoder->flops_per_image() / 1e9);
+    std::FILE* fimg = out_image ? std::fopen(out_image, "wb") : nullptr;
+    std::FILE* frgb = out_rgb ? std::fopen(out_rgb, "wb") : nullptr;
+    if ((out_image && !fimg) || (out_rgb && !frgb)) return fail(Error(ErrorCode::kIo, "cannot open an output file"));
+    std::vector<int32_t> codes(decoder->code_count());
+    std::vector<uint8_t> rgb(static_cast<size_t>(decoder->width()) * decoder->height() * 3);
+    int status = 0;
+    for (size_t g = 0; g * grid_bytes < bytes->size() && status == 0; g++) {
+        std::memcpy(codes.data(), bytes->data() + g * grid_bytes, grid_bytes);
+        for (int r = 0; r < repeat && status == 0; r++) {
+            const double cpu0 = process_cpu_seconds();
+            if (Status s = decoder->decode(codes.data(), codes.size()); !s.ok()) { status = fail(s); break; }
+            const double cpu = process_cpu_seconds() - cpu0;
+            const auto& t = decoder->timing();
+            std::fprintf(stderr, "decode: %.1f ms (temporal %.2f, 2-D stack %.1f), %.1f GFLOPS; CPU %.1f ms\n", t.total_ms,
+                         t.temporal_ms, t.spatial_ms, decoder->flops_per_image() / (t.total_ms * 1e6), 1000 * cpu);
+        }
+        if (status) break;
+        runtime::vq::emu3_postprocess_rgb8(decoder->image(), decoder->width(), decoder->height(), rgb.data());
+        if (fimg) std::fwrite(decoder->image(), sizeof(float), decoder->image_floats(), fimg);
+        if (frgb) std::fwrite(rgb.data(), 1, rgb.size(), frgb);
+        if (out_png) {
+            if (Status s = cli::write_png_rgb8(png_path(out_png, static_cast<int>(g)), rgb.data(), decoder->width(),
+                                               decoder->height());
+                !s.ok())
+                status = fail(s);
+        }
+    }
+    if (fimg) std::fclose(fimg);
+    if (frgb) std::fclose(frgb);
+    return status;
+}
+
 }  // namespace
 
 int run(int argc, char** argv) {
@@ -248,6 +345,7 @@ int run(int argc, char** argv) {
     if (cmd == "decode") return cmd_decode(a);
     if (cmd == "frames") return cmd_frames(a);
     if (cmd == "encode") return cmd_encode(a);
+    if (cmd == "vq-decode") return cmd_vq_decode(a);
     if (cmd == "bench") return run_bench(argc, argv, 2);
     return usage();
 }
