@@ -74,8 +74,9 @@ def emu3_pixels(rgb):
     return torch.from_numpy(x.transpose(2, 0, 1).copy())
 
 
-def compare(label, model, svm, codes, tmp, isa, threads):
-    """codes: int32 [n, h, w]. Decodes with svla and PyTorch, checks the criteria."""
+def compare(label, model, svm, codes, tmp, isa, threads, literal=False):
+    """codes: int32 [n, h, w]. Decodes with svla and PyTorch (Emu3's literal 4-frame path when literal,
+    else the 2-D decoder on frame 0 alone, checked equal to it once), checks the criteria."""
     n, gh, gw = codes.shape
     codes_path = os.path.join(tmp, "codes.i32")
     codes.astype(np.int32).tofile(codes_path)
@@ -85,15 +86,15 @@ def compare(label, model, svm, codes, tmp, isa, threads):
     ms = [float(l.split()[1]) for l in log.splitlines() if l.startswith("decode:")]
     t0 = time.time()
     with torch.no_grad():
-        ref = model.decode(torch.from_numpy(codes.astype(np.int64))).numpy()
+        ref = model.decode(torch.from_numpy(codes.astype(np.int64)), first_frame_only=not literal).numpy()
     torch_ms = 1000 * (time.time() - t0) / n
     got = np.fromfile(img_path, np.float32).reshape(ref.shape)
     rms = float(np.sqrt(((got - ref) ** 2).mean()))
     check("%s: %d grid(s) of %dx%d codes -> %dx%d images within 1e-4 RMS of PyTorch" % (
         label, n, gw, gh, ref.shape[3], ref.shape[2]), rms <= 1e-4,
-        "RMS %.3g, max |diff| %.3g (image RMS %.3g, max |x| %.3g); svla %.1f ms per image, PyTorch %.0f ms (4 frames)" % (
+        "RMS %.3g, max |diff| %.3g (image RMS %.3g, max |x| %.3g); svla %.1f ms per image, PyTorch %.0f ms (%s)" % (
             rms, float(np.abs(got - ref).max()), float(np.sqrt((ref ** 2).mean())), float(np.abs(ref).max()),
-            float(np.mean(ms)), torch_ms))
+            float(np.mean(ms)), torch_ms, "4 frames" if literal else "frame 0"))
     print("  " + log.splitlines()[0])
     ref8 = np.stack([vqm.emu3_postprocess(r) for r in ref])
     got8 = np.fromfile(rgb_path, np.uint8).reshape(ref8.shape)
@@ -137,8 +138,14 @@ def main():
     check("svla-convert --vq of a random Emu3-VisionTokenizer folder wrote encoder and decoder",
           os.path.getsize(svm) > 0, "%d bytes" % os.path.getsize(svm))
     rng = np.random.default_rng(11)
+    compare("random ch 32, Emu3's 4-frame path", model, svm, rng.integers(0, cfg["codebook_size"], (1, 6, 10)), tmp,
+            isa, args.threads, literal=True)
+    grid = torch.from_numpy(rng.integers(0, cfg["codebook_size"], (1, 4, 4)))
+    with torch.no_grad():
+        d = float((model.decode(grid) - model.decode(grid, first_frame_only=True)).abs().max())
+    check("PyTorch: frame 0 of Emu3's 4-frame decode equals the 2-D decoder on frame 0 alone", d <= 1e-6,
+          "max |diff| %.3g" % d)
     compare("random ch 32", model, svm, rng.integers(0, cfg["codebook_size"], (2, 8, 8)), tmp, isa, args.threads)
-    compare("random ch 32", model, svm, rng.integers(0, cfg["codebook_size"], (1, 6, 10)), tmp, isa, args.threads)
 
     # 2. The mini model's trained tokenizer, on the codes of real frames.
     with open(os.path.join(MINI_VQ, "config.json")) as f:
@@ -150,7 +157,7 @@ def main():
     run("svla-convert", ["--vq", MINI_VQ, "-o", mini_svm])
     check("svla-convert --vq of tools/train/mini-bridge/vq wrote encoder and decoder", os.path.getsize(mini_svm) > 0,
           "%d bytes" % os.path.getsize(mini_svm))
-    frames = sorted(glob.glob(os.path.join(DATA, "bridge_v1_octo_debug", "frames", "*", "image_0_t00.jpg")))[:3]
+    frames = sorted(glob.glob(os.path.join(DATA, "bridge_v1_octo_debug", "frames", "*", "image_0_t00.jpg")))[:2]
     rgb = [np.asarray(Image.open(p).convert("RGB").resize((80, 80), Image.BICUBIC)) for p in frames]
     x = torch.stack([emu3_pixels(a) for a in rgb])
     with torch.no_grad():

@@ -257,12 +257,14 @@ class Decoder(nn.Module):
         self.norm_out = SpatialNorm(block_in, zq_ch)
         self.conv_out = nn.Conv2d(block_in, cfg.get("out_channels", 3), 3, 1, 1)
 
-    def forward(self, z, zq):  # [B, T', C, h, w] each -> [B*T, 3, H, W]
+    def forward(self, z, zq, first_frame_only=False):  # [B, T', C, h, w] each -> [B*T, 3, H, W] (or [B, ...])
         z_zq = torch.cat((z, zq), dim=0).permute(0, 2, 1, 3, 4)
         z_zq = self.time_res_stack(z_zq)
         for conv in self.time_conv:
             z_zq = swish(conv(z_zq))
         h, zq = torch.chunk(z_zq.permute(0, 2, 1, 3, 4), 2, dim=0)
+        if first_frame_only:
+            h, zq = h[:, :1], zq[:, :1]
         h, zq = h.reshape(-1, *h.shape[2:]), zq.reshape(-1, *zq.shape[2:])
         h = self.mid.block_2(self.mid.attn_1(self.mid.block_1(self.conv_in(h), zq), zq), zq)
         for l in reversed(range(self.levels)):
@@ -319,14 +321,18 @@ class VqModel(VqEncoderModel):
         self.decoder = Decoder(cfg)
         self.post_quant_conv = CausalConv3d(cfg["embed_dim"], cfg["z_channels"])
 
-    def decode(self, codes):
-        """Emu3VisionVQModel.decode of image codes [B, h, w] -> [B, 3, 8h, 8w] (frame 0 of the 4)."""
+    def decode(self, codes, first_frame_only=False):
+        """Emu3VisionVQModel.decode of image codes [B, h, w] -> [B, 3, 8h, 8w] (frame 0 of the 4).
+        first_frame_only: the 2-D decoder on frame 0 alone (the temporal stack is causal, so frame 0 is
+        the same; the literal path computes all 4 frames and drops 3)."""
         x = codes.unsqueeze(1)
         b, t, h, w = x.shape
         quant = self.quantize.embedding(x.flatten())
         quant = quant.view(b, t, h, w, quant.shape[-1]).permute(0, 4, 1, 2, 3).contiguous()
         quant2 = self.post_quant_conv(quant)
-        video = self.decoder(quant2.permute(0, 2, 1, 3, 4), quant.permute(0, 2, 1, 3, 4))
+        video = self.decoder(quant2.permute(0, 2, 1, 3, 4), quant.permute(0, 2, 1, 3, 4), first_frame_only)
+        if first_frame_only:
+            return video
         f = 2 ** (len(self.cfg["ch_mult"]) - 1)
         video = video.reshape(b, t * self.cfg["temporal_downsample_factor"], -1, h * f, w * f)
         return video[:, 0]
