@@ -37,9 +37,10 @@ void usage() {
                  "       svla-convert --gguf FILE.gguf -o OUT.svm\n"
                  "       svla-convert --hf DIR [--lora ADAPTER_DIR] -o OUT.svm\n"
                  "       svla-convert --hf DIR [--lora ADAPTER_DIR] --policy PROFILE --vq VQDIR --norm-stats FILE\n"
-                 "                    [--tiktoken FILE] [--fast DIR] [--norm-stats-key KEY] [--view-size WxH]...\n"
+                 "                    [--tiktoken FILE] [--fast DIR] [--norm-stats-key KEY] [--view-size WxH]... [--vq-decoder]\n"
                  "                    -o OUT.svm   (a StructVLA policy; profiles: %s;\n"
-                 "                    tokenizers default to the bundled copies under --data)\n"
+                 "                    tokenizers default to the bundled copies under --data; --vq-decoder: the VQ\n"
+                 "                    decoder too, for planner mode (svla-plan))\n"
                  "       svla-convert --vq DIR -o OUT.svm     (Emu3-VisionTokenizer: VQ encoder, codebook and decoder)\n"
                  "       svla-convert --image IN.svm --quant SCHEME [--smooth PROMPTS [--alpha A]] -o OUT.svm\n"
                  "                   re-quantise an image; --smooth: SmoothQuant first, calibrated on PROMPTS\n"
@@ -61,6 +62,7 @@ std::string default_data_dir() {
 
 int main(int argc, char** argv) {
     std::string llama2c, tokenizer, gguf, hf, vq, synthetic, image, out, quant, data_dir = default_data_dir();
+    bool with_vq_decoder = false;  // --vq-decoder: the policy image carries the VQ decoder (planner mode)
     std::string policy, tiktoken, fast_dir, norm_stats;
     svla::tools::PolicyOverrides overrides;
     std::string smooth;
@@ -81,6 +83,7 @@ int main(int argc, char** argv) {
         else if (a == "--gguf") gguf = value();
         else if (a == "--hf") hf = value();
         else if (a == "--vq") vq = value();
+        else if (a == "--vq-decoder") with_vq_decoder = true;
         else if (a == "-o" || a == "--output") out = value();
         else if (a == "--f32") options.weights_to_f32 = true;
         else if (a == "--quant") quant = value();
@@ -159,7 +162,9 @@ int main(int argc, char** argv) {
         options.extend = [&](svla::runtime::ModelImageWriter& w) -> svla::Status {
             SVLA_TRY(svla::tools::add_policy_parts(w, profile.config, assets));
             SVLA_ASSIGN_OR_RETURN(svla::runtime::vq::VqConfig vq_config, svla::tools::vq_config_from_json(vq_checkpoint->config()));
-            return svla::tools::add_vq_encoder(*vq_checkpoint, vq_config, w);
+            SVLA_TRY(svla::tools::add_vq_encoder(*vq_checkpoint, vq_config, w));
+            if (!with_vq_decoder) return {};
+            return svla::tools::add_vq_decoder(*vq_checkpoint, vq_config, w);
         };
     }
     svla::quant::Scheme scheme = synthetic.empty() ? svla::quant::Scheme::kF32 : svla::quant::Scheme::kInt8;
