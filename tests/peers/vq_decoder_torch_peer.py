@@ -11,7 +11,10 @@ Two tokenizers, each written as an Emu3-VisionTokenizer folder and converted wit
 PNG. Criteria: image RMS difference <= 1e-4; RGB8 (Emu3VisionVQImageProcessor.postprocess, numpy)
 identical on >= 99.9 % of values; the PNG reads back (Pillow) as the RGB8.
 
-  vq_decoder_torch_peer.py [--threads 2] [--isa NAME] [--keep DIR]
+  vq_decoder_torch_peer.py [--threads 2] [--isa NAME] [--keep DIR] [--ch 32] [--grid 8x8] [--no-mini]
+
+`make test` runs ch 32; the full width (Emu3's ch 256, 161 M decoder parameters) is
+  vq_decoder_torch_peer.py --ch 256 --grid 4x4 --no-mini
 The last line is "N passed, N failed".
 """
 import argparse
@@ -114,14 +117,18 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--isa", default="")
     ap.add_argument("--keep", default="")
+    ap.add_argument("--ch", type=int, default=32)
+    ap.add_argument("--grid", default="8x8")
+    ap.add_argument("--no-mini", action="store_true")
     args = ap.parse_args()
+    gw, gh = map(int, args.grid.split("x"))
     torch.set_num_threads(args.threads)
     tmp = args.keep or tempfile.mkdtemp(prefix="svla-vq-decoder-peer-")
     os.makedirs(tmp, exist_ok=True)
     isa = ["--isa", args.isa] if args.isa else []
 
     # 1. Random weights, a real-shaped Emu3-VisionTokenizer folder (encoder and decoder).
-    cfg = {"ch": 32, "ch_mult": [1, 2, 2, 4], "num_res_blocks": 2, "attn_resolutions": [3], "z_channels": 4,
+    cfg = {"ch": args.ch, "ch_mult": [1, 2, 2, 4], "num_res_blocks": 2, "attn_resolutions": [3], "z_channels": 4,
            "embed_dim": 4, "codebook_size": 32768, "in_channels": 3, "temporal_downsample_factor": 4}
     model = vqm.VqModel(cfg)
     vqm.randomize(model, seed=2025)
@@ -138,16 +145,26 @@ def main():
     check("svla-convert --vq of a random Emu3-VisionTokenizer folder wrote encoder and decoder",
           os.path.getsize(svm) > 0, "%d bytes" % os.path.getsize(svm))
     rng = np.random.default_rng(11)
-    compare("random ch 32, Emu3's 4-frame path", model, svm, rng.integers(0, cfg["codebook_size"], (1, 6, 10)), tmp,
-            isa, args.threads, literal=True)
+    label = "random ch %d" % args.ch
+    if args.ch <= 64:  # Emu3's literal path costs 4 passes of the 2-D decoder: at the reduced width only
+        compare(label + ", Emu3's 4-frame path", model, svm, rng.integers(0, cfg["codebook_size"], (1, 6, 10)), tmp,
+                isa, args.threads, literal=True)
     grid = torch.from_numpy(rng.integers(0, cfg["codebook_size"], (1, 4, 4)))
     with torch.no_grad():
         d = float((model.decode(grid) - model.decode(grid, first_frame_only=True)).abs().max())
     check("PyTorch: frame 0 of Emu3's 4-frame decode equals the 2-D decoder on frame 0 alone", d <= 1e-6,
           "max |diff| %.3g" % d)
-    compare("random ch 32", model, svm, rng.integers(0, cfg["codebook_size"], (2, 8, 8)), tmp, isa, args.threads)
+    compare(label, model, svm, rng.integers(0, cfg["codebook_size"], (2, gh, gw)), tmp, isa, args.threads)
+    if not args.no_mini:
+        mini_checks(tmp, isa, args.threads)
+    if not args.keep:
+        shutil.rmtree(tmp, ignore_errors=True)
+    print("%d passed, %d failed" % (passed, failed))
+    return 0 if failed == 0 else 1
 
-    # 2. The mini model's trained tokenizer, on the codes of real frames.
+
+def mini_checks(tmp, isa, threads):
+    """2. The mini model's trained tokenizer, on the codes of real frames."""
     with open(os.path.join(MINI_VQ, "config.json")) as f:
         mini_cfg = json.load(f)
     mini = vqm.VqModel(mini_cfg)
@@ -162,17 +179,12 @@ def main():
     x = torch.stack([emu3_pixels(a) for a in rgb])
     with torch.no_grad():
         codes, _ = mini.encode(x, frames_identical=True)
-    ref, got = compare("mini (trained)", mini, mini_svm, codes.numpy(), tmp, isa, args.threads)
+    ref, got = compare("mini (trained)", mini, mini_svm, codes.numpy(), tmp, isa, threads)
     # Reported, not a criterion: how well the tokenizer draws the frames back (PSNR of the RGB8).
     got8 = np.stack([vqm.emu3_postprocess(g) for g in got]).astype(np.float64)
     mse = ((got8 - np.stack(rgb).astype(np.float64)) ** 2).mean(axis=(1, 2, 3))
     print("INFO mini tokenizer: encode -> svla decode PSNR %s dB over %d BridgeData frames at 80x80" % (
         ", ".join("%.1f" % (10 * np.log10(255 ** 2 / m)) for m in mse), len(rgb)))
-
-    if not args.keep:
-        shutil.rmtree(tmp, ignore_errors=True)
-    print("%d passed, %d failed" % (passed, failed))
-    return 0 if failed == 0 else 1
 
 
 if __name__ == "__main__":
