@@ -44,6 +44,8 @@ using cli::Args;
 namespace vq = runtime::vq;
 namespace fs = std::filesystem;
 
+constexpr int kMaxFrames = 64;  // foreseen frames in one plan (each a KV-cache reservation of h·w + 9 positions)
+
 int usage(const Status& why = {}) {
     if (!why.ok()) std::fprintf(stderr, "svla-plan: %s\n", why.message());
     std::fprintf(stderr,
@@ -334,6 +336,10 @@ int run(int argc, char** argv) {
             if (!a.more()) return usage(Error(ErrorCode::kInvalidArgument, "-o needs a directory"));
             st.out = a.next();
         }
+        else if (a.flag("help")) {
+            usage();
+            return 0;
+        }
         else if (a.option("model", &st.model)) {}
         else if (a.option("instruction", &st.instruction)) {}
         else if (a.option("front", &st.front)) {}
@@ -356,8 +362,10 @@ int run(int argc, char** argv) {
         else return usage(a.unexpected());
     }
     if (!a.ok()) return usage(a.status());
-    if (a.more() || st.model.empty() || st.instruction.empty() || st.front.empty() || st.out.empty() || st.frames < 1)
-        return usage();
+    if (a.more() || st.model.empty() || st.instruction.empty() || st.front.empty() || st.out.empty()) return usage();
+    if (st.frames < 1 || st.frames > kMaxFrames)
+        return usage(Error::make(ErrorCode::kInvalidArgument, "--frames %d is not in 1..%d", st.frames, kMaxFrames));
+    if (st.threads < 1 || st.threads > 256) return usage(Error::make(ErrorCode::kInvalidArgument, "--threads %d", st.threads));
     if (seeded && st.planner.sampling.greedy) return usage(Error(ErrorCode::kInvalidArgument, "--greedy and --seed exclude each other"));
     if (seed < 0) return usage(Error(ErrorCode::kInvalidArgument, "--seed must be >= 0"));
     st.planner.sampling.seed = static_cast<uint64_t>(seed);
