@@ -38,90 +38,68 @@ class SvgWriter {
 public:
     // `root_attributes` go on the <svg> element as they are (e.g. font-family="sans-serif").
     SvgWriter(double width, double height, std::string_view root_attributes = {}) {
-        out_ = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"";
-        num(width);
-        out_ += "\" height=\"";
-        num(height);
-        out_ += "\" viewBox=\"0 0 ";
-        num(width);
-        out_ += ' ';
-        num(height);
-        out_ += '"';
-        if (!root_attributes.empty()) (out_ += ' ') += root_attributes;
-        out_ += ">\n";
+        out_ = "<svg xmlns=\"http://www.w3.org/2000/svg\"";
+        number("width", width);
+        number("height", height);
+        out_ += " viewBox=\"0 0 " + format(width) + ' ' + format(height) + '"';
+        open_end(root_attributes);
+        out_ += '\n';
     }
 
     // `extra`: further attributes as they are (stroke-dasharray="2,2" opacity="0.7").
     void rect(double x, double y, double w, double h, std::string_view fill, std::string_view extra = {}) {
-        out_ += "<rect x=\"";
-        num(x);
-        out_ += "\" y=\"";
-        num(y);
-        out_ += "\" width=\"";
-        num(w);
-        out_ += "\" height=\"";
-        num(h);
-        attr("fill", fill);
-        close(extra);
+        out_ += "<rect";
+        number("x", x);
+        number("y", y);
+        number("width", w);
+        number("height", h);
+        attribute("fill", fill);
+        empty_end(extra);
     }
     // A line; `title` (escaped) becomes its tooltip.
     void line(double x1, double y1, double x2, double y2, std::string_view stroke, std::string_view extra = {},
               std::string_view title = {}) {
-        out_ += "<line x1=\"";
-        num(x1);
-        out_ += "\" x2=\"";
-        num(x2);
-        out_ += "\" y1=\"";
-        num(y1);
-        out_ += "\" y2=\"";
-        num(y2);
-        attr("stroke", stroke);
-        if (title.empty()) return close(extra);
-        out_ += '"';
-        if (!extra.empty()) (out_ += ' ') += extra;
-        out_ += "><title>" + svg_escape(title) + "</title></line>\n";
+        out_ += "<line";
+        number("x1", x1);
+        number("x2", x2);
+        number("y1", y1);
+        number("y2", y2);
+        attribute("stroke", stroke);
+        if (title.empty()) return empty_end(extra);
+        open_end(extra);
+        out_ += "<title>" + svg_escape(title) + "</title></line>\n";
     }
     // Text at (x, y) of `size` px; `content` is escaped.
     void text(double x, double y, double size, std::string_view content, std::string_view extra = {}) {
         text_begin(x, y, size, extra);
         out_ += svg_escape(content);
-        out_ += "</text>\n";
+        text_end();
     }
     // Text made of pieces (tspan()), for runs of different colours.
     void text_begin(double x, double y, double size, std::string_view extra = {}) {
-        out_ += "<text x=\"";
-        num(x);
-        out_ += "\" y=\"";
-        num(y);
-        out_ += "\" font-size=\"";
-        num(size);
-        out_ += '"';
-        if (!extra.empty()) (out_ += ' ') += extra;
-        out_ += '>';
+        out_ += "<text";
+        number("x", x);
+        number("y", y);
+        number("font-size", size);
+        open_end(extra);
     }
     void tspan(std::string_view fill, std::string_view content) {
-        out_ += "<tspan fill=\"";
-        out_ += fill;
-        out_ += "\">" + svg_escape(content) + "</tspan>";
+        out_ += "<tspan";
+        attribute("fill", fill);
+        out_ += '>' + svg_escape(content) + "</tspan>";
     }
     void text_end() { out_ += "</text>\n"; }
 
     // A polyline of the points given between begin and end; `dash` empty for a solid one.
     void polyline_begin(std::string_view stroke, double width, std::string_view dash = {}) {
-        out_ += "<polyline fill=\"none\" stroke=\"";
-        out_ += stroke;
-        out_ += "\" stroke-width=\"";
-        num(width);
-        out_ += '"';
-        if (!dash.empty()) attr_only("stroke-dasharray", dash);
+        out_ += "<polyline";
+        attribute("fill", "none");
+        attribute("stroke", stroke);
+        number("stroke-width", width);
+        if (!dash.empty()) attribute("stroke-dasharray", dash);
         out_ += " points=\"";
     }
-    void point(double x, double y) {
-        num(x);
-        out_ += ',';
-        num(y);
-        out_ += ' ';
-    }
+    void point(double x, double y) { out_ += format(x) + ',' + format(y) + ' '; }
     void polyline_end() { out_ += "\"/>\n"; }
 
     // The document, closed.
@@ -131,28 +109,24 @@ public:
     }
 
 private:
-    void num(double v) {
+    static std::string format(double v) {
         char buf[32];
         std::snprintf(buf, sizeof buf, "%.2f", v);
-        out_ += buf;
+        return buf;
     }
-    // Closes the previous attribute's quote and opens name="value.
-    void attr(std::string_view name, std::string_view value) {
-        out_ += "\" ";
-        out_ += name;
-        out_ += "=\"";
-        out_ += value;
+    void attribute(std::string_view name, std::string_view value) {
+        ((((out_ += ' ') += name) += "=\"") += value) += '"';
     }
-    void attr_only(std::string_view name, std::string_view value) {
-        out_ += ' ';
-        out_ += name;
-        out_ += "=\"";
-        out_ += value;
-        out_ += '"';
-    }
-    void close(std::string_view extra) {
-        out_ += '"';
+    void number(std::string_view name, double v) { attribute(name, format(v)); }
+    void extra_attributes(std::string_view extra) {
         if (!extra.empty()) (out_ += ' ') += extra;
+    }
+    void open_end(std::string_view extra) {
+        extra_attributes(extra);
+        out_ += '>';
+    }
+    void empty_end(std::string_view extra) {
+        extra_attributes(extra);
         out_ += "/>\n";
     }
 
