@@ -19,7 +19,6 @@
 #include "firmware/arm_hal.h"
 #include "firmware/config.h"
 #include "firmware/executive.h"
-#include "firmware/local_backend.h"
 #include "firmware/plot.h"
 
 #ifndef SVLA_NO_DDS
