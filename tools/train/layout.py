@@ -1,12 +1,14 @@
 """StructVLA's token layout (docs/model-formats.md §1.3, §1.4(b), §3.1): Qwen text ids, Emu3's specials, visual ids
 151854 + code, FAST ids 151642 − fast_id; the image block; the FAST codec of the Bridge tokenizer
-(fast_bridge_t5_s50: scale 50, min_token −112, 1 024 BPE ids); action normalisation."""
+(fast_bridge_t5_s50: scale 50, min_token −112, 1 024 BPE ids) encode; action normalisation. The decode is
+tests/peers/structvla_reference.py's (the reference wrapper's UniversalActionProcessor.decode), used by
+reference_policy.py."""
 import json
 import os
 import subprocess
 
 import numpy as np
-from scipy.fft import dct, idct
+from scipy.fft import dct
 
 import common
 
@@ -63,39 +65,3 @@ def instruction_ids(texts):
     """Qwen/Emu3 text ids (tiktoken, npm: tests/peers/emu3_tiktoken.mjs), without bos."""
     p = subprocess.run(["node", os.path.join(common.PEERS, "emu3_tiktoken.mjs"), *texts], capture_output=True, text=True, check=True)
     return [json.loads(l) for l in p.stdout.splitlines()[:len(texts)]]
-
-
-class FastDecoder:
-    """The UniVLA action tokenizer's decode (UniversalActionProcessor.decode) for one chunk: the BPE ids
-    decoded by the ByteLevel decoder (Rust rule: a token whose characters are all in GPT-2's byte table gives
-    those bytes, any other its own UTF-8), the text's code points + min_token reshaped to [−1, D], and the
-    inverse DCT / scale. Returns None where the reference's try/except would give its fallback."""
-
-    def __init__(self, tokdir=common.FAST_DIR):
-        vocab = json.load(open(os.path.join(tokdir, "tokenizer.json")))["model"]["vocab"]
-        self.token = {i: t for t, i in vocab.items()}
-        bs = list(range(33, 127)) + list(range(161, 173)) + list(range(174, 256))
-        cs = bs[:]
-        n = 0
-        for b in range(256):
-            if b not in bs:
-                bs.append(b)
-                cs.append(256 + n)
-                n += 1
-        self.byte_of = {chr(c): b for b, c in zip(bs, cs)}
-
-    def decode(self, fast_ids, horizon=K, dim=D):
-        data = bytearray()
-        for i in fast_ids:
-            t = self.token.get(int(i))
-            if t is None:
-                continue
-            if all(ch in self.byte_of for ch in t):
-                data += bytes(self.byte_of[ch] for ch in t)
-            else:
-                data += t.encode("utf-8")
-        text = data.decode("utf-8", errors="replace")
-        coeff = np.array([ord(c) for c in text], dtype=np.float64) + FAST_MIN_TOKEN
-        if coeff.size != horizon * dim:
-            return None
-        return idct(coeff.reshape(horizon, dim) / FAST_SCALE, axis=0, norm="ortho")

@@ -105,7 +105,7 @@ is why the file compresses from 95 MB to about 1 MB. `model.safetensors` (unpack
 
 ## How made
 `tools/train/train_lm.py` (see its docstring), seed {llog['seed']}: stage 1 (structured frames, {llog['stage1_steps']}
-steps × {llog['accumulate']} samples) then stage 2 (FAST action chunks, {llog['stage2_steps']} steps × {llog['accumulate']}),
+steps × batch {llog['batch']}, lr {llog['lr']}) then stage 2 (FAST action chunks, {llog['stage2_steps']} steps × batch {llog['batch']}),
 on the codes of ../vq. Stage 1: teacher-forced target-code accuracy {llog['stage1']['target_code_accuracy']} vs the
 copy-the-context-frame baseline {llog['stage1']['copy_context_baseline']}. Stage 2: action-token accuracy (teacher forced)
 {llog['stage2']['action_token_accuracy']}, NLL {llog['stage2']['nll']}. {llog['seconds']} s on the machine it ran on.

@@ -70,7 +70,7 @@ def main():
     for ep in eps:
         ref.reset()
         ref_steps.append([ref.step(Image.open(f).convert("RGB"), ep["instruction"]) for f in ep["frames"]])
-    ref_first = [(s["raw_actions"][0], s["actions"][0][6]) for steps in ref_steps for s in steps]
+    ref_first = [(s["actions"][0], s["actions"][0][6]) for steps in ref_steps for s in steps]
     report = {"reference": skill(ref_first, eps), "images": {}}
     results = []
     with tempfile.TemporaryDirectory() as work:

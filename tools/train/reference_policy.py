@@ -16,6 +16,9 @@ policy_setup "widowx_bridge"):
     action_tokenizer.decode(time_horizon 5, action_dim 7), unormalize_action with the wrapper's hard-coded
     Bridge q01/q99 ("my" set = tools/train/norm_stats.json), then transform_action per row: gripper
     relative = 2·(open > 0.5) − 1, close_gripper_num counting, late_close_gripper = 1.
+The queues, prompt and post-processing are tests/peers/structvla_reference.py's ReferenceWrapper (the
+project's one Python reading of the wrappers, with UniversalActionProcessor.decode's pad/truncate and
+zero fallback); this file adds the image pre-processing and runs the model.
 Departure (named): image_size = (80, 80) instead of (256, 256): the miniature's view (docs/mini-model.md).
 
 The LM runs with a KV cache (prefill, then one position per generated id); torch.argmax picks the lowest id
@@ -28,7 +31,6 @@ import json
 import math
 import os
 import sys
-from queue import Queue
 
 import numpy as np
 import torch
@@ -39,6 +41,9 @@ import common  # noqa: E402
 import layout as L  # noqa: E402
 from emu3_lm import rms_norm, rope  # noqa: E402
 from train_lm import load_vq  # noqa: E402
+
+sys.path.insert(0, common.PEERS)
+from structvla_reference import ReferenceProfile, ReferenceWrapper  # noqa: E402
 
 
 class CachedLM:
@@ -94,41 +99,31 @@ class CachedLM:
         return self.w["lm_head.weight"] @ h
 
 
+def bridge_profile():
+    """The Bridge wrapper's settings (widowx_bridge) in structvla_reference's terms: window 4 with action
+    history, K 5, max_new_tokens 100, fast_bridge_t5_s50, the hard-coded q01/q99 ("my" set), late close 1."""
+    return ReferenceProfile("bridge", 4, True, L.K, 100, common.FAST_DIR, os.path.join(common.HERE, "norm_stats.json"),
+                            "bridge_robot", "bridge_late_close", late_close=1)
+
+
 class BridgeReference:
+    """The Bridge wrapper's step(): the image pre-processing and the model's constrained greedy generation
+    here; the queues, prompt, decode (UniversalActionProcessor.decode: pad/truncate, zeros when it raises),
+    un-normalising and gripper are structvla_reference.ReferenceWrapper's (tests/peers), the one Python
+    reading of the wrapper that svla-policy is also checked against."""
+
     def __init__(self, lm_dir, vq_dir, image_size=(common.IMAGE_SIZE, common.IMAGE_SIZE)):
         self.model = CachedLM(lm_dir)
         self.image_tokenizer = load_vq(vq_dir)
         self.image_size = image_size
-        self.window_size = 4
-        self.predict_action_frames = L.K
-        self.action_dim = L.D
+        self.profile = bridge_profile()
         self.eoa_token_id = L.EOA
-        self.late_close_gripper = 1
-        self.max_new_tokens = 100
-        self.fast = L.FastDecoder()
-        self.q01, self.q99 = L.norm_bounds()
         self._text = {}
-        last_token_id = L.PAD - 1
-        self.last_token_id = last_token_id
-        allowed = list(range(last_token_id - L.FAST_VOCAB, last_token_id + 1)) + [self.eoa_token_id]
-        self.disallowed = torch.ones(self.model.c["vocab_size"], dtype=torch.bool)
-        self.disallowed[allowed] = False
         self.reset()
 
     def reset(self):
-        self.close_gripper_num = 0
-        self.vision_queue = Queue(maxsize=self.window_size)
-        self.action_queue = Queue(maxsize=self.window_size - 1)
-
-    def add_image(self, image):
-        if self.vision_queue.full():
-            self.vision_queue.get()
-        self.vision_queue.put(image)
-
-    def add_action(self, action):
-        if self.action_queue.full():
-            self.action_queue.get()
-        self.action_queue.put(action)
+        self.wrapper = None
+        self.goal = None
 
     def preprocess(self, image):
         agent_view = image.resize(self.image_size)  # PIL's default for RGB: bicubic
@@ -145,48 +140,30 @@ class BridgeReference:
         return self._text[goal]
 
     def generate(self, prompt):
+        """Greedy over the allowed ids (ActionIDConstraintLogitsProcessor), to eoa or max_new_tokens."""
+        disallowed = torch.ones(self.model.c["vocab_size"], dtype=torch.bool)
+        disallowed[sorted(self.wrapper.allowed)] = False
         self.model.reset()
         logits = self.model.feed(prompt)
         out = []
-        for _ in range(self.max_new_tokens):
-            scores = logits.masked_fill(self.disallowed, float("-inf"))
-            nxt = int(torch.argmax(scores))
+        for _ in range(self.profile.max_new_tokens):
+            nxt = int(torch.argmax(logits.masked_fill(disallowed, float("-inf"))))
             out.append(nxt)
             if nxt == self.eoa_token_id:
                 break
             logits = self.model.feed([nxt])
         return out
 
-    def transform_gripper(self, open_gripper):
-        relative = 2.0 * (open_gripper > 0.5) - 1.0
-        self.close_gripper_num = self.close_gripper_num + 1 if relative > 0 else 0
-        return 1.0 if self.close_gripper_num >= self.late_close_gripper else -1.0
-
     def step(self, image, goal):
+        if self.wrapper is None or goal != self.goal:
+            self.wrapper, self.goal = ReferenceWrapper(self.profile, self.text_ids(goal)), goal
         codes = self.preprocess(image)
         hh, ww = codes.shape
-        pos_inputs = L.image_block(codes.flatten().tolist(), hh, ww) + [L.BOA]  # video_process, VLA_Video
-        self.add_image(pos_inputs)
-        history, action_history = list(self.vision_queue.queue), list(self.action_queue.queue)
-        prompt = list(self.text_ids(goal))
-        for i in range(len(history)):
-            prompt += history[i]
-            if i < len(action_history):
-                prompt += action_history[i]
-        orig_outputs = self.generate(prompt)
-        outputs = orig_outputs[:-1]
-        processed = [self.last_token_id - t for t in outputs]
-        chunk = self.fast.decode(processed, self.predict_action_frames, self.action_dim)
-        decoded = chunk is not None
-        if chunk is None:  # UniversalActionProcessor.decode's fallback
-            chunk = np.zeros((self.predict_action_frames, self.action_dim))
-        self.add_action(list(orig_outputs))
-        action = L.unnormalise(chunk, self.q01, self.q99)
-        env = action.copy()
-        for r in range(action.shape[0]):
-            env[r, 6] = self.transform_gripper(action[r, 6])
-        return {"codes": codes.flatten().tolist(), "prompt": prompt, "generated": orig_outputs, "decoded": decoded,
-                "normalised": chunk.tolist(), "raw_actions": action.tolist(), "actions": env.tolist()}
+        prompt = self.wrapper.prompt([codes.flatten().tolist()], [(hh, ww)])
+        generated = self.generate(prompt)
+        actions, flags = self.wrapper.step_after_generation(generated)
+        return {"codes": codes.flatten().tolist(), "prompt": prompt, "generated": generated, "decode_flags": flags,
+                "actions": np.asarray(actions).tolist()}
 
 
 def main():
@@ -200,7 +177,7 @@ def main():
     ref = BridgeReference(args.lm, args.vq)
     for f in args.frames:
         s = ref.step(Image.open(f).convert("RGB"), args.instruction)
-        print(json.dumps({k: s[k] for k in ("generated", "actions", "decoded")}), flush=True)
+        print(json.dumps({k: s[k] for k in ("generated", "actions", "decode_flags")}), flush=True)
 
 
 if __name__ == "__main__":

@@ -143,23 +143,36 @@ def as_training(ids, w):
     return torch.tensor([ids[:-1]]), torch.tensor([ids[1:]]), torch.tensor([w[1:]])
 
 
-def run_stage(model, samples, steps, lr, accumulate, g, log, name, t0):
+def padded_batch(samples):
+    """Samples of different lengths as one [B, N] batch: each padded at its end (eoa as input and target,
+    weight 0). Under the causal mask a padding position comes after every real one and so changes nothing
+    the real positions see; with weight 0 it adds nothing to the loss."""
+    n = max(s[0].shape[1] for s in samples)
+    ids = torch.full((len(samples), n), L.EOA, dtype=torch.long)
+    tgt = torch.full((len(samples), n), L.EOA, dtype=torch.long)
+    w = torch.zeros(len(samples), n)
+    for b, (i, t, ww) in enumerate(samples):
+        m = i.shape[1]
+        ids[b, :m], tgt[b, :m], w[b, :m] = i[0], t[0], ww[0]
+    return ids, tgt, w
+
+
+def run_stage(model, samples, steps, lr, batch, g, log, name, t0):
+    """AdamW, 20 warm-up steps, cosine to 0.1·lr; each step one padded batch of `batch` samples drawn with
+    replacement from the seeded generator."""
     opt = torch.optim.AdamW(model.parameters(), lr=lr, betas=(0.9, 0.95), weight_decay=0.0)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: min(1.0, (s + 1) / 20) * (0.1 + 0.9 * 0.5 * (1 + np.cos(np.pi * s / steps))))
     model.train()
     for step in range(steps):
         opt.zero_grad()
-        total = 0.0
-        for _ in range(accumulate):
-            ids, tgt, w = samples[torch.randint(0, len(samples), (1,), generator=g).item()]
-            loss, _, _ = model.loss(ids, tgt, w)
-            (loss / accumulate).backward()
-            total += loss.item() / accumulate
+        pick = torch.randint(0, len(samples), (batch,), generator=g).tolist()
+        loss, _, _ = model.loss(*padded_batch([samples[i] for i in pick]))
+        loss.backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
         opt.step()
         sched.step()
         if step % 25 == 0 or step == steps - 1:
-            entry = {"stage": name, "step": step, "loss": round(total, 4), "s": round(time.time() - t0, 1)}
+            entry = {"stage": name, "step": step, "loss": round(loss.item(), 4), "s": round(time.time() - t0, 1)}
             log.append(entry)
             print(json.dumps(entry), flush=True)
 
@@ -167,13 +180,14 @@ def run_stage(model, samples, steps, lr, accumulate, g, log, name, t0):
 def evaluate(model, samples):
     model.eval()
     with torch.no_grad():
-        nll, acc, n = 0.0, 0, 0
+        nll, acc, n, whole = 0.0, 0, 0, 0
         for ids, tgt, w in samples:
             _, l, right = model.loss(ids, tgt, w)
             nll += l.sum().item()
             acc += right.sum().item()
             n += l.numel()
-    return nll / n, acc / n
+            whole += bool(right.all())
+    return nll / n, acc / n, whole / len(samples)
 
 
 def planner_skill(model, data):
@@ -205,9 +219,12 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--stage1-steps", type=int, default=100)
     ap.add_argument("--stage2-steps", type=int, default=1000)
-    ap.add_argument("--accumulate", type=int, default=2)
+    ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--lr", type=float, default=2e-3)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--hidden", type=int, default=64, help="hidden size (2 query heads on 1 KV head)")
+    ap.add_argument("--layers", type=int, default=2)
+    ap.add_argument("--intermediate", type=int, default=176, help="SwiGLU width")
     args = ap.parse_args()
     common.seed_everything(args.seed)
     g = torch.Generator().manual_seed(args.seed)
@@ -216,7 +233,7 @@ def main():
     print(json.dumps({"keysteps": {str(k): v for k, v in data["keysteps"].items()}, "prep_s": round(time.time() - t0, 1)}), flush=True)
 
     rows = set()
-    planner, policy = [], []
+    planner, policy, policy_train = [], [], []
     for e, ep in enumerate(data["eps"]):
         for ctx, k in planner_candidates(data["keysteps"].get(e, []), len(ep["frames"])):
             planner.append(as_training(*planner_sample(data, e, ctx, k)))
@@ -224,20 +241,24 @@ def main():
             ids, w = policy_sample(data, e, t)
             rows.update(ids)
             policy.append(as_training(ids, w))
+            # Sample t is a prefix of sample t + 1 while the window still starts at frame 0 (t + 1 < 4):
+            # under the causal mask its loss terms are the first terms of t + 1's, so only the longer is trained.
+            if t + 1 >= WINDOW or t + 1 == len(ep["frames"]):
+                policy_train.append(policy[-1])
     rows.update(L.LAST_TEXT_ID - f for f in range(L.FAST_VOCAB))
     rows.update([L.BOS, L.BOI, L.IMG, L.EOF, L.EOI, L.BOA, L.EOA])
-    config = mini_config()
+    config = mini_config(hidden=args.hidden, layers=args.layers, intermediate=args.intermediate)
     model = MiniEmu3(config, rows)
-    log = {"config": config, "trained_rows": len(model.rows), "planner_samples": len(planner), "policy_samples": len(policy),
-           "stage1_steps": args.stage1_steps, "stage2_steps": args.stage2_steps, "accumulate": args.accumulate, "lr": args.lr,
+    log = {"config": config, "trained_rows": len(model.rows), "planner_samples": len(planner), "policy_samples": len(policy), "policy_samples_trained": len(policy_train),
+           "stage1_steps": args.stage1_steps, "stage2_steps": args.stage2_steps, "batch": args.batch, "lr": args.lr,
            "seed": args.seed, "loss": []}
-    run_stage(model, planner, args.stage1_steps, args.lr, args.accumulate, g, log["loss"], "planner", t0)
+    run_stage(model, planner, args.stage1_steps, args.lr, args.batch, g, log["loss"], "planner", t0)
     log["stage1"] = planner_skill(model, data)
-    log["stage1"]["nll"], log["stage1"]["token_accuracy"] = evaluate(model, planner)
+    log["stage1"]["nll"], log["stage1"]["token_accuracy"], _ = evaluate(model, planner)
     print(json.dumps({"stage1": log["stage1"]}), flush=True)
-    run_stage(model, policy, args.stage2_steps, args.lr, args.accumulate, g, log["loss"], "policy", t0)
-    nll, acc = evaluate(model, policy)
-    log["stage2"] = {"nll": round(nll, 4), "action_token_accuracy": round(acc, 4)}
+    run_stage(model, policy_train, args.stage2_steps, args.lr, args.batch, g, log["loss"], "policy", t0)
+    nll, acc, whole = evaluate(model, policy)
+    log["stage2"] = {"nll": round(nll, 4), "action_token_accuracy": round(acc, 4), "samples_all_tokens_right": round(whole, 4)}
     log["stage1_after_stage2"] = planner_skill(model, data)
     log["seconds"] = round(time.time() - t0, 1)
     print(json.dumps({k: log[k] for k in ("stage2", "stage1_after_stage2", "seconds")}), flush=True)
