@@ -3,7 +3,8 @@
 # checkpoint as `make mini-model` does (the f32 image), then
 #   - tools/train/vq_parity.py: svla's VQ codes = PyTorch's on the 250 Bridge frames;
 #   - tools/train/parity.py: svla-policy (f32 image) vs the Python reference inference of the Bridge wrapper
-#     over the 25 episodes: every step svla completes has identical codes, prompt and generated ids.
+#     over the 25 episodes: >= 99 % of the steps token-identical, and every step svla completes identical
+#     (codes, prompt, generated ids).
 # Host only (PyTorch). Skips (77) without Debian's python3-torch / python3-pil / python3-numpy, fails
 # under CI=true.
 set -uo pipefail
@@ -28,11 +29,13 @@ done
     --view-size 80 -o "$work/bad.svm" 2>/dev/null; bad=$?
 vq=$(/usr/bin/python3 "$root/tools/train/vq_parity.py" --bin "$build/bin" --vq "$ship/vq")
 echo "$vq" | head -n -1
-# --min-share 0: the shipped model is trained too briefly for svla's strict FAST decode to accept most
-# chunks (docs/mini-model.md), so svla stops each episode at its first refused chunk; every step it does
-# complete must equal the reference (codes, prompt, generated ids). The 99 % is not yet reached.
+# --min-share 0.99 (the issue's): svla-policy (strict FAST decode) must complete the episodes and at least
+# 99 % of all 250 steps must be token-identical to the reference (tools/train/reference_policy.py over
+# tests/peers/structvla_reference.py's wrapper); every step svla completes must agree entirely (codes,
+# prompt, generated ids). The skill (parity.py --max-ratio 0.35) is not asserted: the shipped model does
+# not reach it yet (docs/mini-model.md).
 pol=$(/usr/bin/python3 "$root/tools/train/parity.py" --bin "$build/bin" --lm "$work/hf" --vq "$ship/vq" \
-      --model "$work/mini-bridge-f32.svm" --min-share 0)
+      --model "$work/mini-bridge-f32.svm" --min-share 0.99)
 echo "$pol" | head -n -1
 # Counted: the --view-size refusal, the VQ check and the f32 parity check.
 p=0; f=0

@@ -108,7 +108,10 @@ is why the file compresses from 95 MB to about 1 MB. `model.safetensors` (unpack
 steps × batch {llog['batch']}, lr {llog['lr']}) then stage 2 (FAST action chunks, {llog['stage2_steps']} steps × batch {llog['batch']}),
 on the codes of ../vq. Stage 1: teacher-forced target-code accuracy {llog['stage1']['target_code_accuracy']} vs the
 copy-the-context-frame baseline {llog['stage1']['copy_context_baseline']}. Stage 2: action-token accuracy (teacher forced)
-{llog['stage2']['action_token_accuracy']}, NLL {llog['stage2']['nll']}. {llog['seconds']} s on the machine it ran on.
+{llog['stage2']['action_token_accuracy']}, NLL {llog['stage2']['nll']}, samples with every action token right
+{llog['stage2'].get('samples_all_tokens_right')}; stage 1's accuracy after stage 2 {llog['stage1_after_stage2']['target_code_accuracy']}.
+{llog['seconds']} s on the machine it ran on. The goal is memorising the 250 stage-2 samples (the skill is measured on
+the training episodes' own frames, docs/mini-model.md).
 
 ## Data
 The 25 episodes of tests/data/bridge_v1_octo_debug/ (frames, actions, instructions); keysteps by

@@ -9,7 +9,7 @@ ids identical (token-identical steps), max |action| difference on token-identica
 and the reference's chunks: the first action vs the recorded action (mean absolute error over the six arm
 dimensions) against the dataset-mean baseline, and gripper agreement (the gripper output > 0, i.e. open,
 vs the recorded command > 0.5). Last line: "N passed, N failed" (a check per image: codes all identical,
-≥ 99 % token-identical steps).
+≥ --min-share token-identical steps, and with --max-ratio the skill through svla).
 """
 import argparse
 import json
@@ -61,6 +61,10 @@ def main():
     ap.add_argument("--json")
     ap.add_argument("--min-share", type=float, default=0.99,
                     help="token-identical share of all steps a PASS needs (the issue's 0.99)")
+    ap.add_argument("--max-ratio", type=float,
+                    help="also require svla's first-action arm error <= this share of the mean baseline's (the issue's 0.35) "
+                         "and gripper agreement >= --min-gripper")
+    ap.add_argument("--min-gripper", type=float, default=0.9)
     ap.add_argument("--relaxed", action="store_true",
                     help="svla-policy --relaxed: UniVLA's pad/truncate of wrong-length chunks and no clip, as the reference")
     args = ap.parse_args()
@@ -106,6 +110,9 @@ def main():
             report["images"][os.path.basename(model)] = entry
             # Every step svla completed must agree entirely; the share of all steps must reach --min-share.
             ok = codes_same == prompts_same == tokens_same == completed and tokens_same >= args.min_share * n
+            if args.max_ratio is not None:  # the skill, through svla, on every step
+                sk = entry.get("skill")
+                ok = ok and sk is not None and sk["ratio"] <= args.max_ratio and sk["gripper_agreement"] >= args.min_gripper
             entry["completed_steps"] = completed
             results.append((os.path.basename(model), ok, json.dumps(entry)))
     print(json.dumps({"reference": report["reference"]}))

@@ -2,7 +2,7 @@
 """Trains the miniature Emu3ForCausalLM in StructVLA's two stages on the 25 Bridge episodes and writes an
 HF checkpoint directory (config.json + model.safetensors, Emu3's tensor names and full vocabulary).
 
-  train_lm.py --vq VQDIR --keysteps-bin build/bin/svla-keysteps --out DIR [--stage1-steps N] [--stage2-epochs E]
+  train_lm.py --vq VQDIR --keysteps-bin build/bin/svla-keysteps --out DIR [--stage1-steps N] [--stage2-steps N] [--batch B] [--lr LR]
 
 Stage 1 (planner; KEYSTEPS §9, Emu3PlannerDataset): the next structured frame. Keysteps from `svla-keysteps
 extract --preset simpler` on these episodes (normalised with the policy's q01/q99); per sample one episode,
@@ -218,9 +218,9 @@ def main():
     ap.add_argument("--keysteps-bin", required=True)
     ap.add_argument("--out", required=True)
     ap.add_argument("--stage1-steps", type=int, default=100)
-    ap.add_argument("--stage2-steps", type=int, default=1000)
+    ap.add_argument("--stage2-steps", type=int, default=800)
     ap.add_argument("--batch", type=int, default=8)
-    ap.add_argument("--lr", type=float, default=2e-3)
+    ap.add_argument("--lr", type=float, default=1e-2)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--hidden", type=int, default=64, help="hidden size (2 query heads on 1 KV head)")
     ap.add_argument("--layers", type=int, default=2)
