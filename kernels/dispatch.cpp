@@ -52,6 +52,7 @@ Table make_ref_table() {
     t.softmax_f32 = ref::softmax_f32;
     t.silu_mul_f32 = ref::silu_mul_f32;
     t.attention_f32 = ref::attention_f32;
+    t.attention_prefill_f32 = ref::attention_prefill_f32;
     t.conv_taps_f32 = ref::conv_taps_f32;
     t.group_norm_f32 = ref::group_norm_f32;
     t.nearest_code_f32 = ref::nearest_code_f32;

@@ -76,6 +76,23 @@ struct ConvTapsU8S8 {
     const ptrdiff_t* taps;  // in positions
 };
 
+// Block sizes of attention_prefill_f32: keys per block (a multiple of every ISA's microkernel width)
+// and query rows (token × head) per tile. A tile's scores, K block (transposed) and outputs stay in L2.
+constexpr int kAttnBlockKeys = 64;
+constexpr int kAttnTileRows = 256;
+constexpr int kAttnMaxQueryHeads = kAttnTileRows;
+
+// Scratch floats attention_prefill_f32 needs for n_q query heads per KV head over n_pos positions:
+// the reference's scores (n_pos) or the blocked kernels' transposed K block, a tile's scores and its
+// running max and sum, whichever is more.
+// (A tile holds at most kAttnTileRows rows whatever n_q ≤ kAttnMaxQueryHeads is.)
+inline int64_t attention_prefill_scratch_floats(int n_q, int head_dim, int n_pos) {
+    (void)n_q;
+    const int64_t blocked = static_cast<int64_t>(head_dim) * kAttnBlockKeys + static_cast<int64_t>(kAttnTileRows) * kAttnBlockKeys +
+                            2 * static_cast<int64_t>(kAttnTileRows);
+    return blocked > n_pos ? blocked : n_pos;
+}
+
 struct Table {
     Isa isa;
 
@@ -126,6 +143,18 @@ struct Table {
     // scores: scratch for n_pos floats.
     void (*attention_f32)(float* out, const float* q, const float* k, const float* v, int n_pos, int head_dim,
                           int kv_stride, float scale, float* scores);
+
+    // Causal prefill attention of m consecutive query tokens at positions pos0 .. pos0 + m − 1, for
+    // one KV head and the n_q ≤ kAttnMaxQueryHeads query heads that share it. Query row (t, h) is
+    // q + t·ldq + h·head_dim, its output out + t·ldo + h·head_dim; token t sees cached positions
+    // 0 .. pos0 + t (k_p = k + p·kv_stride, v_p likewise; its own key and value already in the cache):
+    //   out(t, h) = Σ_{p ≤ pos0+t} softmax_p(q(t, h)·k_p · scale) · v_p
+    // The reference runs attention_f32 row by row; the SIMD variants run blocks of query rows
+    // against blocks of kAttnBlockKeys keys (flash-style online softmax, each K/V block loaded once
+    // for every row of the block, GEMM microkernels for q·Kᵀ and P·V). scratch:
+    // attention_prefill_scratch_floats(n_q, head_dim, pos0 + m) floats.
+    void (*attention_prefill_f32)(float* out, int ldo, const float* q, int ldq, int m, int n_q, const float* k,
+                                  const float* v, int pos0, int head_dim, int kv_stride, float scale, float* scratch);
 
     // ---- Vision (Emu3 VQ encoder). Feature maps are planes of (h+2)·(w+2) floats, one per channel,
     // with a one-pixel border around the h×w image, so a 3×3 convolution with padding 1 reads fixed

@@ -58,9 +58,13 @@ ActivationLayout activation_requests(const LlamaConfig& c, int m) {
 
 uint64_t align64(uint64_t v) { return (v + kArenaAlignment - 1) / kArenaAlignment * kArenaAlignment; }
 
-// Attention scores of one KV head's query heads (attention_gqa_f32) over `positions`.
+// Attention scratch of one worker over `positions`: the scores of one KV head's query heads
+// (attention_gqa_f32), or the blocked prefill kernel's tile (attention_prefill_f32), whichever is more.
 uint64_t score_floats(const LlamaConfig& c, int positions) {
-    return static_cast<uint64_t>(c.n_heads / c.n_kv_heads) * static_cast<uint64_t>(positions);
+    const int group = c.n_heads / c.n_kv_heads;
+    const uint64_t gqa = static_cast<uint64_t>(group) * static_cast<uint64_t>(positions);
+    const uint64_t blocked = static_cast<uint64_t>(kernels::attention_prefill_scratch_floats(group, c.head_dim, positions));
+    return gqa > blocked ? gqa : blocked;
 }
 
 // Scratch per worker: attention scores over the whole context, and dequantised weight rows when any
@@ -403,12 +407,52 @@ void attend(void* arg, int begin, int end, int worker) {
                                t.values + static_cast<size_t>(kvh) * hd, t.pos0 + tok + 1, hd, kvd, scale, scores);
     }
 }
+
+// The blocked prefill: items [begin, end) are (token chunk, KV head) pairs; each runs
+// attention_prefill_f32 over its chunk's tokens and the KV head's query heads.
+struct PrefillTask {
+    AttentionTask base;
+    int m, chunk_tokens;
+};
+
+void attend_blocks(void* arg, int begin, int end, int worker) {
+    const PrefillTask& p = *static_cast<const PrefillTask*>(arg);
+    const AttentionTask& t = p.base;
+    const LlamaConfig& c = *t.c;
+    const int hd = c.head_dim, group = c.n_heads / c.n_kv_heads, kvd = c.kv_dim(), qd = c.q_dim();
+    const float scale = 1.0f / std::sqrt(static_cast<float>(hd));
+    float* scratch = t.scores + worker * t.scores_stride;
+    for (int item = begin; item < end; item++) {
+        const int t0 = (item / c.n_kv_heads) * p.chunk_tokens, kvh = item % c.n_kv_heads;
+        const int tokens = std::min(p.chunk_tokens, p.m - t0);
+        const size_t q_at = static_cast<size_t>(t0) * qd + static_cast<size_t>(kvh) * group * hd;
+        t.k->attention_prefill_f32(t.out + q_at, qd, t.q + q_at, qd, tokens, group, t.keys + static_cast<size_t>(kvh) * hd,
+                                   t.values + static_cast<size_t>(kvh) * hd, t.pos0 + t0, hd, kvd, scale, scratch);
+    }
+}
+
+// Token chunks per KV head: as few as give every worker two items (fewer chunks share each K/V
+// block among more rows), and no more than the kernel's tile holds.
+int prefill_chunk_tokens(const LlamaConfig& c, int m, int workers) {
+    const int group = c.n_heads / c.n_kv_heads;
+    const int tile_tokens = std::max(1, kernels::kAttnTileRows / group);
+    const int chunks = std::max((2 * workers + c.n_kv_heads - 1) / c.n_kv_heads, (m + tile_tokens - 1) / tile_tokens);
+    return std::max(1, (m + chunks - 1) / chunks);
+}
 }  // namespace
 
 void Decoder::attention(int layer, int m) {
     const size_t layer_at = static_cast<size_t>(layer) * plan_.max_context * config_.kv_dim();
     AttentionTask task{linear_.kernels, &config_, act_.q, key_cache_ + layer_at, value_cache_ + layer_at, act_.attn_out,
                        scores_, linear_.scratch_floats_per_worker, pos_};
+    const bool blocked = m > 1 && options_.prefill_attention == PrefillAttention::kBlocked &&
+                         config_.n_heads / config_.n_kv_heads <= kernels::kAttnMaxQueryHeads;
+    if (blocked) {
+        PrefillTask p{task, m, prefill_chunk_tokens(config_, m, linear_.parallel.workers)};
+        const int chunks = (m + p.chunk_tokens - 1) / p.chunk_tokens;
+        linear_.parallel(chunks * config_.n_kv_heads, 1, attend_blocks, &p);
+        return;
+    }
     linear_.parallel(m * config_.n_kv_heads, 1, attend, &task);
 }
 

@@ -40,12 +40,19 @@ struct ActivationObserver {
     void* ctx = nullptr;
 };
 
+// How a prefill batch (m > 1 tokens) runs its attention. A decode step (m = 1) always runs row by row.
+enum class PrefillAttention : uint8_t {
+    kBlocked = 0,   // attention_prefill_f32: query rows in blocks, flash-style online softmax (default)
+    kRowByRow = 1,  // attention_gqa_f32 once per token: the decode kernel's numbers bit for bit
+};
+
 struct DecoderOptions {
     int max_context = 0;          // positions the KV cache holds; 0: the model's arch.max_seq_len
     int max_batch = 32;           // prompt tokens per prefill step (the m of the prefill GEMMs)
     uint64_t memory_budget = 0;   // arena bytes; 0: exactly what the plan needs. Too small: an error.
     ParallelFor parallel;         // default: everything on the caller's thread
     ActivationObserver observer;  // calibration only: sees every product input (default: none)
+    PrefillAttention prefill_attention = PrefillAttention::kBlocked;
 };
 
 // What the decoder needs, by region, for given options (svla-inspect prints it).

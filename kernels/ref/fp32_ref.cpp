@@ -85,4 +85,15 @@ void attention_gqa_f32(float* out, const float* q, int n_q, const float* k, cons
                       head_dim, kv_stride, scale, scores + static_cast<size_t>(h) * n_pos);
 }
 
+// Row by row: exactly the numbers of attention_f32 on each token's own prefix of the cache (so the
+// ref table's prefill equals its decode bit for bit).
+void attention_prefill_f32(float* out, int ldo, const float* q, int ldq, int m, int n_q, const float* k, const float* v,
+                           int pos0, int head_dim, int kv_stride, float scale, float* scratch) {
+    for (int t = 0; t < m; t++)
+        for (int h = 0; h < n_q; h++)
+            attention_f32(out + static_cast<size_t>(t) * ldo + static_cast<size_t>(h) * head_dim,
+                          q + static_cast<size_t>(t) * ldq + static_cast<size_t>(h) * head_dim, k, v, pos0 + t + 1, head_dim,
+                          kv_stride, scale, scratch);
+}
+
 }  // namespace svla::kernels::ref

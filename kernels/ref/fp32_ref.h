@@ -14,5 +14,7 @@ void attention_gqa_f32(float* out, const float* q, int n_q, const float* k, cons
                        int kv_stride, float scale, float* scores);
 void attention_f32(float* out, const float* q, const float* k, const float* v, int n_pos, int head_dim,
                    int kv_stride, float scale, float* scores);
+void attention_prefill_f32(float* out, int ldo, const float* q, int ldq, int m, int n_q, const float* k, const float* v,
+                           int pos0, int head_dim, int kv_stride, float scale, float* scratch);
 
 }  // namespace svla::kernels::ref

@@ -13,6 +13,7 @@ namespace {
 struct V128 {
     using R = float32x4_t;
     static constexpr int kW = 4;
+    static constexpr int kRegisters = 32;  // vector registers (sizes the attention microkernels)
     static R zero() { return vdupq_n_f32(0.0f); }
     static R set1(float v) { return vdupq_n_f32(v); }
     static R load(const float* p) { return vld1q_f32(p); }

@@ -11,6 +11,7 @@ namespace {
 struct V256 {
     using R = __m256;
     static constexpr int kW = 8;
+    static constexpr int kRegisters = 16;  // vector registers (sizes the attention microkernels)
     static __m256i mask(int n) { return _mm256_cmpgt_epi32(_mm256_set1_epi32(n), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7)); }
     static R zero() { return _mm256_setzero_ps(); }
     static R set1(float v) { return _mm256_set1_ps(v); }

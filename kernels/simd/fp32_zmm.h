@@ -11,6 +11,7 @@ namespace {
 struct V512 {
     using R = __m512;
     static constexpr int kW = 16;
+    static constexpr int kRegisters = 32;  // vector registers (sizes the attention microkernels)
     static __mmask16 mask(int n) { return static_cast<__mmask16>(n <= 0 ? 0 : n >= 16 ? 0xFFFF : (1u << n) - 1); }
     static R zero() { return _mm512_setzero_ps(); }
     static R set1(float v) { return _mm512_set1_ps(v); }

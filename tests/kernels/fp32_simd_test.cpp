@@ -122,6 +122,48 @@ TEST_P(Fp32Variants, AttentionAndGqa) {
             }
 }
 
+// Blocked causal prefill attention against the reference (row by row): query tiles with ragged
+// row counts (m · n_q not a multiple of the microkernel's rows), a batch that starts deep in the
+// cache (pos0 > 0, blocks of keys every row sees) or at 0 (the causal edge inside a block), head
+// sizes under, at and over a vector, tiles of several tokens (kAttnTileRows / n_q < m). The scores
+// are sums of head_dim products and the softmax is online, so the outputs differ in rounding only.
+TEST_P(Fp32Variants, AttentionPrefillMatchesRowByRow) {
+    struct Case {
+        int head_dim, n_q, m, pos0;
+    };
+    const Case cases[] = {{8, 1, 1, 0},    {8, 2, 13, 0},   {16, 2, 64, 0},   {16, 2, 64, 130}, {20, 5, 7, 3},
+                          {20, 3, 70, 61}, {128, 4, 33, 0}, {128, 4, 70, 129}, {36, 1, 300, 5}, {128, 1, 1, 200}};
+    for (const Case& c : cases) {
+        const int n_pos = c.pos0 + c.m, kv_stride = c.head_dim * 3 + 1;  // K and V of several heads interleaved
+        const int ldq = c.n_q * c.head_dim + 5, ldo = ldq + 3;
+        auto q = randn(static_cast<size_t>(c.m) * ldq, rng);
+        auto kv = randn(static_cast<size_t>(n_pos) * kv_stride + c.head_dim, rng);
+        const float* k = kv.data();
+        const float* v = kv.data() + c.head_dim;
+        const float scale = 1.0f / std::sqrt(static_cast<float>(c.head_dim));
+        std::vector<float> a(static_cast<size_t>(c.m) * ldo, 7.0f), b(a.size(), 7.0f);
+        std::vector<float> scratch(static_cast<size_t>(attention_prefill_scratch_floats(c.n_q, c.head_dim, n_pos)));
+        ref::attention_prefill_f32(a.data(), ldo, q.data(), ldq, c.m, c.n_q, k, v, c.pos0, c.head_dim, kv_stride, scale, scratch.data());
+        t().attention_prefill_f32(b.data(), ldo, q.data(), ldq, c.m, c.n_q, k, v, c.pos0, c.head_dim, kv_stride, scale, scratch.data());
+        for (int tok = 0; tok < c.m; tok++)
+            for (int i = 0; i < ldo; i++) {
+                const size_t at = static_cast<size_t>(tok) * ldo + i;
+                if (i >= c.n_q * c.head_dim) {
+                    ASSERT_EQ(b[at], 7.0f) << "wrote outside the heads";
+                    continue;
+                }
+                ASSERT_NEAR(a[at], b[at], 2e-5f) << "hd" << c.head_dim << " q" << c.n_q << " m" << c.m << " pos0 " << c.pos0 << " t" << tok
+                                                 << " i" << i;
+            }
+        // Row by row through the table's own decode kernel: the same contract.
+        std::vector<float> one(static_cast<size_t>(c.n_q) * c.head_dim), sc(static_cast<size_t>(c.n_q) * n_pos);
+        const int tok = c.m - 1;
+        t().attention_gqa_f32(one.data(), q.data() + static_cast<size_t>(tok) * ldq, c.n_q, k, v, c.pos0 + tok + 1, c.head_dim, kv_stride,
+                              scale, sc.data());
+        for (size_t i = 0; i < one.size(); i++) ASSERT_NEAR(one[i], b[static_cast<size_t>(tok) * ldo + i], 2e-5f);
+    }
+}
+
 TEST_P(Fp32Variants, MatmulOnAColumnRange) {
     for (int m : {1, 2, 3, 4, 7})
         for (int k : {1, 5, 16, 64, 100, 172})

@@ -133,6 +133,37 @@ TEST(Decoder, PrefillInAnyBatchSizeGivesDecodesNumbers) {
     }
 }
 
+// Blocked prefill attention (the default) against the decode kernel's row-by-row attention: the same
+// logits within fp32 tolerance after a 150-id prompt prefilled in batches of 3, 16 and 64, in two
+// calls (the second starts at position 70: whole 64-key blocks before the diagonal, the diagonal
+// inside a block), then greedy continuations token for token identical.
+TEST(Decoder, BlockedPrefillAttentionMatchesRowByRow) {
+    for (const std::string* image : {&llama2c_image(), &gguf_image()})
+        for (int batch : {3, 16, 64}) {
+            DecoderOptions blocked_o, rows_o;
+            blocked_o.max_batch = rows_o.max_batch = batch;
+            rows_o.prefill_attention = PrefillAttention::kRowByRow;
+            Loaded blocked = load(*image, blocked_o), rows = load(*image, rows_o);
+            const int vocab = blocked.decoder.vocab_size(), n = 150, first = 70;
+            std::vector<int32_t> prompt(n, 1);
+            for (int i = 1; i < n; i++) prompt[static_cast<size_t>(i)] = kPrompt[static_cast<size_t>(i) % kPrompt.size()] + i % 7;
+            ASSERT_TRUE(blocked.decoder.append(prompt.data(), first).ok());
+            ASSERT_TRUE(rows.decoder.append(prompt.data(), first).ok());
+            auto a = blocked.decoder.prefill(prompt.data() + first, n - first);
+            auto b = rows.decoder.prefill(prompt.data() + first, n - first);
+            ASSERT_TRUE(a.ok() && b.ok());
+            for (int i = 0; i < vocab; i++) ASSERT_NEAR((*a)[i], (*b)[i], 1e-4f * (1 + std::fabs((*b)[i]))) << *image << " batch " << batch << " id " << i;
+            int ta = argmax(*a, vocab), tb = argmax(*b, vocab);
+            for (int step = 0; step < 48; step++) {
+                ASSERT_EQ(ta, tb) << *image << " batch " << batch << " step " << step;
+                auto la = blocked.decoder.decode(ta), lb = rows.decoder.decode(tb);
+                ASSERT_TRUE(la.ok() && lb.ok());
+                ta = argmax(*la, vocab);
+                tb = argmax(*lb, vocab);
+            }
+        }
+}
+
 // A ParallelFor that cuts the work into ranges of `grain` and hands them to rotating worker ids, all
 // on this thread: what a thread pool does, minus the threads.
 struct FakePool {

@@ -6,6 +6,8 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <limits>
 #include <vector>
@@ -73,6 +75,7 @@ TEST_P(Int8Decoder, PrefillEqualsDecode) {
     DecoderOptions o;
     o.max_context = 64;
     o.max_batch = 8;  // two prefill batches (8 + 5): GEMM tiles of 6 rows with a ragged edge
+    o.prefill_attention = PrefillAttention::kRowByRow;  // the decode step's attention: only the GEMM differs
     auto a = Decoder::create(*img, o), b = Decoder::create(*img, o);
     ASSERT_TRUE(a.ok() && b.ok());
     const std::vector<float> one_by_one = decode_all(*a, kPrompt);
@@ -81,6 +84,33 @@ TEST_P(Int8Decoder, PrefillEqualsDecode) {
     const int vocab = b->vocab_size();
     EXPECT_EQ(0, std::memcmp(*last, one_by_one.data() + one_by_one.size() - vocab, vocab * sizeof(float)))
         << "the int8 GEMM and GEMV differ";
+}
+
+// The int8 decoder's default blocked prefill attention: the last logits within fp32 tolerance of
+// the row-by-row prefill, and the greedy continuation token for token identical.
+TEST_P(Int8Decoder, BlockedPrefillAttentionMatchesRowByRow) {
+    auto img = ModelImage::open(int8_image(GetParam()));
+    ASSERT_TRUE(img.ok());
+    DecoderOptions blocked_o, rows_o;
+    blocked_o.max_context = rows_o.max_context = 64;
+    blocked_o.max_batch = rows_o.max_batch = 8;
+    rows_o.prefill_attention = PrefillAttention::kRowByRow;
+    auto a = Decoder::create(*img, blocked_o), b = Decoder::create(*img, rows_o);
+    ASSERT_TRUE(a.ok() && b.ok());
+    auto la = a->prefill(kPrompt.data(), static_cast<int>(kPrompt.size()));
+    auto lb = b->prefill(kPrompt.data(), static_cast<int>(kPrompt.size()));
+    ASSERT_TRUE(la.ok() && lb.ok());
+    const int vocab = a->vocab_size();
+    for (int i = 0; i < vocab; i++) ASSERT_NEAR((*la)[i], (*lb)[i], 1e-4f * (1 + std::fabs((*lb)[i]))) << i;
+    auto argmax = [vocab](const float* l) { return static_cast<int32_t>(std::max_element(l, l + vocab) - l); };
+    int32_t ta = argmax(*la), tb = argmax(*lb);
+    for (int step = 0; step < 40; step++) {
+        ASSERT_EQ(ta, tb) << "step " << step;
+        auto da = a->decode(ta), db = b->decode(tb);
+        ASSERT_TRUE(da.ok() && db.ok());
+        ta = argmax(*da);
+        tb = argmax(*db);
+    }
 }
 
 TEST_P(Int8Decoder, OutputMaskRangesEqualTheFullHead) {
