@@ -28,6 +28,9 @@
 namespace svla::kernels {
 namespace {
 
+// The loops over a microkernel's rows and vectors are unrolled (#pragma GCC unroll) so that its
+// accumulators live in registers (at -O2 GCC would otherwise keep the arrays on the stack).
+//
 // Microkernel shape: MR rows × kNV vectors of accumulators, plus MR broadcasts and one loaded vector,
 // must fit the register file (AVX2: 3·4 + 3 + 1 = 16; AVX-512 and NEON: 6·4 + 6 + 1 = 31 of 32).
 template <class V>
@@ -44,42 +47,56 @@ inline void scores_tile_v(float* s, const float* const* q, const float* kt, int 
     using R = typename V::R;
     constexpr int W = V::kW, NV = AttnShape<V>::kNV;
     R acc[MR][NV];
+    #pragma GCC unroll 8
     for (int r = 0; r < MR; r++)
+        #pragma GCC unroll 8
         for (int j = 0; j < NV; j++) acc[r][j] = V::zero();
     for (int d = 0; d < head_dim; d++) {
         const float* kd = kt + static_cast<size_t>(d) * kAttnBlockKeys;
         R qb[MR];
+        #pragma GCC unroll 8
         for (int r = 0; r < MR; r++) qb[r] = V::set1(q[r][d]);
+        #pragma GCC unroll 8
         for (int j = 0; j < NV; j++) {
             const R kv = V::load(kd + j * W);
+            #pragma GCC unroll 8
             for (int r = 0; r < MR; r++) acc[r][j] = V::fmadd(qb[r], kv, acc[r][j]);
         }
     }
+    #pragma GCC unroll 8
     for (int r = 0; r < MR; r++)
+        #pragma GCC unroll 8
         for (int j = 0; j < NV; j++) V::store(s + static_cast<size_t>(r) * kAttnBlockKeys + j * W, acc[r][j]);
 }
 
 // o_r[d0 .. d0 + ND·W) += Σ_{p < nb} P[r][p] · v_p[d0 ..] for MR rows (P rows kAttnBlockKeys apart).
-// `tail` > 0: a single vector of which only the first `tail` lanes are real (head_dim's remainder).
-template <class V, int MR, int ND>
+// kTail: a single vector of which only the first `tail` lanes are real (head_dim's remainder).
+template <class V, int MR, int ND, bool kTail>
 inline void pv_tile_v(float* const* o, const float* p, const float* v, int kv_stride, int nb, int d0, int tail) {
     using R = typename V::R;
     constexpr int W = V::kW;
     R acc[MR][ND];
+    #pragma GCC unroll 8
     for (int r = 0; r < MR; r++)
-        for (int j = 0; j < ND; j++) acc[r][j] = tail ? V::loadn(o[r] + d0, tail) : V::load(o[r] + d0 + j * W);
+        #pragma GCC unroll 8
+        for (int j = 0; j < ND; j++) acc[r][j] = kTail ? V::loadn(o[r] + d0, tail) : V::load(o[r] + d0 + j * W);
     for (int pp = 0; pp < nb; pp++) {
         R pb[MR];
+        #pragma GCC unroll 8
         for (int r = 0; r < MR; r++) pb[r] = V::set1(p[static_cast<size_t>(r) * kAttnBlockKeys + pp]);
         const float* vp = v + static_cast<size_t>(pp) * kv_stride + d0;
+        #pragma GCC unroll 8
         for (int j = 0; j < ND; j++) {
-            const R vv = tail ? V::loadn(vp, tail) : V::load(vp + j * W);
+            const R vv = kTail ? V::loadn(vp, tail) : V::load(vp + j * W);
+            #pragma GCC unroll 8
             for (int r = 0; r < MR; r++) acc[r][j] = V::fmadd(pb[r], vv, acc[r][j]);
         }
     }
+    #pragma GCC unroll 8
     for (int r = 0; r < MR; r++)
+        #pragma GCC unroll 8
         for (int j = 0; j < ND; j++) {
-            if (tail) V::storen(o[r] + d0, acc[r][j], tail);
+            if (kTail) V::storen(o[r] + d0, acc[r][j], tail);
             else V::store(o[r] + d0 + j * W, acc[r][j]);
         }
 }
@@ -89,9 +106,9 @@ template <class V, int MR>
 inline void pv_rows_v(float* const* o, const float* p, const float* v, int kv_stride, int nb, int head_dim) {
     constexpr int W = V::kW, NV = AttnShape<V>::kNV;
     int d = 0;
-    for (; d + NV * W <= head_dim; d += NV * W) pv_tile_v<V, MR, NV>(o, p, v, kv_stride, nb, d, 0);
-    for (; d + W <= head_dim; d += W) pv_tile_v<V, MR, 1>(o, p, v, kv_stride, nb, d, 0);
-    if (d < head_dim) pv_tile_v<V, MR, 1>(o, p, v, kv_stride, nb, d, head_dim - d);
+    for (; d + NV * W <= head_dim; d += NV * W) pv_tile_v<V, MR, NV, false>(o, p, v, kv_stride, nb, d, 0);
+    for (; d + W <= head_dim; d += W) pv_tile_v<V, MR, 1, false>(o, p, v, kv_stride, nb, d, 0);
+    if (d < head_dim) pv_tile_v<V, MR, 1, true>(o, p, v, kv_stride, nb, d, head_dim - d);
 }
 
 // The online-softmax step of one row over a block: s holds its raw scores for the block's `valid`
@@ -138,9 +155,21 @@ inline void online_softmax_row_v(float* s, int valid, int nb, float scale, float
     }
 }
 
-// Kᵀ[d][c] = k_{b0+c}[d] for c < nb, 0 for nb ≤ c < cols.
-inline void transpose_keys(float* kt, const float* k, int b0, int nb, int cols, int head_dim, int kv_stride) {
+// Asks for rows b0 .. b0 + nb − 1 of the cache (head_dim floats each): the next block's K and V
+// while this one is computed. The rows are kv_stride apart (all KV heads interleaved, 4 KiB at
+// Emu3's shape), a stride the hardware prefetchers do not follow across pages.
+inline void prefetch_rows(const float* base, int b0, int nb, int head_dim, int kv_stride) {
     for (int c = 0; c < nb; c++) {
+        const char* row = reinterpret_cast<const char*>(base + static_cast<size_t>(b0 + c) * kv_stride);
+        for (int off = 0; off < head_dim * static_cast<int>(sizeof(float)); off += 64) __builtin_prefetch(row + off);
+    }
+}
+
+// Kᵀ[d][c] = k_{b0+c}[d] for c < nb, 0 for nb ≤ c < cols; while at it, asks for the next block's
+// first n_next key rows (one row per row transposed, so the requests are spread out).
+inline void transpose_keys(float* kt, const float* k, int b0, int nb, int cols, int head_dim, int kv_stride, int n_next) {
+    for (int c = 0; c < nb; c++) {
+        if (c < n_next) prefetch_rows(k, b0 + kAttnBlockKeys + c, 1, head_dim, kv_stride);
         const float* kp = k + static_cast<size_t>(b0 + c) * kv_stride;
         for (int d = 0; d < head_dim; d++) kt[static_cast<size_t>(d) * kAttnBlockKeys + c] = kp[d];
     }
@@ -174,13 +203,17 @@ void attention_prefill_v(float* out, int ldo, const float* q, int ldq, int m, in
         for (int b0 = 0; b0 < n_keys; b0 += kAttnBlockKeys) {
             const int nb = n_keys - b0 < kAttnBlockKeys ? n_keys - b0 : kAttnBlockKeys;
             const int cols = (nb + kCols - 1) / kCols * kCols;
-            transpose_keys(kt, k, b0, nb, cols, head_dim, kv_stride);
+            if (b0 == 0) prefetch_rows(v, 0, nb, head_dim, kv_stride);
+            const int next = b0 + kAttnBlockKeys;
+            const int n_next = next >= n_keys ? 0 : n_keys - next < kAttnBlockKeys ? n_keys - next : kAttnBlockKeys;
+            transpose_keys(kt, k, b0, nb, cols, head_dim, kv_stride, n_next);
             int r = 0;
             for (; r + MR <= rows; r += MR)
                 for (int c = 0; c < cols; c += kCols) scores_tile_v<V, MR>(s + static_cast<size_t>(r) * kAttnBlockKeys + c, qr + r, kt + c, head_dim);
             for (; r < rows; r++)
                 for (int c = 0; c < cols; c += kCols) scores_tile_v<V, 1>(s + static_cast<size_t>(r) * kAttnBlockKeys + c, qr + r, kt + c, head_dim);
             for (r = 0; r < rows; r++) {
+                if (r < n_next) prefetch_rows(v, next + r, 1, head_dim, kv_stride);  // the next block's values
                 float* sr = s + static_cast<size_t>(r) * kAttnBlockKeys;
                 const int visible = pos0 + t0 + r / n_q + 1 - b0;  // keys of this block the row may see
                 if (visible <= 0) {

@@ -3,7 +3,7 @@
 //
 //   svla-bench [--quick] [--json FILE] [--threads N] [--isa best|all|NAME,...] [--no-peers]
 //              [--no-huge] [--decode MODEL.svm [--decode-tokens N] [--decode-context N]]
-//              [--policy MODEL.svm] [--policy-layers MODEL.svm] [--policy-only] [--data DIR]
+//              [--policy MODEL.svm] [--policy-layers MODEL.svm] [--policy-only] [--no-layer] [--data DIR]
 //              [--benchmark_filter=REGEX ...]
 //
 // First the limits (read bandwidth, int8 and fp32 peaks, for 1..N threads), then every kernel as a
@@ -13,7 +13,8 @@
 // and the JSON file. Decode GEMVs rotate through weight copies totalling ≥ 1 GiB so that the weights
 // come from DRAM, as they do in a decode step. --policy / --policy-layers add the policy section
 // (tools/bench/policy_bench.h): a policy step's stage timings, per-layer prefill/decode figures
-// against their rooflines; --policy-only skips the kernel benchmarks.
+// against their rooflines; --policy-only skips the kernel benchmarks. Unless --no-layer, one full-width
+// Emu3-8B layer prefills a LIBERO window and decodes a token after it (tools/bench/layer_bench.h).
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -34,6 +35,7 @@
 #include "quant/int8.h"
 #include "runtime/thread_pool.h"
 #include "tools/bench/decode.h"
+#include "tools/bench/layer_bench.h"
 #include "tools/measure/limits.h"
 #include "tools/measure/peers.h"
 #include "tools/bench/policy_bench.h"
@@ -58,6 +60,7 @@ struct Options {
     std::string isa = "best";
     PolicyBenchOptions policy;
     bool policy_only = false;
+    bool layers = true;  // one full-width layer's prefill of a LIBERO window and decode (layer_bench.h)
     std::string decode_model;
     int decode_tokens = 8, decode_context = 64;
     svla::runtime::Residency residency = svla::runtime::Residency::kHugePages;
@@ -204,6 +207,56 @@ struct SvlaF32Gemv : Fixture {
     }
 };
 
+// Prefill attention of one decoder batch deep in a LIBERO window at Emu3-8B's shape (32 query / 8 KV
+// heads of 128, K/V rows of all 8 heads interleaved as in the cache): m query tokens at positions
+// pos0 .. pos0 + m − 1. blocked: attention_prefill_f32 per (KV head, half the tokens); otherwise the
+// decode kernel attention_gqa_f32 per (token, KV head), as the decoder runs either.
+struct AttentionFixture : Fixture {
+    static constexpr int kHeads = 32, kKvHeads = 8, kHeadDim = 128;
+    const kernels::Table* table;
+    int m, pos0;
+    bool blocked;
+    std::vector<float> q, out, kv, scratch;
+    int64_t scratch_per_thread;
+    AttentionFixture(const kernels::Table* t, int m_, int pos0_, bool blocked_) : table(t), m(m_), pos0(pos0_), blocked(blocked_) {
+        const int n_pos = pos0 + m, kvd = kKvHeads * kHeadDim;
+        q = random_floats(static_cast<size_t>(m) * kHeads * kHeadDim, 9);
+        out.resize(q.size());
+        kv = random_floats(static_cast<size_t>(2) * n_pos * kvd, 10);
+        scratch_per_thread = std::max<int64_t>(kernels::attention_prefill_scratch_floats(4, kHeadDim, n_pos), 4 * n_pos);
+        scratch.resize(static_cast<size_t>(scratch_per_thread) * runtime::ThreadPool::kMaxThreads);
+    }
+    static double ops(int m, int pos0) { return 4.0 * kHeads * kHeadDim * (static_cast<double>(m) * pos0 + m * (m + 1) / 2.0); }
+    void run(int threads) override {
+        runtime::ThreadPool* pool = g_pools[threads];
+        auto each = [&](int t, int n) {
+            const int kvd = kKvHeads * kHeadDim, qd = kHeads * kHeadDim, group = kHeads / kKvHeads, half = (m + 1) / 2;
+            const float* keys = kv.data();
+            const float* values = kv.data() + static_cast<size_t>(pos0 + m) * kvd;
+            float* sc = scratch.data() + static_cast<size_t>(t) * scratch_per_thread;
+            const float scale = 1.0f / std::sqrt(static_cast<float>(kHeadDim));
+            const int items = blocked ? 2 * kKvHeads : m * kKvHeads;
+            int64_t b, e;
+            runtime::split_range(items, 1, t, n, &b, &e);
+            for (int64_t item = b; item < e; item++) {
+                const int kvh = static_cast<int>(item % kKvHeads);
+                if (blocked) {
+                    const int t0 = static_cast<int>(item / kKvHeads) * half, tokens = std::min(half, m - t0);
+                    const size_t at = static_cast<size_t>(t0) * qd + static_cast<size_t>(kvh) * group * kHeadDim;
+                    table->attention_prefill_f32(out.data() + at, qd, q.data() + at, qd, tokens, group, keys + kvh * kHeadDim,
+                                                 values + kvh * kHeadDim, pos0 + t0, kHeadDim, kvd, scale, sc);
+                } else {
+                    const int tok = static_cast<int>(item / kKvHeads);
+                    const size_t at = static_cast<size_t>(tok) * qd + static_cast<size_t>(kvh) * group * kHeadDim;
+                    table->attention_gqa_f32(out.data() + at, q.data() + at, group, keys + kvh * kHeadDim, values + kvh * kHeadDim,
+                                             pos0 + tok + 1, kHeadDim, kvd, scale, sc);
+                }
+            }
+        };
+        pool->run_each(each);
+    }
+};
+
 struct OnednnFixture : Fixture {
     std::unique_ptr<OnednnS8Matmul> mm;
     int copies = 1, next = 0;
@@ -293,6 +346,20 @@ void register_kernels(const Options& opt) {
     auto each_thread_count = [&](const std::function<void(int)>& f) {
         for (int t = 1; t <= opt.max_threads; t++) f(t);
     };
+    // Prefill attention: the last 64-token batch of a 5,130-id LIBERO window, blocked and row by row.
+    for (const kernels::Table* table : tables)
+        for (bool blocked : {true, false})
+            each_thread_count([&](int t) {
+                Result r;
+                r.kernel = blocked ? "attention_prefill_f32" : "attention_rows_f32";
+                r.isa = kernels::isa_name(table->isa);
+                r.limit = "fp32_gflops";
+                const int m = 64, pos0 = 5130 - 64;
+                r.m = m, r.k = AttentionFixture::kHeadDim, r.n = pos0 + m, r.threads = t;
+                r.ops = AttentionFixture::ops(m, pos0);
+                r.note = "32/8 heads of 128, positions " + std::to_string(pos0) + ".." + std::to_string(pos0 + m - 1);
+                add_benchmark(opt, r, [=] { return std::make_unique<AttentionFixture>(table, m, pos0, blocked); });
+            });
     for (const Shape& s : shapes)
         for (int m : ms) {
             const quant::Int8Shape q = *quant::int8_shape(s.n, s.k, 0);
@@ -408,6 +475,7 @@ int usage() {
                  "  --policy MODEL         stage timings of policy steps on a policy image (svla-convert --synthetic libero-tiny)\n"
                  "  --policy-layers MODEL  per-layer prefill/decode figures and rooflines (e.g. --synthetic libero-8b)\n"
                  "  --policy-only          skip the kernel benchmarks\n"
+                 "  --no-layer             skip the full-width layer's prefill/decode (layer_prefill, layer_decode)\n"
                  "  --data DIR             the camera frames of tests/data (default: ./tests/data)\n");
     return 2;
 }
@@ -437,6 +505,7 @@ int main(int argc, char** argv) {
         else if (a == "--policy") opt.policy.policy_model = value("--policy");
         else if (a == "--policy-layers") opt.policy.layers_model = value("--policy-layers");
         else if (a == "--policy-only") opt.policy_only = true;
+        else if (a == "--no-layer") opt.layers = false;
         else if (a == "--data") opt.policy.data_dir = value("--data");
         else if (a == "--decode") opt.decode_model = value("--decode");
         else if (a == "--residency") {
@@ -549,6 +618,12 @@ int main(int argc, char** argv) {
                            {"gbs", decode.streamed_bytes / decode.best_seconds / 1e9}, {"roofline_seconds", roofline},
                            {"share_of_limit", roofline / decode.best_seconds}, {"limit", "read_gbs"},
                            {"load_seconds", decode.load_seconds}, {"residency", decode.residency}});
+    }
+    if (opt.layers) {
+        LayerBenchOptions lo;
+        lo.threads = opt.max_threads;
+        lo.row_by_row = true;
+        for (nlohmann::json& r : run_layer_bench(lo, g_limits, g_pools[opt.max_threads])) results.push_back(std::move(r));
     }
     nlohmann::json policy = nlohmann::json::object();
     if (!opt.policy.policy_model.empty() || !opt.policy.layers_model.empty()) {

@@ -1,0 +1,167 @@
+// The layer section of svla-bench (see layer_bench.h).
+#include "tools/bench/layer_bench.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "kernels/kernels.h"
+#include "runtime/decoder.h"
+#include "runtime/llama_config.h"
+#include "runtime/model_image.h"
+#include "runtime/policy.h"
+#include "tools/convert/synthetic.h"
+
+namespace svla::tools::bench {
+
+using namespace svla::runtime;
+
+namespace {
+
+double seconds_now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+double at_threads(const std::map<int, double>& m, int threads) {
+    auto it = m.find(threads);
+    return it == m.end() ? 0.0 : it->second;
+}
+
+// One Emu3-8B layer; the vocabulary only has to hold the ids the bench feeds.
+Result<ModelImage> one_layer_image(int window) {
+    SVLA_ASSIGN_OR_RETURN(LlamaConfig c, synthetic_preset("emu3-8b"));
+    c.n_layers = 1;
+    c.vocab_size = 4096;
+    c.max_seq_len = std::max(c.max_seq_len, window + 16);
+    SyntheticModel m;
+    m.preset = "emu3-8b-layer";
+    m.config = c;
+    const char* dir = std::getenv("TMPDIR");
+    const std::string path = std::string(dir && *dir ? dir : "/tmp") + "/svla-bench-layer." + std::to_string(getpid()) + ".svm";
+    SVLA_TRY(write_synthetic(m, path));
+    OpenOptions oo;
+    oo.verify_checksums = false;
+    oo.residency = Residency::kHugePages;
+    auto image = ModelImage::open(path, oo);
+    std::remove(path.c_str());
+    return image;
+}
+
+double layer_weight_bytes(const ModelImage& image) {
+    double bytes = 0;
+    for (const TensorView& t : image.tensors())
+        if (t.name.rfind("model.layers.0.", 0) == 0) bytes += static_cast<double>(t.size + t.aux_size);
+    return bytes;
+}
+
+double layer_matmul_flops(const LlamaConfig& c) {
+    const double d = c.dim, q = c.q_dim(), kv = c.kv_dim(), h = c.hidden_dim;
+    return 2.0 * (d * q + 2 * d * kv + q * d + 3 * d * h);
+}
+
+struct Timed {
+    double best = 1e30;
+    bool ok = true;
+    std::string error;
+};
+
+Timed time_prefill(Decoder& d, const std::vector<int32_t>& ids, int reps) {
+    Timed t;
+    for (int r = 0; r < reps; r++) {
+        (void)d.rewind(0);
+        const double t0 = seconds_now();
+        Status s = d.append(ids.data(), static_cast<int>(ids.size()));
+        const double dt = seconds_now() - t0;
+        if (!s.ok()) return {0, false, s.message()};
+        t.best = std::min(t.best, dt);
+    }
+    return t;
+}
+
+}  // namespace
+
+nlohmann::json run_layer_bench(const LayerBenchOptions& o, const measure::Limits& limits, ThreadPool* pool) {
+    nlohmann::json out = nlohmann::json::array();
+    const double t_write = seconds_now();
+    auto image = one_layer_image(o.window);
+    if (!image.ok()) {
+        std::printf("layer bench: %s\n", image.message());
+        return out;
+    }
+    const double write_seconds = seconds_now() - t_write;
+    auto config = LlamaConfig::from_image(*image);
+    if (!config.ok()) return out;
+    const LlamaConfig& c = *config;
+    const int m = o.window;
+    std::vector<int32_t> ids(static_cast<size_t>(m));
+    for (int i = 0; i < m; i++) ids[static_cast<size_t>(i)] = static_cast<int32_t>((static_cast<int64_t>(i) * 7919) % c.vocab_size);
+
+    DecoderOptions d;
+    d.max_context = m + 8;
+    d.max_batch = PolicyOptions{}.prefill_batch;
+    if (pool && pool->size() > 1) d.parallel = pool->as_parallel_for();
+    const double int8 = at_threads(limits.int8_gops, o.threads) * 1e9, fp32 = at_threads(limits.fp32_gflops, o.threads) * 1e9;
+    const double gbs = at_threads(limits.read_gbs, o.threads) * 1e9;
+    const double matmul_ops = layer_matmul_flops(c) * m;
+    const double attention_ops = 4.0 * c.q_dim() * (static_cast<double>(m) * (m + 1) / 2);
+    const double prefill_roof = int8 > 0 && fp32 > 0 ? matmul_ops / int8 + attention_ops / fp32 : 0;
+
+    std::printf("\none Emu3-8B layer (dim %d, MLP %d, %d/%d heads of %d, int8; image written in %.1f s), %d thread(s), prefill batch %d:\n",
+                c.dim, c.hidden_dim, c.n_heads, c.n_kv_heads, c.head_dim, write_seconds, o.threads, d.max_batch);
+    std::printf("  %-40s %10s %14s %7s\n", "", "ms", "roofline (ms)", "share");
+    auto prefill_record = [&](const char* kernel, PrefillAttention how) {
+        DecoderOptions dd = d;
+        dd.prefill_attention = how;
+        auto dec = Decoder::create(*image, dd);
+        if (!dec.ok()) {
+            std::printf("  %s: %s\n", kernel, dec.message());
+            return;
+        }
+        // The row-by-row prefill is the comparison only: timed once.
+        const Timed t = time_prefill(*dec, ids, how == PrefillAttention::kBlocked ? o.prefill_reps : 1);
+        if (!t.ok) {
+            std::printf("  %s: %s\n", kernel, t.error.c_str());
+            return;
+        }
+        const double share = prefill_roof / t.best;
+        std::printf("  %-40s %10.1f %14.1f %6.1f%%\n", (std::string(kernel) + ", " + std::to_string(m) + " ids from 0").c_str(), t.best * 1e3,
+                    prefill_roof * 1e3, 100 * share);
+        out.push_back({{"kernel", kernel}, {"model", "emu3-8b"}, {"isa", kernels::isa_name(kernels::active().isa)}, {"m", m},
+                       {"threads", o.threads}, {"prefill_batch", dd.max_batch}, {"seconds", t.best}, {"roofline_seconds", prefill_roof},
+                       {"share_of_limit", share}, {"limit", "int8_gops + fp32_gflops"}, {"matmul_ops", matmul_ops},
+                       {"attention_ops", attention_ops},
+                       {"attention", how == PrefillAttention::kBlocked ? "blocked" : "row_by_row"}});
+    };
+    prefill_record("layer_prefill", PrefillAttention::kBlocked);
+    if (o.row_by_row) prefill_record("layer_prefill_row_by_row", PrefillAttention::kRowByRow);
+
+    // Decode: one token at position m, the cache full of the window (rewound before each token).
+    auto dec = Decoder::create(*image, d);
+    if (!dec.ok()) return out;
+    if (!dec->append(ids.data(), m).ok()) return out;
+    double best = 1e30;
+    for (int r = 0; r < o.decode_reps; r++) {
+        (void)dec->rewind(m);
+        const int32_t token = ids[static_cast<size_t>(r)];
+        const double t0 = seconds_now();
+        Status s = dec->append(&token, 1);
+        best = std::min(best, seconds_now() - t0);
+        if (!s.ok()) return out;
+    }
+    const double weights = layer_weight_bytes(*image);
+    const double kv_bytes = 2.0 * c.kv_dim() * sizeof(float) * (m + 1);
+    const double decode_roof = gbs > 0 ? (weights + kv_bytes) / gbs : 0;
+    std::printf("  %-40s %10.3f %14.3f %6.1f%%\n", ("layer_decode, 1 token at position " + std::to_string(m)).c_str(), best * 1e3,
+                decode_roof * 1e3, 100 * decode_roof / best);
+    std::printf("  (decode streams %.1f MiB of weights and %.1f MiB of K/V rows)\n", weights / 1048576.0, kv_bytes / 1048576.0);
+    out.push_back({{"kernel", "layer_decode"}, {"model", "emu3-8b"}, {"isa", kernels::isa_name(kernels::active().isa)}, {"m", 1},
+                   {"context", m}, {"threads", o.threads}, {"seconds", best}, {"roofline_seconds", decode_roof},
+                   {"share_of_limit", decode_roof / best}, {"limit", "read_gbs"}, {"bytes", weights + kv_bytes},
+                   {"weight_bytes", weights}, {"kv_bytes", kv_bytes}});
+    return out;
+}
+
+}  // namespace svla::tools::bench
