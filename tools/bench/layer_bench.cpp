@@ -3,6 +3,8 @@
 
 #include <unistd.h>
 
+#include <time.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -22,6 +24,12 @@ namespace svla::tools::bench {
 using namespace svla::runtime;
 
 namespace {
+
+double thread_cpu_now() {
+    timespec t;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
 
 double seconds_now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
@@ -137,6 +145,28 @@ nlohmann::json run_layer_bench(const LayerBenchOptions& o, const measure::Limits
     };
     prefill_record("layer_prefill", PrefillAttention::kBlocked);
     if (o.row_by_row) prefill_record("layer_prefill_row_by_row", PrefillAttention::kRowByRow);
+    if (o.one_thread_cpu) {
+        // The load-robust diagnostic: the same prefill on the calling thread alone, its CPU time
+        // (descheduled time excluded) against the 1-thread limits.
+        DecoderOptions d1 = d;
+        d1.parallel = ParallelFor{};
+        auto dec1 = Decoder::create(*image, d1);
+        const double int8_1 = at_threads(limits.int8_gops, 1) * 1e9, fp32_1 = at_threads(limits.fp32_gflops, 1) * 1e9;
+        const double roof1 = int8_1 > 0 && fp32_1 > 0 ? matmul_ops / int8_1 + attention_ops / fp32_1 : 0;
+        if (dec1.ok()) {
+            const double c0 = thread_cpu_now(), t0 = seconds_now();
+            Status st = dec1->append(ids.data(), m);
+            const double wall = seconds_now() - t0, cpu = thread_cpu_now() - c0;
+            if (st.ok()) {
+                std::printf("  %-40s %10.1f %14.1f %6.1f%%  (CPU %.1f ms: %.1f%%)\n", "layer_prefill, 1 thread", wall * 1e3, roof1 * 1e3,
+                            100 * roof1 / wall, cpu * 1e3, 100 * roof1 / cpu);
+                out.push_back({{"kernel", "layer_prefill"}, {"model", "emu3-8b"}, {"isa", kernels::isa_name(kernels::active().isa)}, {"m", m},
+                               {"threads", 1}, {"prefill_batch", d1.max_batch}, {"seconds", wall}, {"cpu_seconds", cpu},
+                               {"roofline_seconds", roof1}, {"share_of_limit", roof1 / wall}, {"cpu_share_of_limit", roof1 / cpu},
+                               {"limit", "int8_gops + fp32_gflops"}, {"attention", "blocked"}});
+            }
+        }
+    }
 
     // Decode: one token at position m, the cache full of the window (rewound before each token).
     auto dec = Decoder::create(*image, d);

@@ -7,7 +7,9 @@
 //   layer_decode   one token at position m (the first action token of a step);
 //                  roofline = (the layer's weight bytes + the K/V rows it reads) / read bandwidth
 // plus layer_prefill_row_by_row: the same prefill with the decode kernel's attention (one query row
-// at a time; the decoder before blocked prefill attention), for the before/after comparison.
+// at a time; the decoder before blocked prefill attention), for the before/after comparison, and
+// layer_prefill on 1 thread with its CPU time ("cpu_share_of_limit": what a shared machine's load
+// does not change much).
 //
 // The layer is a synthetic image of one layer and a 4,096-id vocabulary (svla-convert --synthetic
 // emu3-8b's generator), written to a temporary file and removed once it is mapped.
@@ -25,7 +27,8 @@ struct LayerBenchOptions {
     int threads = 1;
     int prefill_reps = 2;
     int decode_reps = 8;
-    bool row_by_row = true;  // also time the row-by-row prefill
+    bool row_by_row = true;      // also time the row-by-row prefill
+    bool one_thread_cpu = true;  // also the prefill on one thread, with its CPU time (load-robust)
 };
 
 // Prints a table and returns the records (an array of objects as svla-bench's "results" holds).
