@@ -43,6 +43,10 @@ Result<std::unique_ptr<CameraInput>> CameraInput::create(const ExecutiveConfig& 
         in->current_[i].reserve(c.frame_bytes);
     }
     for (FrameSet& set : in->frames_.slots()) set.reserve(in->n_, c.frame_bytes);
+    if (c.planner) {
+        in->planner_frames_ = std::make_unique<svla::LatestValue<FrameSet>>();
+        for (FrameSet& set : in->planner_frames_->slots()) set.reserve(in->n_, c.frame_bytes);
+    }
     return in;
 }
 
@@ -80,8 +84,18 @@ void CameraInput::poll(std::int64_t now) {
         changed = true;
     }
     if (!changed) return;
-    FrameSet& set = frames_.back();
-    set.id = next_set_id_++;
+    const std::uint64_t id = next_set_id_++;
+    fill(frames_.back(), id);
+    ++stats_.sets;
+    frames_.publish();
+    if (planner_frames_) {  // the planner's own copy: a LatestValue has one consumer
+        fill(planner_frames_->back(), id);
+        planner_frames_->publish();
+    }
+}
+
+void CameraInput::fill(FrameSet& set, std::uint64_t id) {
+    set.id = id;
     set.oldest_arrival_ns = 0;
     set.oldest_view = -1;
     for (int i = 0; i < n_; ++i) {
@@ -99,8 +113,6 @@ void CameraInput::poll(std::int64_t now) {
             if (status_[i].ok()) set.status[i] = Error::make(ErrorCode::kNotFound, "camera '%s': no frame yet", names_[i]);
         }
     }
-    ++stats_.sets;
-    frames_.publish();
 }
 
 }  // namespace svla::firmware

@@ -37,6 +37,9 @@ public:
     void poll(std::int64_t now_ns);
 
     svla::LatestValue<FrameSet>& frames() { return frames_; }
+    // With planner.enabled, the same frame sets for the planner worker (its own handoff, so that it
+    // never takes a set from the policy worker); null otherwise.
+    svla::LatestValue<FrameSet>* planner_frames() { return planner_frames_.get(); }
     int views() const { return n_; }
     const char* view_name(int i) const { return names_[i]; }
     const CameraStats& stats() const { return stats_; }
@@ -46,6 +49,7 @@ public:
 
 private:
     CameraInput() = default;
+    void fill(FrameSet& set, std::uint64_t id);
     int n_ = 0;
     char names_[kMaxViews][32] = {};
     std::unique_ptr<hal::camera::FrameSource> sources_[kMaxViews];  // each paces itself on now_ns
@@ -54,6 +58,7 @@ private:
     bool have_[kMaxViews] = {};
     std::uint64_t next_set_id_ = 1;
     svla::LatestValue<FrameSet> frames_;
+    std::unique_ptr<svla::LatestValue<FrameSet>> planner_frames_;
     CameraStats stats_;
     std::atomic<bool> corrupt_frames_{false};
 };

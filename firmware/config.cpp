@@ -287,6 +287,25 @@ bool read_observability(Reader& r, const YAML::Node& v, ExecutiveConfig& c) {
     });
 }
 
+bool read_planner(Reader& r, const YAML::Node& v, ExecutiveConfig& c) {
+    return r.each(v, "planner", [&](const std::string& k, const YAML::Node& x) -> bool {
+        if (k == "enabled") return r.boolean(x, "planner.enabled", c.planner);
+        if (k == "frames") return r.integer(x, "planner.frames", 1, kMaxPlannerFrames, c.planner_frames);
+        if (k == "every_s") return r.number(x, "planner.every_s", 0.1, 3600, c.planner_every_s);
+        if (k == "seed") return r.integer(x, "planner.seed", 0, (1LL << 62), c.planner_seed);
+        if (k == "threads") return r.integer(x, "planner.threads", 1, 64, c.planner_threads);
+        if (k == "save_dir") return r.path(x, "planner.save_dir", c.planner_save_dir);
+        if (k == "sampling") {
+            std::string v;
+            if (!r.scalar(x, "planner.sampling", v)) return false;
+            if (v != "sample" && v != "greedy") return r.fail(x, "planner.sampling: '%s' is not sample or greedy", v.c_str());
+            c.planner_greedy = v == "greedy";
+            return true;
+        }
+        return false;
+    });
+}
+
 bool read_root(Reader& r, const YAML::Node& root, ExecutiveConfig& c) {
     if (root.IsNull()) return true;  // an empty file: every default
     return r.each(root, "configuration", [&](const std::string& k, const YAML::Node& v) -> bool {
@@ -296,6 +315,7 @@ bool read_root(Reader& r, const YAML::Node& root, ExecutiveConfig& c) {
         if (k == "control") return read_control(r, v, c);
         if (k == "policy") return read_policy(r, v, c);
         if (k == "action") return read_action(r, v, c);
+        if (k == "planner") return read_planner(r, v, c);
         if (k == "memory") return read_memory(r, v, c);
         if (k == "hal") return read_hal(r, v, c);
         if (k == "cameras") {
@@ -423,6 +443,15 @@ Status validate_executive_config(const ExecutiveConfig& c) {
         return Error::make(ErrorCode::kInvalidArgument, "%s: control.action_period_ms %g is shorter than one control period", f,
                            c.action_period_ms);
     SVLA_TRY(validate_dds_security(c));
+    if (c.planner) {
+        if (c.role != Role::kRobot)
+            return Error::make(ErrorCode::kInvalidArgument, "%s: planner.enabled: the planner runs on the robot (role robot), not a policy server", f);
+        if (c.model.empty())
+            return Error::make(ErrorCode::kInvalidArgument,
+                               "%s: planner.enabled needs policy.model (a .svm model image with the VQ decoder: svla-convert ... --vq-decoder)", f);
+        if (c.cameras.empty())
+            return Error::make(ErrorCode::kInvalidArgument, "%s: planner.enabled needs a camera (it foresees from the newest frame)", f);
+    }
     for (const CameraConfig& cam : c.cameras) {
         for (const CameraConfig& other : c.cameras)
             if (&other != &cam && std::strcmp(other.name, cam.name) == 0)

@@ -114,6 +114,16 @@ struct ExecutiveConfig {
     // a fallback (the arm finishes its chunk and holds); execute runs it as StructVLA would. Counted.
     bool execute_fallback_chunks = false;
 
+    // planner: the world model's foresight (firmware/planner_worker.h, docs/planner.md), off the
+    // control path; needs a model image with the VQ decoder (svla-convert ... --vq-decoder).
+    bool planner = false;              // planner.enabled
+    int planner_frames = 1;            // planner.frames: structured frames foreseen per plan (each published)
+    double planner_every_s = 10;       // planner.every_s: at most one plan per this (on a frame set newer than the last plan's)
+    bool planner_greedy = false;       // planner.sampling: sample (the reference's top-k 1024, T 0.7, seeded) | greedy
+    std::uint64_t planner_seed = 1;    // planner.seed (sample)
+    int planner_threads = 1;           // planner.threads: the planner's own pool (never the policy's)
+    std::string planner_save_dir;      // planner.save_dir: each foreseen frame also written as JPEG there (empty: not)
+
     // action:
     ActionConvention convention;       // preset (action.convention) plus overrides
     bool convention_from_model = false;  // take the convention from the model image when it has one
@@ -173,6 +183,9 @@ Result<ExecutiveConfig> parse_executive_config(const char* yaml_text, const char
 
 // Cross-key consistency (home pose inside the limits, workspace box ordered, k ≥ 1, ...).
 Status validate_executive_config(const ExecutiveConfig& c);
+
+// planner.frames at most (each foreseen frame is a KV-cache reservation of h·w + 9 positions; svla-plan's bound).
+inline constexpr int kMaxPlannerFrames = 64;
 
 // The "ready" pose of franka_ros / libfranka's examples.
 inline constexpr hal::arm::JointVector kReadyPose{0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398};

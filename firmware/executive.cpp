@@ -156,8 +156,16 @@ Result<std::unique_ptr<Executive>> Executive::create(const ExecutiveConfig& conf
 #ifndef SVLA_NO_DDS
     if (dds) {
         SVLA_ASSIGN_OR_RETURN(ex->telemetry_, create_dds_telemetry(c, *dds, &ex->estop_));
+        if (c.planner) {
+            SVLA_ASSIGN_OR_RETURN(ex->foresight_sink_, create_dds_foresight_sink(*dds));
+        }
     }
 #endif
+    if (c.planner) {
+        SVLA_ASSIGN_OR_RETURN(ex->planner_, PlannerWorker::create(ex->config_, ex->events_,
+                                                                  ex->cameras_ ? ex->cameras_->planner_frames() : nullptr,
+                                                                  ex->foresight_sink_.get()));
+    }
     return ex;
 }
 
@@ -174,6 +182,8 @@ Status Executive::boot() {
                      config_.action_period_ms,
                      worker_->step_period_ns() * 1e-6);
         if (*backend_->instruction()) std::fprintf(out, "  task     \"%s\"\n", backend_->instruction());
+        if (planner_)
+            std::fprintf(out, "  planner  %s%s\n", planner_->description(), foresight_sink_ ? "; on rt/svla/foresight" : "");
         for (int i = 0; cameras_ && i < cameras_->views(); ++i) {
             const CameraConfig& cam = config_.cameras[i];
             std::fprintf(out, "  camera   %s: %s %s%s\n", cam.name,
@@ -199,6 +209,7 @@ void Executive::step_simulated() {
     poll_estop_file(now);
     if (cameras_) cameras_->poll(now);
     worker_->poll(now);
+    if (planner_) planner_->poll(now);
     controller_->cycle();
     observe(now_ns());
 }
@@ -386,6 +397,15 @@ Status Executive::run() {
             if (!worker_->poll(now_ns())) sleep_ms(1);
         }
     });
+    std::thread planner;
+    if (planner_) {
+        planner = std::thread([&] {
+            lower_planner_thread_priority();
+            while (!threads_stop.load(std::memory_order_acquire)) {
+                if (!planner_->poll(now_ns())) sleep_ms(10);
+            }
+        });
+    }
     const std::int64_t start = now_ns();
     bool reported_rt = false;
     while (!control_done.load(std::memory_order_acquire)) {
@@ -402,6 +422,7 @@ Status Executive::run() {
     threads_stop.store(true, std::memory_order_release);
     control.join();
     worker.join();
+    if (planner.joinable()) planner.join();
     if (camera.joinable()) camera.join();
     if (estop.joinable()) estop.join();
     run_seconds_ = static_cast<double>(now_ns() - start) * 1e-9;
@@ -442,6 +463,16 @@ void Executive::print_summary(std::FILE* out) const {
     for (int i = 0; i < ps.n_stages; ++i)
         std::fprintf(out, "           stage %-12s p50 %8.3f ms  p99 %8.3f ms  max %8.3f ms\n", stage_name(ps.stages[i]), ps.stage_ms[i].percentile(0.5),
                      ps.stage_ms[i].percentile(0.99), ps.stage_ms[i].max());
+    if (planner_) {
+        const PlannerStats& pl = planner_->stats();
+        std::fprintf(out, "planner    %llu plans, %llu failed, %llu frames foreseen (%dx%d, last JPEG %zu bytes%s%s); plan p50 %.0f ms, "
+                          "max %.0f ms; VQ decode p50 %.0f ms; frame set to last frame p50 %.0f ms\n",
+                     (unsigned long long)pl.plans, (unsigned long long)pl.failures, (unsigned long long)pl.frames, planner_->image_width(),
+                     planner_->image_height(), pl.last_jpeg_bytes, foresight_sink_ ? ", on rt/svla/foresight" : "",
+                     config_.planner_save_dir.empty() ? "" : (", in " + config_.planner_save_dir).c_str(), pl.plan_ms.percentile(0.5),
+                     pl.plan_ms.max(), pl.decode_ms.percentile(0.5), pl.total_ms.percentile(0.5));
+        if (*pl.last_error) std::fprintf(out, "planner log last error: %s\n", pl.last_error);
+    }
     std::fprintf(out, "chunks     %llu received, %llu executed, %llu superseded, %llu refused (%llu non-finite, %llu stale, %llu out of order, "
                       "%llu future, %llu shape, %llu IK, %llu fallback); %llu actions executed, %llu IK failures, %llu holds for want of a chunk\n",
                  (unsigned long long)cs.chunks_received, (unsigned long long)cs.chunks_executed, (unsigned long long)cs.chunks_superseded,

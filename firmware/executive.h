@@ -8,12 +8,12 @@
 //   ex->print_summary(stdout);
 //
 // Threads (created in run(), none later): control (SCHED_FIFO when permitted, the servo rate),
-// policy worker, camera, the simulated drives (hal.kind sim), and the observer on the caller's
+// policy worker, planner worker (planner.enabled; nice +10), camera, the simulated drives (hal.kind sim), and the observer on the caller's
 // thread. Handoffs between them are lock-free (kernels/base/latest_value.h, spsc_ring.h); the control thread
 // never waits on another.
 //
 // In simulated time (ExecutiveOptions::simulated_time, for tests) there are no threads: each
-// step_simulated() runs the due camera poll and policy iteration and one control cycle, on the
+// step_simulated() runs the due camera poll, policy (and planner) iteration and one control cycle, on the
 // HAL's SimClock — deterministic, and as fast as the host can compute.
 #pragma once
 
@@ -27,6 +27,7 @@
 #include "firmware/config.h"
 #include "firmware/controller.h"
 #include "firmware/fault_schedule.h"
+#include "firmware/planner_worker.h"
 #include "firmware/policy_worker.h"
 #include "firmware/telemetry.h"
 #include "firmware/trace.h"
@@ -73,6 +74,8 @@ public:
     const ExecutiveConfig& config() const { return config_; }
     Controller& controller() { return *controller_; }
     PolicyWorker& worker() { return *worker_; }
+    // planner.enabled: the planner worker (null otherwise).
+    PlannerWorker* planner() { return planner_.get(); }
     ArmHal& hal() { return *hal_; }
     CameraInput* cameras() { return cameras_.get(); }
     svla::LatestValue<ActionChunk>& chunk_inbox() { return chunks_; }
@@ -108,6 +111,8 @@ private:
     SpscRing<ActionChunk> chunk_ring_;
     std::unique_ptr<Controller> controller_;
     std::unique_ptr<PolicyWorker> worker_;
+    std::unique_ptr<ForesightSink> foresight_sink_;  // rt/svla/foresight (planner.enabled with DDS)
+    std::unique_ptr<PlannerWorker> planner_;
     std::unique_ptr<Telemetry> telemetry_;
     TraceWriter trace_;
     ControlStatus last_status_;

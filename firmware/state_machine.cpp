@@ -26,6 +26,7 @@ const char* event_kind_name(EventKind k) {
         case EventKind::kPolicyError: return "policy";
         case EventKind::kHalError: return "hal";
         case EventKind::kInfo: return "info";
+        case EventKind::kForesight: return "foresight";
     }
     return "?";
 }

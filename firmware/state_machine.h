@@ -36,6 +36,7 @@ enum class EventKind : std::uint8_t {
     kPolicyError,    // a policy step failed (late, camera, model)
     kHalError,       // the HAL reported an error
     kInfo,
+    kForesight,      // the planner worker foresaw a frame (planner.enabled): index, frame, bytes, where
 };
 const char* event_kind_name(EventKind k);
 
@@ -50,8 +51,9 @@ struct Event {
 // One ring per producing thread, drained by the observer.
 class EventLog {
 public:
-    enum Channel { kControl = 0, kPolicy, kMain, kChannels };
-    explicit EventLog(std::size_t capacity = 512) : rings_{SpscRing<Event>(capacity), SpscRing<Event>(capacity), SpscRing<Event>(capacity)} {}
+    enum Channel { kControl = 0, kPolicy, kMain, kPlanner, kChannels };
+    explicit EventLog(std::size_t capacity = 512)
+        : rings_{SpscRing<Event>(capacity), SpscRing<Event>(capacity), SpscRing<Event>(capacity), SpscRing<Event>(capacity)} {}
 
     [[gnu::format(printf, 6, 7)]] void post(Channel ch, EventKind kind, std::int64_t t_ns, std::uint64_t chunk_id, const char* fmt, ...);
     void post(Channel ch, const Event& e) { rings_[ch].push(e); }

@@ -16,6 +16,7 @@ inline constexpr const char* kWristCameraTopic = "rt/camera/wrist/image/compress
 inline constexpr const char* kActionChunkTopic = "rt/svla/action_chunk";                 // svla_msgs/ActionChunk
 inline constexpr const char* kExecutedActionTopic = "rt/svla/executed_action";           // svla_msgs/ExecutedAction
 inline constexpr const char* kExecutiveStatusTopic = "rt/svla/status";                   // svla_msgs/ExecutiveStatus
+inline constexpr const char* kForesightTopic = "rt/svla/foresight";                     // sensor_msgs/CompressedImage (planner)
 inline constexpr const char* kEstopTopic = "rt/svla/estop";                              // std_msgs/Bool (true: e-stop)
 // The remote-inference service /svla/infer_policy (svla_msgs/InferPolicy).
 inline constexpr const char* kInferPolicyService = "svla/infer_policy";

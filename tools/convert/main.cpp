@@ -48,7 +48,7 @@ void usage() {
                  "       svla-convert --vq DIR -o OUT.svm     (Emu3-VisionTokenizer: VQ encoder, codebook and decoder)\n"
                  "       svla-convert --image IN.svm --quant SCHEME [--smooth PROMPTS [--alpha A]] -o OUT.svm\n"
                  "                   re-quantise an image; --smooth: SmoothQuant first, calibrated on PROMPTS\n"
-                 "       svla-convert --synthetic PRESET [--seed N] [--data DIR] -o OUT.svm   (random weights; presets: %s,\n"
+                 "       svla-convert --synthetic PRESET [--seed N] [--data DIR] [--vq-decoder] -o OUT.svm   (random weights; presets: %s,\n"
                  "                   and policy presets %s with the real vocabulary, tokenizers from DIR (tests/data))\n"
                  "  options: --f32   widen every weight matrix to f32 (default: keep f32/f16/bf16/q8_0 as stored)\n"
                  "           --quant f32|int8|int8-g32|int8-g64|int8-g128\n"
@@ -222,6 +222,7 @@ int main(int argc, char** argv) {
             s = smooth_then_quantize(*src, smooth, alpha, options.int8_group, out);
         }
     } else if (svla::tools::is_policy_preset(synthetic)) {
+        overrides.with_vq_decoder = with_vq_decoder;
         s = svla::tools::write_policy_synthetic(synthetic, scheme, seed, data_dir, out, overrides);
     } else if (!synthetic.empty()) {
         auto config = svla::tools::synthetic_preset(synthetic);

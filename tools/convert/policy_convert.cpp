@@ -15,6 +15,7 @@
 #include "runtime/text/emu3_vocab.h"
 #include "runtime/text/qwen_tokenizer.h"
 #include "runtime/vocab.h"
+#include "runtime/vq/vq_decoder_weights.h"
 #include "runtime/vq/vq_weights.h"
 #include "tools/cli/files.h"
 #include "tools/convert/mapped_file.h"
@@ -198,11 +199,19 @@ enum class VqInit { kOnes, kZeros, kUniform, kNormal };
 
 }  // namespace
 
-Status add_random_vq(ModelImageWriter& w, const vq::VqConfig& config, uint64_t seed) {
+Status add_random_vq(ModelImageWriter& w, const vq::VqConfig& config, uint64_t seed, bool with_decoder) {
     SVLA_TRY(config.validate());
     config.write_metadata(w);
+    std::vector<vq::VqTensorInfo> tensors = vq::vq_encoder_tensors(config);
+    if (with_decoder) {
+        // The decoder too (planner mode), initialised by the same rules; written after the encoder
+        // so that the encoder's tensors, and so its codes, are those of an image without it.
+        SVLA_TRY(vq::validate_for_decoder(config));
+        w.set_bool("vq.has_decoder", true);
+        for (vq::VqTensorInfo& t : vq::vq_decoder_tensors(config)) tensors.push_back(std::move(t));
+    }
     uint64_t index = 0;
-    for (const vq::VqTensorInfo& t : vq::vq_encoder_tensors(config)) {
+    for (const vq::VqTensorInfo& t : tensors) {
         const bool norm = t.name.find("norm") != std::string::npos && t.shape.size() == 1;
         VqInit init = VqInit::kUniform;
         float bound = 0;
@@ -349,7 +358,7 @@ Status write_policy_synthetic(std::string_view preset_name, quant::Scheme scheme
     const vq::VqConfig vq_config = preset->full_size ? vq::VqConfig{} : tiny_vq();
     m.extend = [&](ModelImageWriter& w) -> Status {
         SVLA_TRY(add_policy_parts(w, profile.config, assets));
-        return add_random_vq(w, vq_config, seed);
+        return add_random_vq(w, vq_config, seed, overrides.with_vq_decoder);
     };
     return write_synthetic(m, out);
 }

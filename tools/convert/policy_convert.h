@@ -62,7 +62,8 @@ Status add_policy_parts(runtime::ModelImageWriter& w, const runtime::PolicyConfi
 // A randomly initialised VQ encoder of this configuration ("vq.*" keys and tensors): He-uniform
 // convolutions with zero biases (so the latent follows the image and the codes vary with it), norms
 // at identity, a standard-normal codebook; from a counter-based generator keyed on the seed.
-Status add_random_vq(runtime::ModelImageWriter& w, const runtime::vq::VqConfig& config, uint64_t seed);
+// with_decoder: the VQ decoder's tensors too (random, for planner-mode tests), and vq.has_decoder.
+Status add_random_vq(runtime::ModelImageWriter& w, const runtime::vq::VqConfig& config, uint64_t seed, bool with_decoder = false);
 
 // Synthetic policy presets: "libero-tiny", "bridge-tiny" (a small LM and VQ encoder, for tests and
 // the demo) and "libero-8b", "bridge-8b" (Emu3-8B's LM and the full Emu3 VQ encoder, random).
@@ -72,6 +73,7 @@ struct PolicyOverrides {
     std::vector<std::pair<int, int>> view_sizes;
     std::string norm_stats_key;
     int max_position_embeddings = 0;  // --max-position-embeddings N; 0: the profile's
+    bool with_vq_decoder = false;     // --synthetic with --vq-decoder: a random VQ decoder beside the encoder
 };
 Status apply_overrides(PolicyProfile& profile, const PolicyOverrides& o);
 

@@ -1,0 +1,256 @@
+// svla executive — the planner worker. See planner_worker.h.
+#include "firmware/planner_worker.h"
+
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <turbojpeg.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <optional>
+
+#include "runtime/image/frame_preprocessor.h"
+#include "runtime/model_image.h"
+#include "runtime/planner.h"
+#include "runtime/policy_config.h"
+#include "runtime/thread_pool.h"
+#include "runtime/vq/vq_decoder.h"
+#include "runtime/vq/vq_encoder.h"
+
+namespace svla::firmware {
+
+namespace vq = runtime::vq;
+
+namespace {
+
+// The foreseen frame's JPEG: quality 90, no chroma subsampling (a small frame keeps its colour
+// edges; a viewer, not a model, reads it).
+constexpr int kJpegQuality = 90;
+constexpr TJSAMP kJpegSubsampling = TJSAMP_444;
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// The policy's frame path of view `v` (runtime/policy.cpp): its size, the wrapper's resize, its crop.
+runtime::image::FrameConfig view_frame_config(const runtime::PolicyConfig& pc, int v) {
+    runtime::image::FrameConfig fc;
+    fc.width = pc.view_width[v];
+    fc.height = pc.view_height[v];
+    fc.max_input_width = std::max(fc.max_input_width, fc.width);
+    fc.max_input_height = std::max(fc.max_input_height, fc.height);
+    if (pc.resize_width[v] > 0 && (pc.resize_width[v] != fc.width || pc.resize_height[v] != fc.height)) {
+        fc.pre_width = pc.resize_width[v];
+        fc.pre_height = pc.resize_height[v];
+    }
+    const int* cb = pc.crop[v];
+    if (cb[0] || cb[1] || cb[2] || cb[3]) {
+        fc.has_crop = true;
+        for (int k = 0; k < 4; k++) fc.crop[k] = cb[k];
+    }
+    return fc;
+}
+
+}  // namespace
+
+struct PlannerWorker::Impl {
+    std::optional<runtime::ModelImage> image;
+    std::optional<vq::VqConfig> vq_config;
+    std::optional<vq::ModelImageTensors> tensors;
+    std::optional<vq::VqEncoderWeights> encoder_weights;
+    std::optional<vq::VqDecoderWeights> decoder_weights;
+    std::unique_ptr<runtime::ThreadPool> pool;  // planner.threads > 1 only
+    std::optional<runtime::image::FramePreprocessor> frames;
+    std::optional<vq::VqEncoder> encoder;
+    std::optional<vq::VqDecoder> decoder;
+    std::optional<runtime::Planner> planner;
+    std::vector<float> chw;
+    std::vector<std::int32_t> context, foreseen;
+    std::vector<std::uint8_t> rgb;
+    tjhandle jpeg = nullptr;
+    unsigned char* jpeg_buffer = nullptr;  // tjBufSize bytes, reused (TJFLAG_NOREALLOC)
+    unsigned long jpeg_bytes = 0;
+
+    ~Impl() {
+        if (jpeg_buffer) tjFree(jpeg_buffer);
+        if (jpeg) tjDestroy(jpeg);
+    }
+};
+
+PlannerWorker::PlannerWorker(const ExecutiveConfig& config, EventLog& log, svla::LatestValue<FrameSet>* frames, ForesightSink* sink)
+    : config_(config),
+      log_(log),
+      frames_(frames),
+      sink_(sink),
+      impl_(std::make_unique<Impl>()),
+      every_ns_(static_cast<std::int64_t>(config.planner_every_s * 1e9)) {}
+
+PlannerWorker::~PlannerWorker() = default;
+
+Result<std::unique_ptr<PlannerWorker>> PlannerWorker::create(const ExecutiveConfig& c, EventLog& log, svla::LatestValue<FrameSet>* frames,
+                                                             ForesightSink* sink) {
+    if (!frames) return Error(ErrorCode::kInvalidArgument, "planner.enabled needs a camera (it foresees from the newest frame)");
+    std::unique_ptr<PlannerWorker> w(new PlannerWorker(c, log, frames, sink));
+    Impl& m = *w->impl_;
+    auto in_model = [&](const Error& e) { return e.with_context("planner (%s)", c.model.c_str()); };
+    {
+        auto image = runtime::ModelImage::open(c.model);
+        if (!image.ok()) return in_model(image.error());
+        m.image.emplace(std::move(*image));
+    }
+    auto pc = runtime::PolicyConfig::from_image(*m.image);
+    if (!pc.ok()) return in_model(pc.error());
+    auto vq_config = vq::VqConfig::from_model_image(*m.image);
+    if (!vq_config.ok()) return in_model(vq_config.error());
+    m.vq_config.emplace(*vq_config);
+    m.tensors.emplace(*m.image, "vq.");
+    auto enc_weights = vq::bind_vq_encoder_weights(*m.vq_config, *m.tensors);
+    if (!enc_weights.ok()) return in_model(enc_weights.error());
+    m.encoder_weights.emplace(std::move(*enc_weights));
+    auto dec_weights = vq::bind_vq_decoder_weights(*m.vq_config, *m.tensors);
+    if (!dec_weights.ok())
+        return Error::make(ErrorCode::kUnsupported,
+                           "planner.enabled: the model image %s has no VQ decoder, so it cannot draw what it foresees (%s); convert it "
+                           "with svla-convert --policy ... --vq DIR --vq-decoder, or set planner.enabled: false",
+                           c.model.c_str(), dec_weights.message());
+    m.decoder_weights.emplace(std::move(*dec_weights));
+
+    runtime::ParallelFor parallel;
+    if (c.planner_threads > 1) {
+        auto pool = runtime::ThreadPool::create(c.planner_threads);
+        if (!pool.ok()) return pool.error().with_context("planner.threads %d", c.planner_threads);
+        m.pool = std::move(*pool);
+        parallel = m.pool->as_parallel_for();
+    }
+    auto frame_path = runtime::image::FramePreprocessor::create(view_frame_config(*pc, 0));
+    if (!frame_path.ok()) return in_model(frame_path.error());
+    m.frames.emplace(std::move(*frame_path));
+    vq::VqEncoderOptions eo;
+    eo.width = pc->view_width[0];
+    eo.height = pc->view_height[0];
+    eo.parallel = parallel;
+    auto encoder = vq::VqEncoder::create(*m.vq_config, *m.encoder_weights, eo);
+    if (!encoder.ok()) return in_model(encoder.error());
+    m.encoder.emplace(std::move(*encoder));
+    vq::VqDecoderOptions dopt;
+    dopt.code_width = m.encoder->code_width();
+    dopt.code_height = m.encoder->code_height();
+    dopt.parallel = parallel;
+    auto decoder = vq::VqDecoder::create(*m.vq_config, *m.decoder_weights, dopt);
+    if (!decoder.ok()) return in_model(decoder.error());
+    m.decoder.emplace(std::move(*decoder));
+
+    runtime::PlannerOptions po;
+    po.code_width = m.encoder->code_width();
+    po.code_height = m.encoder->code_height();
+    po.max_context_frames = 1;  // the newest frame (docs/planner.md: the worker's context)
+    po.max_frames = c.planner_frames;
+    po.sampling.greedy = c.planner_greedy;
+    po.sampling.seed = c.planner_seed;
+    po.parallel = parallel;
+    auto planner = runtime::Planner::create(*m.image, po);
+    if (!planner.ok()) return in_model(planner.error());
+    m.planner.emplace(std::move(*planner));
+    if (Status s = m.planner->set_instruction(c.instruction); !s.ok()) return in_model(s.error());
+
+    const std::size_t hw = m.encoder->code_count();
+    m.chw.resize(m.frames->output_floats());
+    m.context.resize(hw);
+    m.foreseen.resize(hw * static_cast<std::size_t>(c.planner_frames));
+    const int W = m.decoder->width(), H = m.decoder->height();
+    m.rgb.resize(static_cast<std::size_t>(W) * H * 3);
+    m.jpeg = tjInitCompress();
+    if (!m.jpeg) return Error(ErrorCode::kInternal, "planner: TurboJPEG cannot create a compressor");
+    m.jpeg_bytes = tjBufSize(W, H, kJpegSubsampling);
+    m.jpeg_buffer = tjAlloc(static_cast<int>(m.jpeg_bytes));
+    if (!m.jpeg_buffer) return Error(ErrorCode::kInternal, "planner: TurboJPEG cannot reserve its output buffer");
+    if (!c.planner_save_dir.empty()) {
+        std::error_code ec;
+        std::filesystem::create_directories(c.planner_save_dir, ec);
+        if (ec) return Error::make(ErrorCode::kIo, "planner.save_dir %s: %s", c.planner_save_dir.c_str(), ec.message().c_str());
+    }
+    std::snprintf(w->description_, sizeof w->description_, "%d frame(s) of %dx%d codes (%dx%d px) per plan, every >= %.1f s, %s",
+                  c.planner_frames, po.code_width, po.code_height, W, H, c.planner_every_s,
+                  c.planner_greedy ? "greedy" : "sampled (top-k 1024, T 0.7)");
+    return w;
+}
+
+const std::uint8_t* PlannerWorker::last_jpeg() const { return impl_->jpeg_buffer; }
+int PlannerWorker::image_width() const { return impl_->decoder->width(); }
+int PlannerWorker::image_height() const { return impl_->decoder->height(); }
+int PlannerWorker::code_width() const { return impl_->encoder->code_width(); }
+int PlannerWorker::code_height() const { return impl_->encoder->code_height(); }
+
+bool PlannerWorker::poll(std::int64_t now_ns) {
+    if (planned_ && now_ns - last_plan_ns_ < every_ns_) return false;
+    const FrameSet* set = frames_->take();
+    if (!set) return false;  // nothing newer than the last plan's frame set
+    if (set->n_views < 1 || set->views[0].size() == 0 || !set->status[0].ok()) return false;  // the policy worker reports it
+    last_plan_ns_ = now_ns;
+    planned_ = true;
+    Status s = plan_once(*set, now_ns);
+    if (s.ok()) return true;
+    ++stats_.failures;
+    std::snprintf(stats_.last_error, sizeof stats_.last_error, "%.199s", s.message());
+    log_.post(EventLog::kPlanner, EventKind::kInfo, now_ns, 0, "planner: %s", s.message());
+    return false;
+}
+
+Status PlannerWorker::plan_once(const FrameSet& set, std::int64_t now_ns) {
+    Impl& m = *impl_;
+    const auto t0 = std::chrono::steady_clock::now();
+    const hal::camera::Frame& front = set.views[0];
+    SVLA_TRY(m.frames->from_jpeg(front.data(), front.size(), m.chw.data(), m.chw.size()));
+    SVLA_TRY(m.encoder->encode(m.chw.data(), m.chw.size(), m.context.data(), m.context.size()));
+    const std::int32_t* context = m.context.data();
+    const auto t_plan = std::chrono::steady_clock::now();
+    SVLA_TRY(m.planner->plan(&context, 1, config_.planner_frames, m.foreseen.data(), m.foreseen.size()));
+    stats_.plan_ms.record(ms_since(t_plan));
+    ++index_;
+    const std::size_t hw = m.context.size();
+    const int W = m.decoder->width(), H = m.decoder->height();
+    for (int f = 0; f < config_.planner_frames; ++f) {
+        SVLA_TRY(m.decoder->decode(m.foreseen.data() + hw * static_cast<std::size_t>(f), hw));
+        stats_.decode_ms.record(m.decoder->timing().total_ms);
+        vq::emu3_postprocess_rgb8(m.decoder->image(), W, H, m.rgb.data());
+        unsigned long bytes = m.jpeg_bytes;
+        if (tjCompress2(m.jpeg, m.rgb.data(), W, W * 3, H, TJPF_RGB, &m.jpeg_buffer, &bytes, kJpegSubsampling, kJpegQuality,
+                        TJFLAG_NOREALLOC) != 0)
+            return Error::make(ErrorCode::kInternal, "planner: TurboJPEG: %s", tjGetErrorStr2(m.jpeg));
+        if (sink_) SVLA_TRY(sink_->publish(m.jpeg_buffer, bytes, index_, f + 1));
+        if (!config_.planner_save_dir.empty()) SVLA_TRY(write_saved(f + 1, m.jpeg_buffer, bytes));
+        stats_.last_jpeg_bytes = bytes;
+        ++stats_.frames;
+        log_.post(EventLog::kPlanner, EventKind::kForesight, now_ns, 0,
+                  "foresight %llu frame %d/%d: %dx%d JPEG %lu bytes from frame set %llu%s%s", (unsigned long long)index_, f + 1,
+                  config_.planner_frames, W, H, bytes, (unsigned long long)set.id, config_.planner_save_dir.empty() ? "" : " -> ",
+                  config_.planner_save_dir.empty() ? "" : config_.planner_save_dir.c_str());
+    }
+    const runtime::PlannerTiming& pt = m.planner->timing();
+    stats_.prompt_tokens = pt.prompt_tokens;
+    stats_.generated_tokens = pt.tokens;
+    stats_.last_frame_set = set.id;
+    stats_.total_ms.record(ms_since(t0));
+    ++stats_.plans;
+    return Status();
+}
+
+// planner.save_dir/foresight_<plan>_<frame>.jpg
+Status PlannerWorker::write_saved(int frame, const std::uint8_t* jpeg, std::size_t bytes) {
+    char path[1200];
+    std::snprintf(path, sizeof path, "%s/foresight_%06llu_%d.jpg", config_.planner_save_dir.c_str(), (unsigned long long)index_, frame);
+    std::FILE* f = std::fopen(path, "wb");
+    if (!f) return Error::make(ErrorCode::kIo, "planner.save_dir: cannot write %s", path);
+    const bool ok = std::fwrite(jpeg, 1, bytes, f) == bytes;
+    if (std::fclose(f) != 0 || !ok) return Error::make(ErrorCode::kIo, "planner.save_dir: cannot write %s", path);
+    return Status();
+}
+
+// The planner's thread runs after the control loop and the policy worker: nice +10 (Linux: per
+// thread). Best effort: a refusal leaves it at the process's priority.
+void lower_planner_thread_priority() { (void)setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10); }
+
+}  // namespace svla::firmware
