@@ -113,8 +113,8 @@ Result<std::unique_ptr<PlannerWorker>> PlannerWorker::create(const ExecutiveConf
     auto dec_weights = vq::bind_vq_decoder_weights(*m.vq_config, *m.tensors);
     if (!dec_weights.ok())
         return Error::make(ErrorCode::kUnsupported,
-                           "planner.enabled: the model image %s has no VQ decoder, so it cannot draw what it foresees (%s); convert it "
-                           "with svla-convert --policy ... --vq DIR --vq-decoder, or set planner.enabled: false",
+                           "planner.enabled: no VQ decoder in %s, so it cannot draw what it foresees (make one with svla-convert "
+                           "--policy ... --vq DIR --vq-decoder, or set planner.enabled: false): %s",
                            c.model.c_str(), dec_weights.message());
     m.decoder_weights.emplace(std::move(*dec_weights));
 
