@@ -201,6 +201,7 @@ public:
             else if (m.kind == "policy") colour = "#8e44ad", len = kPanel;
             else if (m.kind == "hal") colour = "#c0392b", len = kPanel;
             else if (m.kind == "transition") colour = "#000", len = kPanel;
+            else if (m.kind == "foresight") colour = "#16a085", len = kPanel;  // the planner worker (planner.enabled)
             if (!colour) continue;
             const double xx = x(m.t);
             char title[32];
@@ -237,7 +238,7 @@ private:
 
 const char* kStateLegend =
     "bands: HOMING blue, READY grey, RUNNING green, HOLD yellow, FAULT pink, ESTOP red; marks: chunk started (blue), "
-    "action step (grey), refused chunk (orange), policy error (purple), HAL error (red), transition (black)";
+    "action step (grey), refused chunk (orange), policy error (purple), HAL error (red), transition (black), foresight (teal, planner.enabled)";
 
 }  // namespace
 
