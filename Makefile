@@ -157,6 +157,9 @@ LIB_FILES := $(foreach l,$(LINK_ORDER),$(if $(SRCS_$(l)),$(LIB)/libsvla_$(l).a))
 BIN_NAMES := $(patsubst tools/%/main.cpp,svla-%,$(TOOL_MAINS)) $(if $(FW_MAIN),svla-run)
 BINS      := $(addprefix $(BIN)/,$(BIN_NAMES))
 
+# svla-run links every library but tools/ (its programs' code; the executive uses none of it).
+RUN_LIB_FILES := $(filter-out $(LIB)/libsvla_tools.a,$(LIB_FILES))
+
 TEST_SUPPORT_SRCS := $(filter-out %_test.cpp,$(call find_cpp,tests/support))
 TEST_SRCS  := $(filter-out tests/fuzz/% $(EXCLUDE_TESTS),$(call drop_other_isa,$(shell find tests -name '*_test.cpp' 2>/dev/null | sort)))
 # Peers (PyTorch, KDL, Cyclone DDS, npm) and the VM harness run on the build host only.
@@ -221,7 +224,7 @@ $(OBJ)/gen/%.o: $(GEN)/%.cpp | $(DEPS_STAMP)
 	@echo "  CXX     $<"
 	$(Q)$(CXX) $(CPPFLAGS) $(CXXFLAGS) -Wno-unused-parameter -c $< -o $@
 
-$(BIN)/svla-run: $(OBJ)/firmware/main.o $(LIB_FILES)
+$(BIN)/svla-run: $(OBJ)/firmware/main.o $(RUN_LIB_FILES)
 	@mkdir -p $(@D)
 	@echo "  LD      $@"
 	$(Q)$(CXX) $(LDFLAGS) $^ $(EXT_LIBS) -o $@
@@ -267,8 +270,33 @@ $(TEST_DEPS_STAMP): tools/deps/test.packages tools/deps/vm.packages $(wildcard t
 	@tools/deps/install.sh --check test vm
 	@mkdir -p $(@D) && touch $@
 
+ifeq ($(BUILD),build/tsan)
+# make SAN=thread test: the threaded parts — the executive (tests/firmware), the HAL (tests/hal) and the
+# DDS peers (tests/peers/dds_*) — under ThreadSanitizer, and only what they need: their test binaries
+# and svla-run, on every library but tools/ (not the whole tree: CI time). svla-convert, which
+# local_policy_test runs to make its model, is a single-threaded offline tool: the host build's, not
+# instrumented. tests/run.sh runs these binaries only (no scripts) with TSAN_OPTIONS naming
+# tools/tsan/suppressions.txt (third-party frames only: Fast DDS is not instrumented).
+TSAN_TEST_SRCS := $(filter tests/firmware/% tests/hal/% tests/peers/dds_%,$(TEST_SRCS))
+TSAN_TEST_BINS := $(patsubst tests/%.cpp,$(TST)/%,$(TSAN_TEST_SRCS))
+$(TSAN_TEST_BINS): $(TST)/%: $(OBJ)/tests/%.o $(TEST_SUPPORT_OBJS) $(RUN_LIB_FILES)
+	@mkdir -p $(@D)
+	@echo "  LD      $@"
+	$(Q)$(CXX) $(LDFLAGS) $^ $(EXT_LIBS_TEST) $(EXT_LIBS) -o $@
+
+$(BIN)/svla-convert: FORCE
+	$(Q)$(MAKE) SAN= MODE=release build/bin/svla-convert
+	@mkdir -p $(@D) && ln -sf $(CURDIR)/build/bin/svla-convert $@
+
+test: $(TSAN_TEST_BINS) $(BIN)/svla-run $(BIN)/svla-convert $(TEST_DEPS_STAMP) $(BUILD)/.arch
+	@tests/run.sh $(BUILD) --gtest-only --only firmware/ --only hal/ --only peers/dds_
+else
 test: all $(TEST_DEPS_STAMP)
 	@tests/run.sh $(BUILD)
+endif
+
+.PHONY: FORCE
+FORCE:
 
 test-aarch64:
 	@tools/deps/install.sh --check build cross

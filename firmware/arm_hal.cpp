@@ -8,6 +8,16 @@
 
 namespace svla::firmware {
 
+namespace {
+// The simulated drives' SYNC watchdog in a real-time simulation (hal.kind sim, real clock): how long
+// a drive stays enabled without a SYNC before it faults (EMCY 0x8100). The SYNCs come from the
+// control thread of a host that is not real-time and may be shared: the watchdog is as relaxed as
+// the heartbeats (500 ms, below). At 200 ms it fired on a loaded 2-core host (load average 12-15) in
+// one soak run out of three, 0.4-0.5 s after boot, while the control thread took over the SYNC from
+// the boot sequence (docs/executive.md, 8a). A real drive keeps its own configured watchdog.
+constexpr double kRealtimeSimSyncLossMs = 500.0;
+}  // namespace
+
 Result<hal::arm::CanArmConfig> arm_hal_config(const ExecutiveConfig& c, bool simulated_time) {
     hal::arm::CanArmConfig a;
     if (!c.arm_config.empty()) {
@@ -93,7 +103,8 @@ Result<std::unique_ptr<ArmHal>> ArmHal::create(const ExecutiveConfig& c, bool si
         SVLA_TRY(h->robot_->init(rc, eps, rc.n_drives));
         h->sim_clock_->add_process(h->robot_.get());
     } else {
-        for (int i = 0; i < rc.n_drives; ++i) rc.drives[i].sync_loss_periods = 200;
+        const int sync_loss_periods = static_cast<int>(std::ceil(kRealtimeSimSyncLossMs * 1e6 / static_cast<double>(a.sync_period_ns)));
+        for (int i = 0; i < rc.n_drives; ++i) rc.drives[i].sync_loss_periods = sync_loss_periods;
         SVLA_TRY(h->sim_bus_->open_endpoint(h->drive_ep_[0], a.interface));
         SVLA_TRY(h->robot_->init(rc, h->drive_ep_[0]));
     }
@@ -113,7 +124,7 @@ Result<std::unique_ptr<ArmHal>> ArmHal::create(const ExecutiveConfig& c, bool si
                   "simulated robot: %d CiA 402 drives (7 joints%s) on a SimBus, %s time, SYNC %.3f ms, %s limits%s", rc.n_drives,
                   a.gripper.present ? " + hand" : "", simulated_time ? "simulated" : "real", a.sync_period_ns * 1e-6,
                   hal::arm::robot_model_name(c.robot_model),
-                  realtime_sim ? "; watchdogs relaxed for a non-real-time host (feedback 200 cycles, heartbeats 500 ms, following error 0.2 rad / 30 mm, "
+                  realtime_sim ? "; watchdogs relaxed for a non-real-time host (feedback 200 cycles, heartbeats and drive SYNC 500 ms, following error 0.2 rad / 30 mm, "
                                  "no deadline or success-rate stop)" : "");
     return h;
 }

@@ -104,6 +104,7 @@ Status Controller::boot() {
     const std::int64_t now = clock_.now_ns();
     if (!s.ok()) {
         fault(ExecState::kFault, now, Stop::kQuickStop, "boot: %s", s.message());
+        publish_progress();
         return s;
     }
     last_cycle_ns_ = now;
@@ -123,6 +124,7 @@ Status Controller::boot() {
     } else {
         machine_.transition(ExecState::kReady, now, "HAL up in %.0f ms; holding where the arm stands", (now - t0) * 1e-6);
     }
+    publish_progress();
     return Status();
 }
 
@@ -421,6 +423,13 @@ void Controller::cycle() {
     if (!cmd.ok()) fault(ExecState::kFault, now, Stop::kQuickStop, "safety: %s", cmd.message());
     publish(now);
     stats_.work_us.record(static_cast<double>(clock_.now_ns() - now) * 1e-3);
+    publish_progress();
+}
+
+void Controller::publish_progress() {
+    published_cycles_.store(stats_.cycles, std::memory_order_relaxed);
+    published_chunks_executed_.store(stats_.chunks_executed, std::memory_order_relaxed);
+    published_state_.store(static_cast<std::uint8_t>(machine_.state()), std::memory_order_relaxed);
 }
 
 }  // namespace svla::firmware

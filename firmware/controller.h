@@ -100,6 +100,14 @@ struct ControlStats {
     }
 };
 
+// What progress() publishes: ControlStats' cycles and chunks_executed and the state as of the last
+// cycle's end.
+struct ControlProgress {
+    std::uint64_t cycles = 0;
+    std::uint64_t chunks_executed = 0;
+    ExecState state = ExecState::kBoot;
+};
+
 struct ControllerIo {
     svla::LatestValue<ActionChunk>* chunks = nullptr;         // in: from the policy worker
     svla::LatestValue<RobotSnapshot>* robot = nullptr;        // out: to the policy worker
@@ -128,7 +136,14 @@ public:
 
     ExecState state() const { return machine_.state(); }
     const StateMachine& machine() const { return machine_; }
+    // The control thread's own counters: read them there, or once it has stopped (run() returned).
     const ControlStats& stats() const { return stats_; }
+    // Progress for any other thread while the control thread runs (tests and tools waiting for the
+    // loop): copies the control thread stores at the end of every cycle (relaxed atomics).
+    ControlProgress progress() const {
+        return {published_cycles_.load(std::memory_order_relaxed), published_chunks_executed_.load(std::memory_order_relaxed),
+                static_cast<ExecState>(published_state_.load(std::memory_order_relaxed))};
+    }
     const SafetyFilter& filter() const { return filter_; }
     const ActionAdapter& adapter() const { return adapter_; }
     const hal::arm::ArmState& arm_state() const { return arm_state_; }
@@ -164,6 +179,7 @@ private:
     Status run_plan(std::int64_t now);
     Status run_homing(std::int64_t now);
     void publish(std::int64_t now);
+    void publish_progress();
     void settle(std::uint64_t chunk_id, std::int64_t now);
     void refuse(std::uint64_t* counter, std::int64_t now, std::uint64_t chunk_id, const char* fmt, ...) __attribute__((format(printf, 5, 6)));
 
@@ -197,6 +213,8 @@ private:
     std::int64_t next_status_ns_ = 0;
     double jitter_window_max_us_ = 0;
     ControlStats stats_;
+    std::atomic<std::uint64_t> published_cycles_{0}, published_chunks_executed_{0};
+    std::atomic<std::uint8_t> published_state_{static_cast<std::uint8_t>(ExecState::kBoot)};
 };
 
 }  // namespace svla::firmware

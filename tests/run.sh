@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs every svla test and ends with exactly one line: "N passed, N failed, N skipped".
 #
-#   tests/run.sh BUILD_DIR [--only SUBSTRING]... [--jobs N]
+#   tests/run.sh BUILD_DIR [--only SUBSTRING]... [--jobs N] [--gtest-only]
 #
 # Two kinds of test:
 #  * GoogleTest binaries, BUILD_DIR/tests/**/*_test; each test case counts once.
@@ -12,18 +12,23 @@
 # under qemu-user once per CPU model in QEMU_CPUS, and scripts run only if they are marked
 # "# svla-test: cross" in their first lines; a GoogleTest source marked "svla-test: cross-first-cpu"
 # runs on the first CPU model only.
+# --gtest-only leaves the scripts out (make SAN=thread test: the sanitized binaries only).
+# TSAN_OPTIONS (unless set) names tools/tsan/suppressions.txt, for a ThreadSanitizer build; a race
+# report makes the binary exit non-zero (66), counted as a failure.
 # Full logs go to BUILD_DIR/test-logs/; the tail of each failing log is printed.
 set -uo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
-build=${1:?usage: tests/run.sh BUILD_DIR [--only SUBSTRING]... [--jobs N]}
+build=${1:?usage: tests/run.sh BUILD_DIR [--only SUBSTRING]... [--jobs N] [--gtest-only]}
 shift
 only=()
 jobs=$(nproc)
+scripts=1
 while [[ $# -gt 0 ]]; do
     case $1 in
         --only) only+=("$2"); shift 2 ;;
         --jobs) jobs=$2; shift 2 ;;
+        --gtest-only) scripts=0; shift ;;
         *) echo "tests/run.sh: unknown argument $1" >&2; exit 2 ;;
     esac
 done
@@ -34,6 +39,7 @@ rm -rf "$logs"; mkdir -p "$logs"
 arch=$(cat "$build/.arch" 2>/dev/null || uname -m)
 cross=0; [[ $arch != "$(uname -m)" ]] && cross=1
 qemu_cpus=${QEMU_CPUS:-max}
+export TSAN_OPTIONS=${TSAN_OPTIONS:-suppressions=$root/tools/tsan/suppressions.txt second_deadlock_stack=1}
 
 selected() {
     [[ ${#only[@]} -eq 0 ]] && return 0
@@ -60,7 +66,7 @@ if [[ -d $build/tests ]]; then
         fi
     done < <(find "$build/tests" -type f -name '*_test' -perm -u+x | sort)
 fi
-while read -r script; do
+while [[ $scripts == 1 ]] && read -r script; do
     name=${script#tests/}
     selected "$name" || continue
     if [[ $cross == 1 ]] && ! head -5 "$script" | grep -q 'svla-test: cross'; then continue; fi

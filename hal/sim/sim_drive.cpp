@@ -86,6 +86,7 @@ void SimDrive::build_dictionary() {
     add(od402::kSoftwarePositionLimit, 0, OdType::kU8, kRead, &position_limit_count_);
     add(od402::kSoftwarePositionLimit, 1, OdType::kI32, kReadWrite, &position_limit_min_);
     add(od402::kSoftwarePositionLimit, 2, OdType::kI32, kReadWrite, &position_limit_max_);
+    add(od402::kProfileDeceleration, 0, OdType::kU32, kReadWrite, &profile_deceleration_);
     add(od402::kQuickStopDeceleration, 0, OdType::kU32, kReadWrite, &quick_stop_deceleration_);
     add(od402::kInterpolationTimePeriod, 0, OdType::kU8, kRead, &ip_count_);
     add(od402::kInterpolationTimePeriod, 1, OdType::kU8, kReadWrite, &ip_units_);
@@ -156,9 +157,11 @@ void SimDrive::reset_application() {
     quick_stop_deceleration_ = config_.quick_stop_deceleration
                                    ? config_.quick_stop_deceleration
                                    : static_cast<uint32_t>(config_.max_acceleration * config_.counts_per_unit);
+    profile_deceleration_ = static_cast<uint32_t>(config_.max_acceleration * config_.counts_per_unit);
     ip_units_ = 1;
     ip_index_ = -3;
     state_ = DriveState::kNotReadyToSwitchOn;
+    slowing_ = false;
     following_error_ = internal_limit_ = false;
     following_error_since_ns_ = -1;
     syncs_ = 0;
@@ -266,6 +269,7 @@ uint32_t SimDrive::before_write(const OdEntry& e, uint64_t v) {
             return 0;
         }
         case od402::kQuickStopDeceleration:
+        case od402::kProfileDeceleration:
             return v == 0 ? abort(SdoAbort::kValueLow) : 0;
         case od402::kAbortConnectionOptionCode: {
             const int16_t c = static_cast<int16_t>(v);
@@ -416,10 +420,10 @@ void SimDrive::on_sync(int64_t now, can::CanBus& out) {
     // acts on the controlword of the same RPDO: a drive enabled at the SYNC latches the target even
     // when the same frame quick-stops or disables it. (A drive enabled by this controlword holds
     // where it is: enter_state.)
-    const bool enabled_at_sync = state_ == DriveState::kOperationEnabled;
+    const bool enabled_at_sync = state_ == DriveState::kOperationEnabled && !slowing_;
     apply_controlword(now, out);
     from_target_ = to_target_;
-    if ((enabled_at_sync || state_ == DriveState::kOperationEnabled) &&
+    if ((enabled_at_sync || (state_ == DriveState::kOperationEnabled && !slowing_)) &&
         mode_ == static_cast<int8_t>(Mode::kCyclicSynchronousPosition)) {
         int32_t t = target_position_;
         internal_limit_ = t < position_limit_min_ || t > position_limit_max_;
@@ -451,6 +455,7 @@ void SimDrive::on_sync(int64_t now, can::CanBus& out) {
 
 void SimDrive::enter_state(DriveState s, int64_t now) {
     if (s == state_) return;
+    slowing_ = false;
     if (s == DriveState::kOperationEnabled) {
         // Hold where we are: the first target comes with the next SYNC.
         from_target_ = to_target_ = pos_;
@@ -478,7 +483,47 @@ void SimDrive::apply_controlword(int64_t now, can::CanBus& out) {
     if (faults_.stop_input && next == DriveState::kOperationEnabled) next = before;
     if (faults_.undervoltage && before == DriveState::kSwitchOnDisabled) next = before;
     prev_controlword_ = controlword_;
-    enter_state(next, now);
+    if (before == DriveState::kOperationEnabled && next == DriveState::kSwitchedOn) {
+        leave_operation_enabled(next, disable_operation_option_, now);  // transition 5
+    } else if (before == DriveState::kOperationEnabled && next == DriveState::kReadyToSwitchOn) {
+        leave_operation_enabled(next, shutdown_option_, now);  // transition 8
+    } else if (slowing_ && next == DriveState::kOperationEnabled) {
+        // Enable operation again while slowing down: hold where the joint is now.
+        slowing_ = false;
+        from_target_ = to_target_ = pos_;
+        target_position_ = static_cast<int32_t>(std::lround(pos_));
+        following_error_since_ns_ = -1;
+    } else {
+        enter_state(next, now);
+    }
+}
+
+void SimDrive::leave_operation_enabled(DriveState to, int16_t option, int64_t now) {
+    if (option == 1) {
+        // Slow down on the slow-down ramp (0x6084), then disable the drive function (poll()).
+        slowing_ = true;
+        slowing_to_ = to;
+        return;
+    }
+    enter_state(to, now);  // 0: at once; the power stage is off and the brake holds
+}
+
+SimDrive::Ramp SimDrive::ramp_of_quick_stop(int16_t option) {
+    switch (option) {
+        case 1: case 5: return Ramp::kSlowDown;
+        case 2: case 6: return Ramp::kQuickStop;
+        case 3: case 4: case 7: case 8: return Ramp::kLimit;
+        default: return Ramp::kAtOnce;
+    }
+}
+
+SimDrive::Ramp SimDrive::ramp_of_fault_reaction(int16_t option) {
+    switch (option) {
+        case 1: return Ramp::kSlowDown;
+        case 2: return Ramp::kQuickStop;
+        case 3: case 4: return Ramp::kLimit;
+        default: return Ramp::kAtOnce;
+    }
 }
 
 void SimDrive::apply_inputs(int64_t now) {
@@ -508,7 +553,7 @@ void SimDrive::update_statusword() {
     if (faults_.warning) s |= sw::kWarning;
     if (internal_limit_ || (faults_.internal_limit && state_ == DriveState::kOperationEnabled)) s |= sw::kInternalLimitActive;
     if (following_error_) s |= sw::kFollowingError;
-    if (state_ == DriveState::kOperationEnabled && mode_display_ == static_cast<int8_t>(Mode::kCyclicSynchronousPosition))
+    if (state_ == DriveState::kOperationEnabled && !slowing_ && mode_display_ == static_cast<int8_t>(Mode::kCyclicSynchronousPosition))
         s |= sw::kDriveFollowsCommand;
     statusword_ = s;
 }
@@ -528,12 +573,39 @@ void SimDrive::update_actual_values() {
 // ---------------------------------------------------------------------------------------------
 // Motion
 
+double SimDrive::braking_acceleration(Ramp ramp, double dt) const {
+    double decel = config_.max_acceleration * config_.counts_per_unit;  // kLimit: as hard as the drive can
+    if (ramp == Ramp::kSlowDown) decel = static_cast<double>(profile_deceleration_);
+    if (ramp == Ramp::kQuickStop) decel = static_cast<double>(quick_stop_deceleration_);
+    if (std::fabs(vel_) <= decel * dt) return -vel_ / dt;
+    return vel_ > 0 ? -decel : decel;
+}
+
+double SimDrive::torque_limited(double a) const {
+    // torque = inertia·a + friction·v (per count: / counts_per_unit) within ±0x6072 · rated torque.
+    if (!(config_.inertia > 0)) return a;
+    const double cpu = config_.counts_per_unit;
+    const double t_max = static_cast<double>(max_torque_) * 1e-3 * config_.rated_torque * cpu;  // [Nm·counts/unit]
+    const double friction = config_.viscous_friction * vel_;
+    const double hi = (t_max - friction) / config_.inertia, lo = (-t_max - friction) / config_.inertia;
+    return a > hi ? hi : (a < lo ? lo : a);
+}
+
+double SimDrive::torque_exact() const {
+    return (config_.inertia * acc_ + config_.viscous_friction * vel_) / config_.counts_per_unit;
+}
+
 void SimDrive::step_motion(double dt) {
     const double amax = config_.max_acceleration * config_.counts_per_unit;
     const double vmax = config_.max_velocity * config_.counts_per_unit;
     double a = 0.0;
+    Ramp ramp = Ramp::kAtOnce;
     switch (state_) {
         case DriveState::kOperationEnabled: {
+            if (slowing_) {
+                a = braking_acceleration(Ramp::kSlowDown, dt);
+                break;
+            }
             // CSP: the target moves linearly from the last to the newest latched target over one
             // interpolation period; velocity feed-forward is that slope.
             const double w = 2.0 * M_PI * config_.natural_frequency_hz;
@@ -541,28 +613,34 @@ void SimDrive::step_motion(double dt) {
             break;
         }
         case DriveState::kQuickStopActive:
-        case DriveState::kFaultReactionActive: {
-            const double decel = static_cast<double>(quick_stop_deceleration_);
-            if (std::fabs(vel_) <= decel * dt) {
-                a = -vel_ / dt;
-            } else {
-                a = vel_ > 0 ? -decel : decel;
-            }
+            ramp = ramp_of_quick_stop(quick_stop_option_);
+            if (ramp == Ramp::kAtOnce) break;
+            a = braking_acceleration(ramp, dt);
             break;
-        }
+        case DriveState::kFaultReactionActive:
+            ramp = ramp_of_fault_reaction(fault_reaction_option_);
+            if (ramp == Ramp::kAtOnce) break;
+            a = braking_acceleration(ramp, dt);
+            break;
         default:
-            // Power stage off: the brake holds the joint.
-            vel_ = 0.0;
-            acc_ = 0.0;
-            return;
+            break;
     }
-    if (faults_.blocked) {
-        acc_ = a > amax ? amax : (a < -amax ? -amax : a);  // the motor pushes; the joint does not move
+    const bool drives_motor = state_ == DriveState::kOperationEnabled ||
+                              ((state_ == DriveState::kQuickStopActive || state_ == DriveState::kFaultReactionActive) && ramp != Ramp::kAtOnce);
+    if (!drives_motor) {
+        // Power stage off (or a reaction that disables it at once): the brake holds the joint.
         vel_ = 0.0;
+        acc_ = 0.0;
         return;
     }
     if (a > amax) a = amax;
     if (a < -amax) a = -amax;
+    a = torque_limited(a);
+    if (faults_.blocked) {
+        acc_ = a;  // the motor pushes; the joint does not move
+        vel_ = 0.0;
+        return;
+    }
     vel_ += a * dt;
     if (vel_ > vmax) vel_ = vmax;
     if (vel_ < -vmax) vel_ = -vmax;
@@ -598,7 +676,7 @@ void SimDrive::poll(int64_t now, can::CanBus& out) {
 
     switch (state_) {
         case DriveState::kQuickStopActive:
-            // Option codes 1..4: once stopped, on to Switch on disabled; 5..8 stay.
+            // Option codes 0..4: once stopped, on to Switch on disabled; 5..8 stay.
             if (std::fabs(vel_) < kStoppedVelocity && quick_stop_option_ >= 0 && quick_stop_option_ <= 4)
                 enter_state(DriveState::kSwitchOnDisabled, now);
             break;
@@ -606,6 +684,11 @@ void SimDrive::poll(int64_t now, can::CanBus& out) {
             if (std::fabs(vel_) < kStoppedVelocity) enter_state(DriveState::kFault, now);  // transition 14
             break;
         case DriveState::kOperationEnabled: {
+            if (slowing_) {
+                // Transition 5 or 8 after the slow-down ramp: at rest, the drive function is disabled.
+                if (std::fabs(vel_) < kStoppedVelocity) enter_state(slowing_to_, now);
+                break;
+            }
             // Following error: outside the window for longer than the time-out → Fault.
             const double fe = std::fabs(interp_target_ - pos_);
             if (fe > following_error_window_) {

@@ -7,7 +7,17 @@
 // applied and TPDOs sampled on SYNC), a SYNC watchdog.
 //
 // CiA 402 side: the power state machine (controlword/statusword, fault reset on the rising edge of
-// bit 7, quick stop with option codes 1..8), cyclic synchronous position mode (0x6060 = 8) with
+// bit 7) with the reactions the option codes choose (CiA 402 / IEC 61800-7-201 §6.3 objects
+// 0x605A..0x605E): quick stop 0x605A (0 disable at once; 1..4 stop on the slow-down ramp 0x6084, the
+// quick-stop ramp 0x6085, at the current limit, at the voltage limit, then Switch on disabled; 5..8
+// the same and stay in Quick stop active), shutdown 0x605B (transition 8) and disable operation
+// 0x605C (transition 5) (0 disable the drive function at once: the brake holds; 1 slow down on the
+// slow-down ramp first, the drive staying Operation Enabled — not following its target — until at
+// rest), fault reaction 0x605E (0 disable at once; 1 slow-down ramp, 2 quick-stop ramp, 3 current
+// limit, 4 voltage limit; then Fault); the motor torque limited to 0x6072 (per mille of the rated
+// torque 0x6076) in every state that drives the motor. The simulated power stage has no electrical
+// model: "current limit" and "voltage limit" both brake at the drive's own acceleration limit within
+// 0x6072. Cyclic synchronous position mode (0x6060 = 8) with
 // the target interpolated over the interpolation period 0x60C2, a second-order joint (position
 // loop of natural frequency ω and damping ζ, velocity feed-forward, acceleration and velocity
 // limits, a brake when not enabled), software position limits (0x607D, target clamped, bit 11),
@@ -102,6 +112,12 @@ public:
     DriveState state() const { return state_; }
     NmtState nmt_state() const { return nmt_; }
     uint16_t statusword() const { return statusword_; }
+    // Slowing down on the slow-down ramp before leaving Operation Enabled (0x605B / 0x605C = 1).
+    bool slowing_down() const { return slowing_; }
+    double velocity_exact() const { return vel_; }      // [counts/s], now
+    double acceleration_exact() const { return acc_; }  // [counts/s²], the last step's
+    // The motor torque of the last step [Nm] (the joint model's estimate: inertia·q̈ + friction·q̇).
+    double torque_exact() const;
     int32_t position() const { return position_actual_; }
     int32_t target() const { return target_position_; }
     // The set-point the interpolator latched at the last SYNC [counts] (what the drive moves to).
@@ -135,6 +151,16 @@ private:
     void enter_state(DriveState s, int64_t now_ns);
     // The drive's own inputs (stop input, DC link) acting on the state machine.
     void apply_inputs(int64_t now_ns);
+    // How the drive brings the joint to rest when an option code says so.
+    enum class Ramp : uint8_t { kAtOnce, kSlowDown, kQuickStop, kLimit };
+    static Ramp ramp_of_quick_stop(int16_t option);
+    static Ramp ramp_of_fault_reaction(int16_t option);
+    // Transition 5 or 8 from Operation Enabled: at once, or after slowing down (0x605C / 0x605B = 1).
+    void leave_operation_enabled(DriveState to, int16_t option, int64_t now_ns);
+    // The acceleration that brakes along `ramp` this step (before the torque limit).
+    double braking_acceleration(Ramp ramp, double dt) const;
+    // The acceleration the motor can give within 0x6072, for the wanted one, at the velocity now.
+    double torque_limited(double a) const;
     void step_motion(double dt);
     void update_statusword();
     void update_actual_values();
@@ -198,10 +224,11 @@ private:
     uint16_t statusword_ = 0;
     int16_t quick_stop_option_ = 2;
     int16_t abort_connection_option_ = 1;   // 0x6007 (CiA 402 default: fault signal)
-    int16_t shutdown_option_ = 0;           // 0x605B  ┐ stored and read back; the simulated power
-    int16_t disable_operation_option_ = 1;  // 0x605C  │ stage brakes at once on shutdown/disable
-    int16_t fault_reaction_option_ = 2;     // 0x605E  ┘ and stops on 0x6085 in fault reaction
-    uint16_t max_torque_ = 1000;            // 0x6072 [per mille of rated torque]
+    int16_t shutdown_option_ = 0;           // 0x605B: transition 8 (0 at once, 1 slow-down ramp first)
+    int16_t disable_operation_option_ = 1;  // 0x605C: transition 5 (likewise)
+    int16_t fault_reaction_option_ = 2;     // 0x605E: the Fault reaction's stop (Ramp below)
+    uint16_t max_torque_ = 1000;            // 0x6072 [per mille of rated torque]: the motor's torque limit
+    uint32_t profile_deceleration_ = 0;     // 0x6084 [counts/s²]: the slow-down ramp
     int8_t mode_ = 0;
     int8_t mode_display_ = 0;
     int32_t position_actual_ = 0;
@@ -222,6 +249,10 @@ private:
 
     // Drive state and motion.
     DriveState state_ = DriveState::kNotReadyToSwitchOn;
+    // Slowing down before transition 5 or 8 (0x605C / 0x605B = 1): still Operation Enabled, braking
+    // on the slow-down ramp, then slowing_to_.
+    bool slowing_ = false;
+    DriveState slowing_to_ = DriveState::kSwitchedOn;
     bool following_error_ = false;
     bool internal_limit_ = false;
     int64_t following_error_since_ns_ = -1;

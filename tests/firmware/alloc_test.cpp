@@ -65,17 +65,19 @@ TEST(ExecutiveAlloc, RealTimeThreadsAllocateNothingAfterStartUp) {
     std::thread runner([&] { (void)(*ex)->run(); });
     // Steady state: the threads are up and the first chunks are running.
     const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
-    while ((*ex)->controller().stats().chunks_executed < 2 && std::chrono::steady_clock::now() < until)
+    // The control thread's counters are read through its published copy (progress()): stats() is
+    // the control thread's own while it runs (a data race from here; ThreadSanitizer reports it).
+    while ((*ex)->controller().progress().chunks_executed < 2 && std::chrono::steady_clock::now() < until)
         std::this_thread::sleep_for(std::chrono::milliseconds(20));
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
-    const std::uint64_t cycles0 = (*ex)->controller().stats().cycles;
+    const std::uint64_t cycles0 = (*ex)->controller().progress().cycles;
     std::int64_t allocations = 0;
     {
         AllocCounter counter;
         std::this_thread::sleep_for(std::chrono::milliseconds(1200));
         allocations = counter.count();
     }
-    const std::uint64_t cycles = (*ex)->controller().stats().cycles - cycles0;
+    const std::uint64_t cycles = (*ex)->controller().progress().cycles - cycles0;
     (*ex)->request_stop();
     runner.join();
     EXPECT_EQ(allocations, 0) << "allocations in the executive's threads after start-up";

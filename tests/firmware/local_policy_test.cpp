@@ -17,12 +17,31 @@
 namespace svla::test {
 namespace {
 
+// How much the test runs. On the host: the bridge profile's own 256×256 view, 4 chunks executed
+// before counting, then 4000 cycles with at least 3 steps. Under emulation (tests/run.sh's cross
+// runs set SVLA_TOOL_PREFIX: qemu-user, where one 256×256 step took 37 s and the test 5.5 min) the
+// same chain, checks and allocation count with less work: the one view at the processor's minimum
+// 80×80 (svla-convert --view-size; a tenth of the pixels for the VQ and of the prompt's image
+// tokens), 2 chunks executed before counting (the first step warms every path), then 2000 cycles
+// with at least 1 step. The kernels themselves are covered per emulated CPU by their own tests.
+struct Workload {
+    const char* view_size;  // svla-convert --view-size, or nullptr for the profile's
+    std::uint64_t warm_chunks;
+    int counted_cycles;
+    std::uint64_t min_counted_steps;
+};
+const Workload& workload() {
+    static const Workload host{nullptr, 4, 4000, 3}, emulated{"80x80", 2, 2000, 1};
+    return std::getenv("SVLA_TOOL_PREFIX") ? emulated : host;
+}
+
 // Makes the synthetic model once per process.
 const std::string& synthetic_model() {
     static const std::string path = [] {
         const std::string out = ::testing::TempDir() + "svla-bridge-tiny.svm";
-        const std::string cmd = "SVLA_ROOT='" + repo_root() + "' " + tool_command("svla-convert") + " --synthetic bridge-tiny --data '" +
-                                data_path("") + "' -o '" + out + "' > '" + out + ".log' 2>&1";
+        const std::string view = workload().view_size ? std::string(" --view-size ") + workload().view_size : std::string();
+        const std::string cmd = "SVLA_ROOT='" + repo_root() + "' " + tool_command("svla-convert") + " --synthetic bridge-tiny" + view +
+                                " --data '" + data_path("") + "' -o '" + out + "' > '" + out + ".log' 2>&1";
         return std::system(cmd.c_str()) == 0 ? out : std::string();
     }();
     return path;
@@ -53,7 +72,7 @@ TEST(LocalPolicy, SyntheticModelDrivesTheSimulatedArmWithinTheLimits) {
     ASSERT_TRUE(s.ok()) << s.message();
     ASSERT_TRUE(w.boot().ok());
     EXPECT_STREQ(w.ex->config().convention.name, "bridge") << "the model's profile did not set the convention";
-    ASSERT_TRUE(w.run_until([&] { return w.ex->controller().stats().chunks_executed >= 4; }, 20000))
+    ASSERT_TRUE(w.run_until([&] { return w.ex->controller().stats().chunks_executed >= workload().warm_chunks; }, 20000))
         << w.checker->first_violation() << "; policy: " << w.ex->worker().stats().last_error;
     const firmware::PolicyStats& ps = w.ex->worker().stats();
     // Every step from here on, and the control loop around it, without an allocation.
@@ -61,11 +80,11 @@ TEST(LocalPolicy, SyntheticModelDrivesTheSimulatedArmWithinTheLimits) {
     std::int64_t allocations = 0;
     {
         AllocCounter counter;
-        ASSERT_TRUE(w.run(4000)) << w.checker->first_violation();
+        ASSERT_TRUE(w.run(workload().counted_cycles)) << w.checker->first_violation();
         allocations = counter.count();
     }
     const std::uint64_t steps = ps.steps - steps0;
-    EXPECT_GE(steps, 3u);
+    EXPECT_GE(steps, workload().min_counted_steps);
     EXPECT_EQ(allocations, 0) << "the policy step or the control loop allocated";
     EXPECT_EQ(w.checker->violations(), 0);
     EXPECT_EQ(w.ex->controller().filter().stats().violations, 0);
@@ -82,10 +101,10 @@ TEST(LocalPolicy, SyntheticModelDrivesTheSimulatedArmWithinTheLimits) {
         stages += b;
     }
     std::printf("[ figures  ] synthetic bridge-tiny through the runtime Policy: %llu steps, %llu failed, %llu chunks executed; "
-                "%lld allocations over %llu steps + 4000 cycles; stage p50 [ms]:%s\n",
+                "%lld allocations over %llu steps + %d cycles; view %s; stage p50 [ms]:%s\n",
                 (unsigned long long)ps.steps, (unsigned long long)ps.failures,
                 (unsigned long long)w.ex->controller().stats().chunks_executed, (long long)allocations, (unsigned long long)steps,
-                stages.c_str());
+                workload().counted_cycles, workload().view_size ? workload().view_size : "256x256", stages.c_str());
 }
 
 TEST(LocalPolicy, ViewCountMustMatchTheModel) {

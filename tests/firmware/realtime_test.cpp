@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "firmware/arm_hal.h"
 #include "firmware/config.h"
 
 namespace svla::firmware {
@@ -74,6 +75,26 @@ TEST(RealtimeMemory, LockRangeAndStackEitherLockOrSayWhy) {
     const Status s = lock_thread_stack(kControlStackLockBytes);
     if (!s.ok()) {
         EXPECT_NE(std::string(s.message()).find("mlock"), std::string::npos) << s.message();
+    }
+}
+
+// The real-time simulation's drives fault after 500 ms without a SYNC at every control rate (the
+// heartbeats' relaxed time-out): 200 ms faulted a soak run on a loaded host (firmware/arm_hal.cpp).
+TEST(RealtimeSimulation, TheDrivesSyncWatchdogIsHalfASecondAtEveryRate) {
+    for (double rate : {250.0, 1000.0, 2000.0}) {
+        ExecutiveConfig c;
+        c.hal = HalKind::kSim;
+        c.realtime = false;
+        c.control_rate_hz = rate;
+        auto hal = ArmHal::create(c, /*simulated_time=*/false, 0);
+        ASSERT_TRUE(hal.ok()) << hal.message();
+        ASSERT_NE((*hal)->robot(), nullptr);
+        const std::int64_t period_ns = (*hal)->arm_config().sync_period_ns;
+        for (int i = 0; i < (*hal)->robot()->drive_count(); ++i) {
+            const std::int64_t watchdog_ns = (*hal)->robot()->drive(i).config().sync_loss_periods * period_ns;
+            EXPECT_GE(watchdog_ns, 500'000'000) << "drive " << i << " at " << rate << " Hz";
+            EXPECT_LT(watchdog_ns, 500'000'000 + period_ns) << "drive " << i << " at " << rate << " Hz";
+        }
     }
 }
 

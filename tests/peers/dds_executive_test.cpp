@@ -184,7 +184,7 @@ TEST(ExecutiveDds, CycloneCamerasInExecutiveTopicsOutAndTheEstop) {
         return st.current_count > 0;
     }, 5s));
     ASSERT_EQ(dds_write(estop, &stop), DDS_RETCODE_OK);
-    const bool estopped = wait_until([&] { return (*ex)->controller().state() == ExecState::kEstop; }, 5s);
+    const bool estopped = wait_until([&] { return (*ex)->controller().progress().state == ExecState::kEstop; }, 5s);
     camera_stop = true;
     camera_thread.join();
     (*ex)->request_stop();  // ESTOP is latched; the run ends on request
@@ -250,14 +250,21 @@ TEST(ExecutiveDds, RemoteInferencePairRunsAnEpisodeThenTheServerGoes) {
     }
     ASSERT_TRUE((*ex)->boot().ok());
     std::thread runner([&] { (void)(*ex)->run(); });
-    const bool episode = wait_until([&] { return (*ex)->controller().stats().chunks_executed >= 5; }, 30s);
-    const std::uint64_t remote_chunks = (*ex)->controller().stats().chunks_executed;
+    const bool episode = wait_until([&] { return (*ex)->controller().progress().chunks_executed >= 5; }, 30s);
+    const std::uint64_t remote_chunks = (*ex)->controller().progress().chunks_executed;
     // The server goes away.
     kill(server, SIGKILL);
     int status = 0;
     waitpid(server, &status, 0);
-    const bool held = wait_until([&] { return (*ex)->controller().state() == ExecState::kHold; }, 15s);
-    const bool reported = wait_until([&] { return (*ex)->worker().stats().failures > 0; }, 15s);
+    // The control thread's and the worker's counters are theirs while they run: progress() and the
+    // observer's events are what another thread may read.
+    const bool held = wait_until([&] { return (*ex)->controller().progress().state == ExecState::kHold; }, 15s);
+    const bool reported = wait_until([&] {
+        std::lock_guard<std::mutex> l(events_mutex);
+        for (const Event& e : events)
+            if (e.kind == EventKind::kPolicyError) return true;
+        return false;
+    }, 15s);
     (*ex)->request_stop();
     runner.join();
     std::string policy_errors;
@@ -371,8 +378,8 @@ TEST(ExecutiveDds, SecuredRemoteInferencePairRunsAnEpisodeAndIgnoresAnUnsecuredS
     }
     ASSERT_TRUE((*ex)->boot().ok());
     std::thread runner([&] { (void)(*ex)->run(); });
-    const bool episode = wait_until([&] { return (*ex)->controller().stats().chunks_executed >= 5; }, 30s);
-    const std::uint64_t chunks = (*ex)->controller().stats().chunks_executed;
+    const bool episode = wait_until([&] { return (*ex)->controller().progress().chunks_executed >= 5; }, 30s);
+    const std::uint64_t chunks = (*ex)->controller().progress().chunks_executed;
     (*ex)->request_stop();
     runner.join();
     stop_process(server);
@@ -411,7 +418,7 @@ TEST(ExecutiveDds, SecuredExecutiveActsOnTheOperatorsEstopOnlyNotOnAnUnauthentic
     while (std::chrono::steady_clock::now() < until && !estopped_by_intruder) {
         dds_write(intruder, &stop);
         std::this_thread::sleep_for(20ms);
-        estopped_by_intruder = (*ex)->controller().state() == ExecState::kEstop;
+        estopped_by_intruder = (*ex)->controller().progress().state == ExecState::kEstop;
     }
     dds_delete(cy);
     // The operator's identity.
@@ -428,7 +435,7 @@ TEST(ExecutiveDds, SecuredExecutiveActsOnTheOperatorsEstopOnlyNotOnAnUnauthentic
     const bool estopped = wait_until([&] {
         (void)(*estop)->write(m);
         std::this_thread::sleep_for(20ms);
-        return (*ex)->controller().state() == ExecState::kEstop;
+        return (*ex)->controller().progress().state == ExecState::kEstop;
     }, 5s);
     (*ex)->request_stop();
     runner.join();
