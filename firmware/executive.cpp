@@ -258,21 +258,27 @@ void Executive::run_fault_schedule(std::int64_t now) {
     for (std::size_t i = 0; i < schedule.size(); ++i) {
         ScheduledFault& f = schedule[i];
         const char* kind = fault_kind_name(f.kind);
+        // The state is the control thread's published copy (this is the observer's thread), read
+        // before the fault goes in: the control thread may react to it within one cycle, before this
+        // line's report, and "injected in FAULT" would then blame the fault on itself.
         if (!f.injected && t >= f.at_s) {
             f.injected = true;
+            const ExecState before = controller_->progress().state;
             Status s = set_fault(f, true);
             events_.post(EventLog::kMain, EventKind::kInfo, now, 0, "fault %zu %s: injected for %.1f s in %s%s%s", i, kind, f.duration_s,
-                         exec_state_name(controller_->state()), s.ok() ? "" : "; not injected: ", s.ok() ? "" : s.message());
+                         exec_state_name(before), s.ok() ? "" : "; not injected: ", s.ok() ? "" : s.message());
         }
         if (f.injected && !f.cleared && t >= f.at_s + f.duration_s) {
             f.cleared = true;
+            const ExecState before = controller_->progress().state;
             Status s = set_fault(f, false);
-            events_.post(EventLog::kMain, EventKind::kInfo, now, 0, "fault %zu %s: cleared in %s%s%s", i, kind, exec_state_name(controller_->state()),
+            events_.post(EventLog::kMain, EventKind::kInfo, now, 0, "fault %zu %s: cleared in %s%s%s", i, kind, exec_state_name(before),
                          s.ok() ? "" : "; not cleared: ", s.ok() ? "" : s.message());
         }
         if (f.cleared && !f.reported && t >= f.at_s + f.duration_s + f.settle_s) {
             f.reported = true;
-            events_.post(EventLog::kMain, EventKind::kInfo, now, 0, "fault %zu %s: ended in %s", i, kind, exec_state_name(controller_->state()));
+            events_.post(EventLog::kMain, EventKind::kInfo, now, 0, "fault %zu %s: ended in %s", i, kind,
+                         exec_state_name(controller_->progress().state));
         }
     }
 }
@@ -288,7 +294,7 @@ void Executive::observe(std::int64_t now) {
     while (events_.pop(&e)) {
         print_event(e);
         if (options_.on_event) options_.on_event(e);
-        trace_.event(e, controller_->state());
+        trace_.event(e, controller_->progress().state);
     }
     TraceRecord r;
     while (trace_ring_.pop(&r)) trace_.sample(r);

@@ -24,6 +24,8 @@ namespace {
 // 80×80 (svla-convert --view-size; a tenth of the pixels for the VQ and of the prompt's image
 // tokens), 2 chunks executed before counting (the first step warms every path), then 2000 cycles
 // with at least 1 step. The kernels themselves are covered per emulated CPU by their own tests.
+// ThreadSanitizer (make SAN=thread test) takes the emulated workload too: its interest is the threads
+// around the step, not the arithmetic inside it, which TSan slows several times over.
 struct Workload {
     const char* view_size;  // svla-convert --view-size, or nullptr for the profile's
     std::uint64_t warm_chunks;
@@ -32,7 +34,11 @@ struct Workload {
 };
 const Workload& workload() {
     static const Workload host{nullptr, 4, 4000, 3}, emulated{"80x80", 2, 2000, 1};
+#if defined(__SANITIZE_THREAD__)
+    return emulated;
+#else
     return std::getenv("SVLA_TOOL_PREFIX") ? emulated : host;
+#endif
 }
 
 // Makes the synthetic model once per process.
