@@ -63,7 +63,7 @@ public:
 
     Status write(const Sample& sample) {
         if (!writer_->write(const_cast<Sample*>(&sample))) return Error::make(ErrorCode::kIo, "DDS write on '%s' failed", topic_.c_str());
-        ++written_;
+        written_.fetch_add(1, std::memory_order_relaxed);
         return Status();
     }
     // Write with RTPS write parameters (request/reply identities).
@@ -71,7 +71,7 @@ public:
         if (!writer_->write(const_cast<Sample*>(&sample), params)) {
             return Error::make(ErrorCode::kIo, "DDS write on '%s' failed", topic_.c_str());
         }
-        ++written_;
+        written_.fetch_add(1, std::memory_order_relaxed);
         return Status();
     }
 
@@ -82,7 +82,8 @@ public:
         writer_->get_publication_matched_status(status);
         return status.current_count;
     }
-    std::uint64_t written() const { return written_; }
+    // Any thread may read the count while another writes (telemetry writes on the observer's thread).
+    std::uint64_t written() const { return written_.load(std::memory_order_relaxed); }
     const std::string& topic() const { return topic_; }
     fdds::DataWriter* raw() { return writer_; }
 
@@ -92,7 +93,7 @@ private:
     Participant& participant_;
     fdds::DataWriter* writer_;
     std::string topic_;
-    std::uint64_t written_ = 0;
+    std::atomic<std::uint64_t> written_{0};
 };
 
 template <class PubSubT>
