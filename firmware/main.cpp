@@ -20,6 +20,7 @@
 #include "firmware/config.h"
 #include "firmware/executive.h"
 #include "firmware/plot.h"
+#include "kernels/base/args.h"
 
 #ifndef SVLA_NO_DDS
 #include "hal/dds/participant.h"
@@ -95,32 +96,26 @@ int main(int argc, char** argv) {
     const char* fault_schedule = nullptr;
     double seconds = -1;
     bool no_realtime = false, quiet = false, verbose = false;
-    for (int i = 1; i < argc; ++i) {
-        const char* a = argv[i];
-        auto value = [&](const char*& out) {
-            if (i + 1 >= argc) return false;
-            out = argv[++i];
-            return true;
-        };
-        const char* v = nullptr;
-        bool ok = true;
-        if (!std::strcmp(a, "--config")) ok = value(config_path);
-        else if (!std::strcmp(a, "--check-config")) ok = value(check_path);
-        else if (!std::strcmp(a, "--plot")) ok = value(plot_path);
-        else if (!std::strcmp(a, "--out")) ok = value(out_dir);
-        else if (!std::strcmp(a, "--role")) ok = value(role);
-        else if (!std::strcmp(a, "--model")) ok = value(model);
-        else if (!std::strcmp(a, "--backend")) ok = value(backend);
-        else if (!std::strcmp(a, "--trace")) ok = value(trace);
-        else if (!std::strcmp(a, "--plots")) ok = value(plots);
-        else if (!std::strcmp(a, "--fault-schedule")) ok = value(fault_schedule);
-        else if (!std::strcmp(a, "--seconds")) {
-            ok = value(v);
-            if (ok) seconds = std::atof(v);
-        } else if (!std::strcmp(a, "--no-realtime")) no_realtime = true;
-        else if (!std::strcmp(a, "--quiet")) quiet = true;
-        else if (!std::strcmp(a, "--verbose")) verbose = true;
-        else if (!std::strcmp(a, "--features")) {
+    Args a(argc, argv);
+    while (a.more()) {
+        if (!std::strcmp(a.peek(), "-h")) {
+            usage();
+            return 0;
+        }
+        if (!a.at_option()) {
+            (void)a.unexpected();  // recorded in a, reported below
+            break;
+        }
+        if (a.option("config", &config_path) || a.option("check-config", &check_path) ||
+            a.option("plot", &plot_path) || a.option("out", &out_dir) || a.option("role", &role) ||
+            a.option("model", &model) || a.option("backend", &backend) || a.option("trace", &trace) ||
+            a.option("plots", &plots) || a.option("fault-schedule", &fault_schedule) ||
+            a.option("seconds", &seconds)) {
+            if (!a.ok()) break;
+        } else if (a.flag("no-realtime")) no_realtime = true;
+        else if (a.flag("quiet")) quiet = true;
+        else if (a.flag("verbose")) verbose = true;
+        else if (a.flag("features")) {
             // What this build can do (tools/demo/run-demo.sh asks). Every build has the runtime Policy.
             std::printf("local-policy: yes\n");
 #ifndef SVLA_NO_DDS
@@ -129,14 +124,18 @@ int main(int argc, char** argv) {
             std::printf("dds: no\n");
 #endif
             return 0;
-        } else if (!std::strcmp(a, "--help") || !std::strcmp(a, "-h")) {
+        } else if (a.flag("help")) {
             usage();
             return 0;
-        } else ok = false;
-        if (!ok) {
-            usage();
-            return 2;
+        } else {
+            (void)a.unexpected();  // recorded in a, reported below
+            break;
         }
+    }
+    if (!a.ok()) {
+        std::fprintf(stderr, "svla-run: %s\n", a.status().message());
+        usage();
+        return 2;
     }
 
     if (plot_path) {

@@ -20,7 +20,7 @@
 #include "runtime/llama2c_tokenizer.h"
 #include "runtime/llama_config.h"
 #include "runtime/thread_pool.h"
-#include "tools/cli/args.h"
+#include "kernels/base/args.h"
 #include "tools/int8/accuracy.h"
 #include "tools/int8/smooth.h"
 
@@ -43,7 +43,7 @@ int main(int argc, char** argv) {
     bool show_text = false;
     tools::AccuracyOptions options;
     double alpha_arg = alpha;
-    tools::cli::Args a(argc, argv);
+    svla::Args a(argc, argv);
     while (a.more()) {
         if (a.option("model", &model)) {}
         else if (a.option("prompts", &prompts_path)) {}

@@ -33,7 +33,7 @@
 #include "kernels/kernels.h"
 #include "quant/int8.h"
 #include "runtime/thread_pool.h"
-#include "tools/cli/args.h"
+#include "kernels/base/args.h"
 #include "tools/bench/decode.h"
 #include "tools/measure/limits.h"
 #include "tools/measure/peers.h"
@@ -421,7 +421,7 @@ int main(int argc, char** argv) {
     Options opt;
     std::vector<char*> rest{argv[0]};
     std::string residency;
-    svla::tools::cli::Args a(argc, argv);
+    svla::Args a(argc, argv);
     while (a.more()) {
         if (a.flag("help") || std::strcmp(a.peek(), "-h") == 0) return usage();
         else if (a.flag("quick")) opt.quick = true;

@@ -33,7 +33,7 @@
 #include "hal/can/sim_bus.h"
 #include "hal/can/socketcan_bus.h"
 #include "hal/sim/sim_robot.h"
-#include "tools/cli/args.h"
+#include "kernels/base/args.h"
 
 using namespace svla;
 using namespace svla::hal;
@@ -63,7 +63,7 @@ void usage() {
 
 // False (after saying why) for an argument it does not know or a missing or malformed value.
 bool parse(int argc, char** argv, Options& o) {
-    svla::tools::cli::Args a(argc, argv);
+    svla::Args a(argc, argv);
     while (a.more()) {
         if (a.option("config", &o.config)) {}
         else if (a.option("interface", &o.interface)) {}

@@ -9,7 +9,7 @@
 #include "runtime/llama_config.h"
 #include "runtime/model_image.h"
 #include "quant/int8.h"
-#include "tools/cli/args.h"
+#include "kernels/base/args.h"
 #include "tools/convert/convert.h"
 #include "tools/int8/int8_convert.h"
 #include "tools/convert/policy_convert.h"
@@ -77,7 +77,7 @@ int main(int argc, char** argv) {
     long long seed_arg = static_cast<long long>(seed);
     long long max_positions_arg = 0;
     std::string view_size;
-    svla::tools::cli::Args a(argc, argv);
+    svla::Args a(argc, argv);
     while (a.more()) {
         const std::string word = a.peek();
         if (a.flag("help") || word == "-h") {

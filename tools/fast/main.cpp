@@ -19,7 +19,7 @@
 
 #include "runtime/fast/fast_decoder.h"
 #include "runtime/fast/fast_tokenizer.h"
-#include "tools/cli/args.h"
+#include "kernels/base/args.h"
 #include "tools/cli/files.h"
 #include "tools/cli/json_stream.h"
 
@@ -45,7 +45,7 @@ Result<fast::FastTokenizer> load_tokenizer(const std::string& dir) {
     return fast::FastTokenizer::load(tj, pj);
 }
 
-Result<uint32_t> positive(const tools::cli::CommandLine& args, const char* name) {
+Result<uint32_t> positive(const svla::CommandLine& args, const char* name) {
     std::string v = args.get(name);
     char* end = nullptr;
     unsigned long n = std::strtoul(v.c_str(), &end, 10);
@@ -92,7 +92,7 @@ int run_encode(const fast::FastTokenizer& tok) {
     return parsed && !failed ? 0 : 1;
 }
 
-int run_decode(const fast::FastTokenizer& tok, const tools::cli::CommandLine& args) {
+int run_decode(const fast::FastTokenizer& tok, const svla::CommandLine& args) {
     Result<uint32_t> horizon = positive(args, "horizon");
     Result<uint32_t> dim = positive(args, "dim");
     if (!horizon.ok() || !dim.ok()) {
@@ -161,7 +161,7 @@ std::vector<double> smooth_chunk(fast::ChunkShape shape) {
     return x;
 }
 
-int run_bench(const std::string& dir, const tools::cli::CommandLine& args) {
+int run_bench(const std::string& dir, const svla::CommandLine& args) {
     Result<uint32_t> horizon = positive(args, "horizon");
     Result<uint32_t> dim = args.has("dim") ? positive(args, "dim") : Result<uint32_t>(7u);
     Result<uint32_t> repeat = args.has("repeat") ? positive(args, "repeat") : Result<uint32_t>(1000u);
@@ -205,7 +205,7 @@ int run_bench(const std::string& dir, const tools::cli::CommandLine& args) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    Result<tools::cli::CommandLine> args = tools::cli::parse_command_line(argc, argv, {"relaxed", "coefficients"});
+    Result<svla::CommandLine> args = svla::parse_command_line(argc, argv, {"relaxed", "coefficients"});
     if (!args.ok() || !args->has("tokenizer")) return usage();
     const std::string dir = args->get("tokenizer");
     if (args->command == "bench") return run_bench(dir, *args);

@@ -14,7 +14,7 @@
 #include "runtime/llama2c_tokenizer.h"
 #include "runtime/model_image.h"
 #include "runtime/sampler.h"
-#include "tools/cli/args.h"
+#include "kernels/base/args.h"
 #include "tools/generate/generate_text.h"
 
 using namespace svla;
@@ -58,7 +58,7 @@ int main(int argc, char** argv) {
     int steps = 256, context = 0, batch = 32;
     bool memory_report = false, token_by_token = false;
     double temperature_arg = temperature, topp_arg = topp;
-    tools::cli::Args a(argc, argv);
+    svla::Args a(argc, argv);
     while (a.more()) {
         if (a.flag("help") || std::strcmp(a.peek(), "-h") == 0) {
             usage();

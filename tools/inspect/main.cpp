@@ -10,7 +10,7 @@
 #include "runtime/decoder.h"
 #include "runtime/model_image.h"
 #include "runtime/sha256.h"
-#include "tools/cli/args.h"
+#include "kernels/base/args.h"
 
 using namespace svla;
 using namespace svla::runtime;
@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
     DecoderOptions opts;
     bool tensors = true;
     OpenOptions open_opts;
-    svla::tools::cli::Args a(argc, argv);
+    svla::Args a(argc, argv);
     while (a.more()) {
         if (a.flag("help") || std::strcmp(a.peek(), "-h") == 0) {
             usage();

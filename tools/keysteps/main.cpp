@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "tools/cli/args.h"
+#include "kernels/base/args.h"
 #include "tools/keysteps/pipeline.h"
 #include "tools/keysteps/vlm.h"
 
@@ -40,7 +40,7 @@ void usage(std::FILE* f) {
                  "  svla-keysteps presets\n");
 }
 
-using tools::cli::Args;
+using svla::Args;
 
 std::string dashed(std::string s) {
     for (char& c : s)

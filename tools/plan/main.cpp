@@ -33,14 +33,14 @@
 #include "runtime/thread_pool.h"
 #include "runtime/vq/vq_decoder.h"
 #include "runtime/vq/vq_encoder.h"
-#include "tools/cli/args.h"
+#include "kernels/base/args.h"
 #include "tools/cli/files.h"
 #include "tools/cli/png.h"
 
 namespace svla::tools::plan {
 namespace {
 
-using cli::Args;
+using svla::Args;
 namespace vq = runtime::vq;
 namespace fs = std::filesystem;
 

@@ -22,7 +22,7 @@
 
 #include "runtime/policy.h"
 #include "runtime/thread_pool.h"
-#include "tools/cli/args.h"
+#include "kernels/base/args.h"
 #include "tools/cli/files.h"
 
 namespace {
@@ -142,7 +142,7 @@ int main(int argc, char** argv) {
     bool dump_tokens = false, memory = false, have_instruction = false;
     int threads = 1;
     svla::runtime::PolicyOptions options;
-    svla::tools::cli::Args a(argc, argv);
+    svla::Args a(argc, argv);
     while (a.more()) {
         if (a.flag("help") || std::strcmp(a.peek(), "-h") == 0) {
             usage();

@@ -14,7 +14,7 @@
 
 #include "runtime/text/qwen_tokenizer.h"
 #include "runtime/text/utf8.h"
-#include "tools/cli/args.h"
+#include "kernels/base/args.h"
 #include "tools/cli/files.h"
 #include "tools/cli/json_stream.h"
 
@@ -80,7 +80,7 @@ int run_decode(const text::QwenTokenizer& tok) {
     return parsed && !failed ? 0 : 1;
 }
 
-int run_bench(const std::string& path, const tools::cli::CommandLine& args) {
+int run_bench(const std::string& path, const svla::CommandLine& args) {
     std::string sample = args.has("text") ? args.get("text") : "put the black bowl on the plate and close the drawer";
     long repeat = args.has("repeat") ? std::strtol(args.get("repeat").c_str(), nullptr, 10) : 1000;
     if (repeat <= 0) return usage();
@@ -121,7 +121,7 @@ int run_bench(const std::string& path, const tools::cli::CommandLine& args) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    Result<tools::cli::CommandLine> args = tools::cli::parse_command_line(argc, argv, {});
+    Result<svla::CommandLine> args = svla::parse_command_line(argc, argv, {});
     if (!args.ok() || !args->has("ranks")) return usage();
     const std::string path = args->get("ranks");
     if (args->command == "bench") return run_bench(path, *args);

@@ -23,7 +23,7 @@
 #include "runtime/thread_pool.h"
 #include "runtime/vq/vq_encoder.h"
 #include "tools/measure/limits.h"
-#include "tools/cli/args.h"
+#include "kernels/base/args.h"
 #include "tools/cli/files.h"
 #include "tools/measure/peers.h"
 
@@ -181,7 +181,7 @@ int usage(const Status& why = {}) {
 
 int run_bench(int argc, char** argv, int first) {
     Options opt;
-    cli::Args a(argc, argv, first);
+    svla::Args a(argc, argv, first);
     while (a.more()) {
         if (a.option("threads", &opt.threads)) opt.threads = std::max(1, opt.threads);
         else if (a.option("size", &opt.size)) {}

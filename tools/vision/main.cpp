@@ -36,7 +36,7 @@
 #include "runtime/thread_pool.h"
 #include "runtime/vq/vq_decoder.h"
 #include "runtime/vq/vq_encoder.h"
-#include "tools/cli/args.h"
+#include "kernels/base/args.h"
 #include "tools/cli/files.h"
 #include "tools/cli/png.h"
 #include "tools/vision/bench.h"
@@ -51,7 +51,7 @@ using runtime::image::JpegScale;
 
 namespace {
 
-using cli::Args;
+using svla::Args;
 
 int fail(const Status& s) {
     std::fprintf(stderr, "svla-vision: %s\n", s.message());

@@ -1,11 +1,11 @@
 // The command-line reader (see args.h).
-#include "tools/cli/args.h"
+#include "kernels/base/args.h"
 
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
 
-namespace svla::tools::cli {
+namespace svla {
 
 bool Args::at_option() const { return std::strncmp(peek(), "--", 2) == 0 && peek()[2] != '\0'; }
 
@@ -122,4 +122,4 @@ Result<CommandLine> parse_command_line(int argc, char** argv, const std::vector<
     return c;
 }
 
-}  // namespace svla::tools::cli
+}  // namespace svla

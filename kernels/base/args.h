@@ -1,11 +1,12 @@
-// svla tools — the one command-line reader every svla-<name> tool uses.
+// svla — the one command-line reader: every svla-<name> tool and svla-run read argv with svla::Args.
+// It lives on the ground floor (kernels/base/) so that firmware/ may use it as tools/ do.
 //
 // A cursor over argv: the tool asks, argument by argument, "is this --name?" and takes its value.
 // Options are `--name VALUE` or `--name=VALUE`; flags are `--name`; anything else is a word (a command
 // or an input) that the tool takes with next(). Values that must be numbers are checked, so
 // `--threads x` is refused with a message instead of becoming 0.
 //
-//   cli::Args a(argc, argv, 2);
+//   svla::Args a(argc, argv, 2);
 //   while (a.more() && a.at_option()) {
 //       if (a.flag("quick")) quick = true;
 //       else if (a.option("threads", &threads)) {}
@@ -21,7 +22,7 @@
 
 #include "kernels/base/status.h"
 
-namespace svla::tools::cli {
+namespace svla {
 
 class Args {
 public:
@@ -81,4 +82,4 @@ struct CommandLine {
 // `flags` name the options that take no value.
 Result<CommandLine> parse_command_line(int argc, char** argv, const std::vector<std::string>& flags);
 
-}  // namespace svla::tools::cli
+}  // namespace svla
