@@ -10,6 +10,7 @@
 //
 // Exit status: 0 clean stop, 2 usage or configuration error, 3 ended in FAULT, 4 ended in ESTOP,
 // 1 any other start-up failure.
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
@@ -134,6 +135,11 @@ int main(int argc, char** argv) {
     }
     if (!a.ok()) {
         std::fprintf(stderr, "svla-run: %s\n", a.status().message());
+        usage();
+        return 2;
+    }
+    if (!std::isfinite(seconds)) {  // strtod reads "nan" and "inf"; neither is a duration
+        std::fprintf(stderr, "svla-run: --seconds: %g is not a finite number\n", seconds);
         usage();
         return 2;
     }

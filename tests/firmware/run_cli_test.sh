@@ -36,6 +36,8 @@ check "a missing value after other options names the option" expect 2 "svla-run:
     --config "$demo" --seconds
 check "a malformed --seconds is refused, not read as 0" expect 2 "svla-run: --seconds: '2s' is not a number" \
     --config "$demo" --seconds 2s
+check "--seconds=inf is refused, not run forever" expect 2 "svla-run: --seconds: inf is not a finite number" \
+    --config "$demo" --seconds=inf
 check "an unknown option is refused" expect 2 "svla-run: unexpected argument '--colour'" --colour red
 check "a stray word is refused" expect 2 "svla-run: unexpected argument 'demo.yaml'" demo.yaml
 check "a flag given a value is refused" expect 2 "svla-run: unexpected argument '--quiet=1'" --quiet=1
