@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "runtime/model_image.h"
+#include "runtime/vq/vq_weight_walker.h"
 
 namespace svla::runtime::vq {
 
@@ -31,51 +32,22 @@ Result<const float*> ModelImageTensors::f32(const std::string& name, std::initia
 
 namespace {
 
-// One walk over the architecture serves both binding and listing: each tensor is announced with
-// its name, shape and the slot its data goes to.
-struct Walker {
-    const VqConfig& c;
+// The encoder's walk (the layers it shares with the decoder are WeightWalker's).
+struct Walker : WeightWalker {
     VqEncoderWeights* w;
-    std::vector<VqTensorInfo> needs;
-    std::vector<const float**> slots;
 
-    void need(const std::string& name, std::vector<int64_t> shape, const float** slot) {
-        needs.push_back({name, std::move(shape)});
-        slots.push_back(slot);
-    }
-    void conv(const std::string& name, ConvWeights* cw, int c_out, int c_in, int kt, int kh, int kw, bool is_3d) {
-        *cw = {nullptr, nullptr, c_out, c_in, kt, kh, kw};
-        // Conv3d weights [c_out][c_in][kt][kh][kw] are stored 4-D as [c_out][c_in][kt][kh·kw] (the
-        // model image has at most 4 dimensions; the bytes are the same).
-        if (is_3d) need(name + ".weight", {c_out, c_in, kt, kh * kw}, &cw->weight);
-        else need(name + ".weight", {c_out, c_in, kh, kw}, &cw->weight);
-        need(name + ".bias", {c_out}, &cw->bias);
-    }
-    void group_norm(const std::string& name, GroupNormWeights* n, int channels) {
-        n->channels = channels;
-        need(name + ".weight", {channels}, &n->gamma);
-        need(name + ".bias", {channels}, &n->beta);
-    }
-    void batch_norm(const std::string& name, BatchNormWeights* n, int channels) {
-        n->channels = channels;
-        need(name + ".weight", {channels}, &n->gamma);
-        need(name + ".bias", {channels}, &n->beta);
-        need(name + ".running_mean", {channels}, &n->running_mean);
-        need(name + ".running_var", {channels}, &n->running_var);
-    }
+    Walker(const VqConfig& config, VqEncoderWeights* weights) : WeightWalker(config), w(weights) {}
+
     void res_block(const std::string& name, ResBlockWeights* b, int c_in, int c_out) {
         group_norm(name + ".norm1", &b->norm1, c_in);
         conv(name + ".conv1", &b->conv1, c_out, c_in, 1, 3, 3, false);
         group_norm(name + ".norm2", &b->norm2, c_out);
         conv(name + ".conv2", &b->conv2, c_out, c_out, 1, 3, 3, false);
-        if (c_in != c_out) conv(name + ".nin_shortcut", &b->nin_shortcut, c_out, c_in, 1, 1, 1, false);
+        if (c_in != c_out) conv1x1(name + ".nin_shortcut", &b->nin_shortcut, c_out, c_in);
     }
     void attn_block(const std::string& name, AttnBlockWeights* a, int ch) {
         group_norm(name + ".norm", &a->norm, ch);
-        conv(name + ".q", &a->q, ch, ch, 1, 1, 1, false);
-        conv(name + ".k", &a->k, ch, ch, 1, 1, 1, false);
-        conv(name + ".v", &a->v, ch, ch, 1, 1, 1, false);
-        conv(name + ".proj_out", &a->proj_out, ch, ch, 1, 1, 1, false);
+        attn_convs(name, a, ch);
     }
 
     void walk() {
@@ -101,14 +73,8 @@ struct Walker {
         for (int i = 0; i < c.temporal_convs(); i++)
             conv("encoder.time_conv." + std::to_string(i) + ".conv.conv", &w->time_conv[i], c.z_channels, c.z_channels, 4,
                  3, 3, true);
-        for (int i = 0; i < c.num_res_blocks; i++) {
-            const std::string name = "encoder.time_res_stack." + std::to_string(i);
-            TemporalResBlockWeights* t = &w->time_res[i];
-            batch_norm(name + ".norm1", &t->norm1, c.z_channels);
-            conv(name + ".conv1.conv", &t->conv1, c.z_channels, c.z_channels, 3, 3, 3, true);
-            batch_norm(name + ".norm2", &t->norm2, c.z_channels);
-            conv(name + ".conv2.conv", &t->conv2, c.z_channels, c.z_channels, 3, 3, 3, true);
-        }
+        for (int i = 0; i < c.num_res_blocks; i++)
+            temporal_res_block("encoder.time_res_stack." + std::to_string(i), &w->time_res[i]);
         conv("quant_conv.conv", &w->quant_conv, c.embed_dim, c.z_channels, 3, 1, 1, true);
         need("quantize.embedding.weight", {c.codebook_size, c.embed_dim}, &w->codebook);
     }
@@ -118,7 +84,7 @@ struct Walker {
 
 std::vector<VqTensorInfo> vq_encoder_tensors(const VqConfig& config) {
     VqEncoderWeights scratch;
-    Walker walker{config, &scratch, {}, {}};
+    Walker walker(config, &scratch);
     walker.walk();
     return walker.needs;
 }
@@ -126,16 +92,9 @@ std::vector<VqTensorInfo> vq_encoder_tensors(const VqConfig& config) {
 Result<VqEncoderWeights> bind_vq_encoder_weights(const VqConfig& config, const TensorSource& source) {
     SVLA_TRY(config.validate());
     VqEncoderWeights w;
-    Walker walker{config, &w, {}, {}};
+    Walker walker(config, &w);
     walker.walk();
-    for (size_t i = 0; i < walker.needs.size(); i++) {
-        const std::vector<int64_t>& s = walker.needs[i].shape;
-        Result<const float*> data = s.size() == 1   ? source.f32(walker.needs[i].name, {s[0]})
-                                    : s.size() == 2 ? source.f32(walker.needs[i].name, {s[0], s[1]})
-                                                    : source.f32(walker.needs[i].name, {s[0], s[1], s[2], s[3]});
-        if (!data.ok()) return data.error();
-        *walker.slots[i] = *data;
-    }
+    SVLA_TRY(walker.bind(source));
     return w;
 }
 
