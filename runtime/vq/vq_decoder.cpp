@@ -1,8 +1,8 @@
 // The Emu3 VQ decoder (see vq_decoder.h). Reading guide: plan() lays out the geometry of every level
 // and the arena; the Impl methods mirror the PyTorch modules one to one (spatial_norm, res_block,
 // attn_block, upsample, the temporal stack), each a few kernel calls. The plane layout, the tap
-// tables and the attention's formulation are those of vq_encoder.cpp (kept separate so that the two
-// halves can change independently).
+// tables, the parallel splits, the residual block and the attention are shared with vq_encoder.cpp
+// (vq_ops.h).
 #include "runtime/vq/vq_decoder.h"
 
 #include <algorithm>
@@ -11,49 +11,28 @@
 #include <cstring>
 
 #include "kernels/kernels.h"
+#include "runtime/vq/vq_ops.h"
 
 namespace svla::runtime::vq {
 namespace {
 
 using kernels::ConvTaps;
+using ops::Geometry;
+using ops::kAlignFloats;
+using ops::ms_since;
+using ops::round_up;
+using ops::score_stride_for;
+using ops::swish;
 
-constexpr size_t kAlignFloats = 16;  // 64 bytes
-constexpr size_t kMargin = 64;       // floats before and after every buffer: taps read one past a plane
+constexpr size_t kMargin = 64;  // floats before and after every buffer: taps read one past a plane
 constexpr int kOutChannels = 3;
-
-size_t round_up(size_t n, size_t to) { return (n + to - 1) / to * to; }
-
-double ms_since(std::chrono::steady_clock::time_point t0) {
-    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
-inline float swish(float v) { return v * (1.0f / (1.0f + std::exp(-v))); }
-
-// One level's feature-map geometry: h×w pixels in planes of (h+2)·(w+2) floats, plane floats apart.
-struct Geometry {
-    int h = 0, w = 0;
-    ptrdiff_t row = 0, positions = 0, plane = 0;
-
-    static Geometry of(int h, int w) {
-        Geometry g;
-        g.h = h;
-        g.w = w;
-        g.row = w + 2;
-        g.positions = static_cast<ptrdiff_t>(h + 2) * g.row;
-        g.plane = static_cast<ptrdiff_t>(round_up(g.positions + 2 * kAlignFloats, kAlignFloats));
-        return g;
-    }
-    ptrdiff_t first() const { return row; }
-    ptrdiff_t last() const { return (h + 1) * row; }
-    size_t at(int y, int x) const { return static_cast<size_t>((y + 1) * row + x + 1); }
-};
 
 // The lifetimes of the arena's buffers: the temporal stage, then the 2-D stack.
 enum Stage { kTemporal = 0, kSpatial = 1 };
 
 }  // namespace
 
-struct VqDecoder::Impl {
+struct VqDecoder::Impl : ops::VqBlocks<VqDecoder::Impl> {
     VqConfig config;
     VqDecoderWeights weights;
     VqDecoderOptions options;
@@ -85,10 +64,6 @@ struct VqDecoder::Impl {
     VqDecodeTiming timing;
 
     // ---- planning -------------------------------------------------------------------------------
-
-    static ptrdiff_t score_stride_for(const Geometry& g) {
-        return static_cast<ptrdiff_t>(round_up(static_cast<size_t>(g.last() - g.first()), kAlignFloats));
-    }
 
     Status plan() {
         const int cw = options.code_width, ch = options.code_height;
@@ -207,57 +182,14 @@ struct VqDecoder::Impl {
 
     // ---- kernel calls -----------------------------------------------------------------------------
 
-    template <class F>
-    void parallel(int n, int grain, F& f) {
-        auto task = [](void* arg, int begin, int end, int) { (*static_cast<F*>(arg))(begin, end); };
-        options.parallel(n, grain, task, &f);
-    }
-
-    // Convolutions split by tiles of positions, or by blocks of output channels when there are too few
-    // positions to keep every worker busy (as the encoder splits them).
-    static constexpr int kPositionTile = 64;
-    static constexpr int kChannelBlock = 6;
-    void conv_parallel(const ConvTaps& c, int c_out, ptrdiff_t p0, ptrdiff_t p1) {
-        const int tiles = static_cast<int>((p1 - p0 + kPositionTile - 1) / kPositionTile);
-        const int blocks = (c_out + kChannelBlock - 1) / kChannelBlock;
-        const int workers = options.parallel.workers;
-        if (workers <= 1) {
-            k->conv_taps_f32(c, 0, c_out, static_cast<int>(p0), static_cast<int>(p1));
-        } else if (tiles >= 4 * workers || tiles >= blocks) {
-            auto by_tiles = [&](int b, int e) {
-                k->conv_taps_f32(c, 0, c_out, static_cast<int>(p0 + static_cast<ptrdiff_t>(b) * kPositionTile),
-                                 static_cast<int>(std::min(p1, p0 + static_cast<ptrdiff_t>(e) * kPositionTile)));
-            };
-            parallel(tiles, 1, by_tiles);
-        } else {
-            auto by_channels = [&](int b, int e) {
-                k->conv_taps_f32(c, b * kChannelBlock, std::min(c_out, e * kChannelBlock), static_cast<int>(p0),
-                                 static_cast<int>(p1));
-            };
-            parallel(blocks, 1, by_channels);
-        }
-    }
-
-    void conv(const ConvWeights& cw, const float* in, ptrdiff_t in_cstride, float* out, ptrdiff_t out_cstride,
-              const ptrdiff_t* taps, int n_taps, ptrdiff_t p0, ptrdiff_t p1, const float* residual = nullptr) {
-        const ConvTaps c{out, out_cstride, in, in_cstride, cw.weight, static_cast<ptrdiff_t>(cw.c_in) * n_taps, cw.bias,
-                         residual, cw.c_in, n_taps, taps};
-        conv_parallel(c, cw.c_out, p0, p1);
-    }
     void conv3x3(const ConvWeights& cw, int l, const float* in, float* out, const float* residual = nullptr) {
         const Geometry& g = geo[l];
         conv(cw, in, g.plane, out, g.plane, taps3x3[l].data(), 9, g.first(), g.last(), residual);
     }
-    void conv1x1(const ConvWeights& cw, const Geometry& g, const float* in, float* out, const float* residual = nullptr) {
-        conv(cw, in, g.plane, out, g.plane, &tap_zero, 1, g.first(), g.last(), residual);
-    }
-
     // ---- the 2-D stack ------------------------------------------------------------------------------
 
     float* x = nullptr;  // the current feature map (one of big[])
     float* spare[2] = {};
-
-    void take_spare_as_x(int i) { std::swap(x, spare[i]); }
 
     // Emu3VisionVQSpatialNorm (+ swish): out = GroupNorm(in)·Y↑ + B↑ with Y = conv_y(zq), B = conv_b(zq)
     // at the code grid and ↑ the nearest resize to level l (a pixel reads the code cell it lies in);
@@ -295,69 +227,14 @@ struct VqDecoder::Impl {
         parallel(c, 1, modulate);
     }
 
-    // x + conv2(swish(SN2(conv1(swish(SN1(x)))))), 1×1 nin_shortcut on x when the channel count changes.
+    // Emu3VisionVQResnetBlock and Emu3VisionVQAttnBlock with spatial norms (the blocks: vq_ops.h).
     void res_block(const DecoderResBlockWeights& b, int l) {
-        const Geometry& g = geo[l];
-        float* a = spare[0];
-        float* t = spare[1];
-        spatial_norm(b.norm1, l, x, a, true);
-        conv3x3(b.conv1, l, a, t);
-        spatial_norm(b.norm2, l, t, a, true);
-        if (b.nin_shortcut.present()) {
-            conv1x1(b.nin_shortcut, g, x, t);
-            conv3x3(b.conv2, l, a, x, t);  // x is free once the shortcut has read it
-        } else {
-            conv3x3(b.conv2, l, a, t, x);
-            take_spare_as_x(1);
-        }
+        residual_block(b, l, [&](const SpatialNormWeights& n, const float* in, float* out) {
+            spatial_norm(n, l, in, out, true);
+        });
     }
-
-    // Single-head attention over the h·w positions, formulated as the encoder's (vq_encoder.cpp): over
-    // the image rows of the bordered planes, border columns masked out as keys.
     void attn_block(const DecoderAttnBlockWeights& a, int l) {
-        const Geometry& g = geo[l];
-        const int c = a.q.c_out;
-        const ptrdiff_t base = g.first(), n = g.last() - g.first(), stride = score_stride_for(g);
-        float* normed = spare[0];
-        float* q = spare[1];
-        float* kk = spare[1] + static_cast<ptrdiff_t>(c) * g.plane;
-        float* v = scratch;
-        float* scores = scratch + static_cast<ptrdiff_t>(c) * g.plane;  // [n][stride]
-        spatial_norm(a.norm, l, x, normed, false);
-        conv1x1(a.q, g, normed, q);
-        conv1x1(a.k, g, normed, kk);
-        conv1x1(a.v, g, normed, v);
-        float* q_rows = normed;  // [n][c]
-        auto transpose_q = [&](int i0, int i1) {
-            for (int ch = 0; ch < c; ch++)
-                for (ptrdiff_t i = i0; i < i1; i++) q_rows[i * c + ch] = q[ch * g.plane + base + i];
-        };
-        parallel(static_cast<int>(n), 1, transpose_q);
-        const ConvTaps qk{scores, stride, kk + base, g.plane, q_rows, c, nullptr, nullptr, c, 1, &tap_zero};
-        conv_parallel(qk, static_cast<int>(n), 0, n);
-        const float sqrt_c = static_cast<float>(std::sqrt(static_cast<double>(c)));
-        auto softmax_rows = [&](int y0, int y1) {
-            for (int y = y0; y < y1; y++)
-                for (int xx = 0; xx < g.w; xx++) {
-                    float* row = scores + (y * g.row + xx + 1) * stride;
-                    for (ptrdiff_t j = 0; j < n; j++) row[j] /= sqrt_c;
-                    for (int yy = 0; yy < g.h; yy++) row[yy * g.row] = row[yy * g.row + g.w + 1] = -INFINITY;
-                    k->softmax_f32(row, static_cast<int>(n));
-                }
-        };
-        parallel(g.h, 1, softmax_rows);
-        float* p_t = normed;  // [j][i]
-        auto transpose_p = [&](int j0, int j1) {
-            for (ptrdiff_t i = 0; i < n; i++)
-                for (ptrdiff_t j = j0; j < j1; j++) p_t[j * stride + i] = scores[i * stride + j];
-        };
-        parallel(static_cast<int>(n), 16, transpose_p);
-        float* attended = spare[1];
-        const ConvTaps pv{attended + base, g.plane, p_t, stride, v + base, g.plane, nullptr, nullptr, static_cast<int>(n), 1,
-                          &tap_zero};
-        conv_parallel(pv, c, 0, n);
-        conv1x1(a.proj_out, g, attended, normed, x);
-        take_spare_as_x(0);
+        attention(a, geo[l], [&](const float* in, float* out) { spatial_norm(a.norm, l, in, out, false); });
     }
 
     // Emu3VisionVQUpsample: nearest ×2 (level l → l − 1), then a 3×3 convolution with padding 1.
@@ -412,34 +289,6 @@ struct VqDecoder::Impl {
     // ---- the temporal stack ---------------------------------------------------------------------------
 
     float* frame0(float* buffer) const { return buffer + 2 * frame_stride; }
-
-    void zero_border_top(float* plane) const {
-        for (ptrdiff_t j = 0; j < top.row; j++) plane[j] = plane[(top.h + 1) * top.row + j] = 0.0f;
-        for (int y = 1; y <= top.h; y++) plane[y * top.row] = plane[y * top.row + top.w + 1] = 0.0f;
-    }
-    void zero_borders(float* frame) const {
-        for (int ch = 0; ch < config.z_channels; ch++) zero_border_top(frame + ch * top.plane);
-    }
-
-    template <class F>
-    void map_frame(const float* in, float* out, F&& f) const {
-        for (int ch = 0; ch < config.z_channels; ch++)
-            for (int y = 0; y < top.h; y++)
-                for (int xx = 0; xx < top.w; xx++) {
-                    const size_t i = ch * top.plane + top.at(y, xx);
-                    out[i] = f(ch, in[i]);
-                }
-    }
-
-    void batch_norm_swish(const BatchNormWeights& bn, const float* in, float* out) const {
-        float alpha[64], beta[64];
-        for (int ch = 0; ch < bn.channels; ch++) {
-            const float invstd = 1.0f / std::sqrt(bn.running_var[ch] + VqConfig::kBatchNormEps);
-            alpha[ch] = invstd * bn.gamma[ch];
-            beta[ch] = bn.beta[ch] - bn.running_mean[ch] * alpha[ch];
-        }
-        map_frame(in, out, [&](int ch, float v) { return swish(v * alpha[ch] + beta[ch]); });
-    }
 
     // A causal convolution of frame 0 over its window (two zero frames, then frame 0) in `window`.
     void causal_conv(const ConvWeights& cw, const float* window, float* out, const std::vector<ptrdiff_t>& taps,

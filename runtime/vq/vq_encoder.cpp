@@ -13,53 +13,27 @@
 
 #include "kernels/kernels.h"
 #include "runtime/arena.h"
+#include "runtime/vq/vq_ops.h"
 
 namespace svla::runtime::vq {
 namespace {
 
 using kernels::ConvTaps;
+using ops::Geometry;
+using ops::kAlignFloats;
+using ops::ms_since;
+using ops::round_up;
+using ops::score_stride_for;
+using ops::swish;
 
-constexpr size_t kAlignFloats = 16;   // 64 bytes
-constexpr ptrdiff_t kMargin = 64;     // floats before every buffer: taps may read one before a plane
-
-size_t round_up(size_t n, size_t to) { return (n + to - 1) / to * to; }
-
-double ms_since(std::chrono::steady_clock::time_point t0) {
-    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
-inline float swish(float v) { return v * (1.0f / (1.0f + std::exp(-v))); }
-
-// One level's feature-map geometry: h×w pixels in planes of (h+2)·(w+2) floats, plane_stride apart.
-struct Geometry {
-    int h = 0, w = 0;
-    ptrdiff_t row = 0;           // w + 2
-    ptrdiff_t positions = 0;     // (h + 2)·(w + 2)
-    ptrdiff_t plane = 0;         // stride between channel planes (≥ positions + slack, 64-byte multiple)
-
-    static Geometry of(int h, int w) {
-        Geometry g;
-        g.h = h;
-        g.w = w;
-        g.row = w + 2;
-        g.positions = static_cast<ptrdiff_t>(h + 2) * g.row;
-        // Slack: taps read one position past the last row (the downsample's phase planes, causal
-        // convolutions stepping over frames), and tiles may end inside it.
-        g.plane = static_cast<ptrdiff_t>(round_up(g.positions + 2 * kAlignFloats, kAlignFloats));
-        return g;
-    }
-    // The positions a convolution computes: the image rows, border columns included.
-    ptrdiff_t first() const { return row; }
-    ptrdiff_t last() const { return (h + 1) * row; }
-    size_t at(int y, int x) const { return static_cast<size_t>((y + 1) * row + x + 1); }
-};
+constexpr ptrdiff_t kMargin = 64;  // floats before every buffer: taps may read one before a plane
 
 // PyTorch's Conv2d(k=3, s=2, p=0) after F.pad(0, 1, 0, 1): output size.
 int downsampled(int n) { return (n - 2) / 2 + 1; }
 
 }  // namespace
 
-struct VqEncoder::Impl {
+struct VqEncoder::Impl : ops::VqBlocks<VqEncoder::Impl> {
     VqConfig config;
     VqEncoderWeights weights;
     VqEncoderOptions options;
@@ -235,55 +209,6 @@ struct VqEncoder::Impl {
 
     // ---- kernel calls -----------------------------------------------------------------------------
 
-    // f(begin, end) over [0, n) through the ParallelFor; fw(begin, end, worker) when the worker matters.
-    template <class F>
-    void parallel(int n, int grain, F& f) {
-        auto task = [](void* arg, int begin, int end, int) { (*static_cast<F*>(arg))(begin, end); };
-        options.parallel(n, grain, task, &f);
-    }
-    template <class F>
-    void parallel_by_worker(int n, int grain, F& f) {
-        auto task = [](void* arg, int begin, int end, int worker) { (*static_cast<F*>(arg))(begin, end, worker); };
-        options.parallel(n, grain, task, &f);
-    }
-
-    // Convolutions split by tiles of positions (as the kernels tile them), or by blocks of output
-    // channels when there are too few positions to keep every worker busy. run(co0, co1, p0, p1).
-    static constexpr int kPositionTile = 64;
-    static constexpr int kChannelBlock = 6;
-    template <class Run>
-    void split_conv(Run& run, int c_out, ptrdiff_t p0, ptrdiff_t p1) {
-        const int tiles = static_cast<int>((p1 - p0 + kPositionTile - 1) / kPositionTile);
-        const int blocks = (c_out + kChannelBlock - 1) / kChannelBlock;
-        const int workers = options.parallel.workers;
-        if (workers <= 1) {
-            run(0, c_out, p0, p1);
-        } else if (tiles >= 4 * workers || tiles >= blocks) {
-            auto by_tiles = [&](int b, int e) {
-                run(0, c_out, p0 + static_cast<ptrdiff_t>(b) * kPositionTile,
-                    std::min(p1, p0 + static_cast<ptrdiff_t>(e) * kPositionTile));
-            };
-            parallel(tiles, 1, by_tiles);
-        } else {
-            auto by_channels = [&](int b, int e) { run(b * kChannelBlock, std::min(c_out, e * kChannelBlock), p0, p1); };
-            parallel(blocks, 1, by_channels);
-        }
-    }
-    void conv_parallel(const ConvTaps& c, int c_out, ptrdiff_t p0, ptrdiff_t p1) {
-        auto run = [&](int co0, int co1, ptrdiff_t q0, ptrdiff_t q1) {
-            k->conv_taps_f32(c, co0, co1, static_cast<int>(q0), static_cast<int>(q1));
-        };
-        split_conv(run, c_out, p0, p1);
-    }
-
-    // A convolution of `cw` from `in` (channel planes in_cstride apart) to `out`, over positions
-    // [p0, p1) with the given taps; residual added when given.
-    void conv(const ConvWeights& cw, const float* in, ptrdiff_t in_cstride, float* out, ptrdiff_t out_cstride,
-              const ptrdiff_t* taps, int n_taps, ptrdiff_t p0, ptrdiff_t p1, const float* residual = nullptr) {
-        const ConvTaps c{out, out_cstride, in, in_cstride, cw.weight, static_cast<ptrdiff_t>(cw.c_in) * n_taps, cw.bias,
-                         residual, cw.c_in, n_taps, taps};
-        conv_parallel(c, cw.c_out, p0, p1);
-    }
     void conv3x3(const ConvWeights& cw, int l, const float* in, float* out, const float* residual = nullptr) {
         const Geometry& g = geo[l];
         if (const Int8Conv* q = int8_of(cw)) {
@@ -295,8 +220,7 @@ struct VqEncoder::Impl {
         }
         conv(cw, in, g.plane, out, g.plane, taps3x3[l].data(), 9, g.first(), g.last(), residual);
     }
-    // Over the image rows only (border columns included): the border rows of a map are only ever
-    // written by group norm (zeros), so nothing stale can feed back into later frames.
+    // The int8 option, else the shared fp32 1×1 convolution (vq_ops.h).
     void conv1x1(const ConvWeights& cw, const Geometry& g, const float* in, float* out, const float* residual = nullptr) {
         if (const Int8Conv* q = int8_of(cw)) {
             const ActQuant a = act_quant(in, cw.c_in, g);
@@ -304,7 +228,7 @@ struct VqEncoder::Impl {
             conv_u8(cw, *q, qbuf, 4 * g.plane, a, out, g.plane, &tap_zero, 1, g.first(), g.last(), residual);
             return;
         }
-        conv(cw, in, g.plane, out, g.plane, &tap_zero, 1, g.first(), g.last(), residual);
+        VqBlocks::conv1x1(cw, g, in, out, residual);
     }
 
     // ---- the int8 option ------------------------------------------------------------------------------
@@ -460,83 +384,13 @@ struct VqEncoder::Impl {
     float* x = nullptr;       // the current feature map (one of big[])
     float* spare[2] = {};
 
-    void take_spare_as_x(int i) {
-        float* old = x;
-        x = spare[i];
-        spare[i] = old;
-    }
-
-    // Emu3VisionVQResnetBlock: x + conv2(swish(GN(conv1(swish(GN(x)))))), 1×1 nin_shortcut on x when
-    // the channel count changes.
+    // Emu3VisionVQResnetBlock and Emu3VisionVQAttnBlock with group norms (the blocks: vq_ops.h).
     void res_block(const ResBlockWeights& b, int l) {
         const Geometry& g = geo[l];
-        float* a = spare[0];
-        float* t = spare[1];
-        group_norm(b.norm1, g, x, a, true);
-        conv3x3(b.conv1, l, a, t);
-        group_norm(b.norm2, g, t, a, true);
-        if (b.nin_shortcut.present()) {
-            conv1x1(b.nin_shortcut, g, x, t);
-            conv3x3(b.conv2, l, a, x, t);  // x is free once the shortcut has read it
-        } else {
-            conv3x3(b.conv2, l, a, t, x);
-            take_spare_as_x(1);
-        }
+        residual_block(b, l, [&](const GroupNormWeights& n, const float* in, float* out) { group_norm(n, g, in, out, true); });
     }
-
-    // Emu3VisionVQAttnBlock: single-head attention over the h·w image positions. It runs over the
-    // image rows of the bordered planes (border columns included, n = h·(w+2) positions) with the
-    // border columns masked out as keys, so their softmax weight is exactly 0.
-    static ptrdiff_t score_stride_for(const Geometry& g) {
-        return static_cast<ptrdiff_t>(round_up(static_cast<size_t>(g.last() - g.first()), kAlignFloats));
-    }
-
     void attn_block(const AttnBlockWeights& a, const Geometry& g) {
-        const int c = a.q.c_out;
-        const ptrdiff_t base = g.first(), n = g.last() - g.first(), stride = score_stride_for(g);
-        float* normed = spare[0];
-        float* q = spare[1];
-        float* kk = spare[1] + static_cast<ptrdiff_t>(c) * g.plane;
-        float* v = scratch;
-        float* scores = scratch + static_cast<ptrdiff_t>(c) * g.plane;  // [n][stride]
-        group_norm(a.norm, g, x, normed, false);
-        conv1x1(a.q, g, normed, q);
-        conv1x1(a.k, g, normed, kk);
-        conv1x1(a.v, g, normed, v);
-        // scores[i][j] = q_i · k_j: a 1×1 "convolution" whose weights are the queries, one per row.
-        float* q_rows = normed;  // [n][c]
-        auto transpose_q = [&](int i0, int i1) {
-            for (int ch = 0; ch < c; ch++)
-                for (ptrdiff_t i = i0; i < i1; i++) q_rows[i * c + ch] = q[ch * g.plane + base + i];
-        };
-        parallel(static_cast<int>(n), 1, transpose_q);
-        const ConvTaps qk{scores, stride, kk + base, g.plane, q_rows, c, nullptr, nullptr, c, 1, &tap_zero};
-        conv_parallel(qk, static_cast<int>(n), 0, n);
-        // softmax(score / √c) over the keys, for the image positions.
-        const float sqrt_c = static_cast<float>(std::sqrt(static_cast<double>(c)));
-        auto softmax_rows = [&](int y0, int y1) {
-            for (int y = y0; y < y1; y++)
-                for (int xx = 0; xx < g.w; xx++) {
-                    float* row = scores + (y * g.row + xx + 1) * stride;
-                    for (ptrdiff_t j = 0; j < n; j++) row[j] /= sqrt_c;
-                    for (int yy = 0; yy < g.h; yy++) row[yy * g.row] = row[yy * g.row + g.w + 1] = -INFINITY;
-                    k->softmax_f32(row, static_cast<int>(n));
-                }
-        };
-        parallel(g.h, 1, softmax_rows);
-        // attended[ch][i] = Σ_j v[ch][j] · p[i][j]: weights are the values, input the transposed scores.
-        float* p_t = normed;  // [j][i]
-        auto transpose_p = [&](int j0, int j1) {
-            for (ptrdiff_t i = 0; i < n; i++)
-                for (ptrdiff_t j = j0; j < j1; j++) p_t[j * stride + i] = scores[i * stride + j];
-        };
-        parallel(static_cast<int>(n), 16, transpose_p);
-        float* attended = spare[1];
-        const ConvTaps pv{attended + base, g.plane, p_t, stride, v + base, g.plane, nullptr, nullptr, static_cast<int>(n), 1,
-                          &tap_zero};
-        conv_parallel(pv, c, 0, n);
-        conv1x1(a.proj_out, g, attended, normed, x);
-        take_spare_as_x(0);
+        attention(a, g, [&](const float* in, float* out) { group_norm(a.norm, g, in, out, false); });
     }
 
     // Emu3VisionVQDownsample: F.pad(x, (0, 1, 0, 1)) then a 3×3 stride-2 convolution. The input's
@@ -603,12 +457,7 @@ struct VqEncoder::Impl {
         res_block(weights.mid_block_2, last);
         group_norm(weights.norm_out, top, x, spare[0], true);
         conv3x3(weights.conv_out, last, spare[0], z_out);
-        for (int ch = 0; ch < config.z_channels; ch++) zero_border_top(z_out + ch * top.plane);
-    }
-
-    void zero_border_top(float* plane) const {
-        for (ptrdiff_t j = 0; j < top.row; j++) plane[j] = plane[(top.h + 1) * top.row + j] = 0.0f;
-        for (int y = 1; y <= top.h; y++) plane[y * top.row] = plane[y * top.row + top.w + 1] = 0.0f;
+        zero_borders(z_out);
     }
 
     // ---- the temporal stack ---------------------------------------------------------------------------
@@ -616,28 +465,6 @@ struct VqEncoder::Impl {
     // always 2), then the T frames.
 
     float* frame(float* buffer, int t) const { return buffer + static_cast<ptrdiff_t>(2 + t) * frame_stride; }
-
-    // y = f(x) on the image pixels of one frame, border left zero.
-    template <class F>
-    void map_frame(const float* in, float* out, F&& f) const {
-        for (int ch = 0; ch < config.z_channels; ch++)
-            for (int y = 0; y < top.h; y++)
-                for (int xx = 0; xx < top.w; xx++) {
-                    const size_t i = ch * top.plane + top.at(y, xx);
-                    out[i] = f(ch, in[i]);
-                }
-    }
-
-    // BatchNorm3d (eval) then swish, as PyTorch's inference kernel computes the affine map.
-    void batch_norm_swish(const BatchNormWeights& bn, const float* in, float* out) const {
-        float alpha[64], beta[64];
-        for (int ch = 0; ch < bn.channels; ch++) {
-            const float invstd = 1.0f / std::sqrt(bn.running_var[ch] + VqConfig::kBatchNormEps);
-            alpha[ch] = invstd * bn.gamma[ch];
-            beta[ch] = bn.beta[ch] - bn.running_mean[ch] * alpha[ch];
-        }
-        map_frame(in, out, [&](int ch, float v) { return swish(v * alpha[ch] + beta[ch]); });
-    }
 
     // The causal convolution of one output frame whose padded input window starts at `window`.
     void causal_conv(const ConvWeights& cw, const float* window, float* out, const std::vector<ptrdiff_t>& taps,
@@ -659,7 +486,7 @@ struct VqEncoder::Impl {
                 float* out = frame(next, t);
                 causal_conv(weights.time_conv[i], cur + static_cast<ptrdiff_t>(2 * t) * frame_stride, out, taps_time_conv);
                 map_frame(out, out, [](int, float v) { return swish(v); });
-                for (int ch = 0; ch < config.z_channels; ch++) zero_border_top(out + ch * top.plane);
+                zero_borders(out);
             }
             std::swap(cur, next);
             t_in = t_out;
@@ -669,10 +496,10 @@ struct VqEncoder::Impl {
             const TemporalResBlockWeights& r = weights.time_res[b];
             batch_norm_swish(r.norm1, frame(cur, 0), frame(next, 0));
             causal_conv(r.conv1, next, frame(other, 0), taps_time_res);
-            for (int ch = 0; ch < config.z_channels; ch++) zero_border_top(frame(other, 0) + ch * top.plane);
+            zero_borders(frame(other, 0));
             batch_norm_swish(r.norm2, frame(other, 0), frame(next, 0));
             causal_conv(r.conv2, next, frame(other, 0), taps_time_res, frame(cur, 0));
-            for (int ch = 0; ch < config.z_channels; ch++) zero_border_top(frame(other, 0) + ch * top.plane);
+            zero_borders(frame(other, 0));
             std::swap(cur, other);
         }
         causal_conv(weights.quant_conv, cur, frame(next, 0), taps_quant);
