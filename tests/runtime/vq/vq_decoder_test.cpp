@@ -13,77 +13,25 @@
 
 #include "kernels/kernels.h"
 #include "runtime/vq/vq_decoder.h"
+#include "tests/runtime/vq/vq_test_support.h"
 #include "tests/support/alloc_counter.h"
 #include "tools/cli/png.h"
 
 namespace svla::runtime::vq {
 namespace {
 
-// Random weights with the statistics of a PyTorch-initialised model (kaiming-uniform convolutions),
-// norms away from identity, a standard normal codebook.
-class RandomDecoderWeights final : public TensorSource {
-public:
-    RandomDecoderWeights(const VqConfig& c, uint32_t seed) {
-        std::mt19937 rng(seed);
-        std::vector<VqTensorInfo> list = vq_decoder_tensors(c);
-        list.push_back({"quantize.embedding.weight", {c.codebook_size, c.embed_dim}});
-        for (const VqTensorInfo& t : list) {
-            int64_t n = 1;
-            for (int64_t d : t.shape) n *= d;
-            std::vector<float> v(static_cast<size_t>(n));
-            const bool norm = t.name.find("norm") != std::string::npos && t.name.find("conv_") == std::string::npos;
-            if (t.name == "quantize.embedding.weight") {
-                std::normal_distribution<float> d(0.0f, 1.0f);
-                for (float& x : v) x = d(rng);
-            } else if (norm) {
-                const bool var = t.name.find("running_var") != std::string::npos;
-                const bool gamma = t.name.compare(t.name.size() - 7, 7, ".weight") == 0;
-                std::uniform_real_distribution<float> d(var ? 0.5f : gamma ? 0.75f : -0.1f, var ? 1.5f : gamma ? 1.25f : 0.1f);
-                for (float& x : v) x = d(rng);
-            } else {
-                int64_t fan_in = 64;
-                if (t.shape.size() > 1) {
-                    fan_in = 1;
-                    for (size_t i = 1; i < t.shape.size(); i++) fan_in *= t.shape[i];
-                }
-                const float bound = 1.0f / std::sqrt(static_cast<float>(fan_in));
-                std::uniform_real_distribution<float> d(-bound, bound);
-                for (float& x : v) x = d(rng);
-            }
-            tensors_[t.name] = {t.shape, std::move(v)};
-        }
-    }
+using test::vq::small_config;
+using test::vq::uneven_run;
 
-    Result<const float*> f32(const std::string& name, std::initializer_list<int64_t> shape) const override {
-        const auto it = tensors_.find(name);
-        if (it == tensors_.end()) return Error::make(ErrorCode::kNotFound, "no tensor %s", name.c_str());
-        if (std::vector<int64_t>(shape) != it->second.shape)
-            return Error::make(ErrorCode::kInvalidArgument, "tensor %s has another shape", name.c_str());
-        return it->second.values.data();
-    }
-    void erase(const std::string& name) { tensors_.erase(name); }
-
-private:
-    struct Tensor {
-        std::vector<int64_t> shape;
-        std::vector<float> values;
-    };
-    std::map<std::string, Tensor> tensors_;
-};
-
-// The real architecture at a small width: three levels, attention on the last, the temporal stack.
-VqConfig small_config() {
-    VqConfig c;
-    c.ch = 32;
-    c.n_levels = 3;
-    c.ch_mult[0] = 1;
-    c.ch_mult[1] = 2;
-    c.ch_mult[2] = 2;
-    c.num_res_blocks = 1;
-    c.attn_levels = 1u << 2;
-    c.codebook_size = 700;
-    return c;
+// Random weights for the decoder's tensors and the codebook.
+std::vector<VqTensorInfo> decoder_tensors_and_codebook(const VqConfig& c) {
+    std::vector<VqTensorInfo> list = vq_decoder_tensors(c);
+    list.push_back({"quantize.embedding.weight", {c.codebook_size, c.embed_dim}});
+    return list;
 }
+struct RandomDecoderWeights final : test::vq::RandomVqWeights {
+    RandomDecoderWeights(const VqConfig& c, uint32_t seed) : RandomVqWeights(decoder_tensors_and_codebook(c), seed) {}
+};
 
 struct Fixture {
     VqConfig config = small_config();
@@ -107,16 +55,6 @@ std::vector<int32_t> random_codes(size_t n, int codebook, uint32_t seed) {
     std::vector<int32_t> v(n);
     for (int32_t& c : v) c = d(rng);
     return v;
-}
-
-void uneven_run(void*, int n, int grain, ParallelFor::Task task, void* arg) {
-    int begin = 0, worker = 0;
-    while (begin < n) {
-        const int end = std::min(n, begin + grain * (1 + (worker * 7) % 5));
-        task(arg, begin, end, worker % 3);
-        begin = end;
-        worker++;
-    }
 }
 
 TEST(VqDecoder, DecodingAllocatesNothingAndRepeatsExactly) {

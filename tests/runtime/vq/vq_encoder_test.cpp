@@ -14,79 +14,19 @@
 #include "runtime/model_image.h"
 #include "runtime/vq/vq_encoder.h"
 #include "tests/runtime/vq/naive_vq.h"
+#include "tests/runtime/vq/vq_test_support.h"
 #include "tests/support/alloc_counter.h"
 
 namespace svla::runtime::vq {
 namespace {
 
-// Random weights with the statistics of a PyTorch-initialised model (kaiming-uniform convolutions)
-// and norms away from identity; the codebook is standard normal.
-class RandomWeights final : public TensorSource {
-public:
-    RandomWeights(const VqConfig& c, uint32_t seed) {
-        std::mt19937 rng(seed);
-        for (const VqTensorInfo& t : vq_encoder_tensors(c)) {
-            int64_t n = 1;
-            for (int64_t d : t.shape) n *= d;
-            std::vector<float> v(static_cast<size_t>(n));
-            const bool norm = t.name.find("norm") != std::string::npos;
-            if (t.name == "quantize.embedding.weight") {
-                std::normal_distribution<float> d(0.0f, 1.0f);
-                for (float& x : v) x = d(rng);
-            } else if (norm) {
-                const bool var = t.name.find("running_var") != std::string::npos;
-                const bool gamma = t.name.size() > 7 && t.name.compare(t.name.size() - 7, 7, ".weight") == 0;
-                std::uniform_real_distribution<float> d(var ? 0.5f : gamma ? 0.75f : -0.1f, var ? 1.5f : gamma ? 1.25f : 0.1f);
-                for (float& x : v) x = d(rng);
-            } else {
-                const int64_t fan_in = fan_in_of(t);
-                const float bound = 1.0f / std::sqrt(static_cast<float>(fan_in));
-                std::uniform_real_distribution<float> d(-bound, bound);
-                for (float& x : v) x = d(rng);
-            }
-            tensors_[t.name] = {t.shape, std::move(v)};
-        }
-    }
+using test::vq::small_config;
+using test::vq::uneven_run;
 
-    Result<const float*> f32(const std::string& name, std::initializer_list<int64_t> shape) const override {
-        const auto it = tensors_.find(name);
-        if (it == tensors_.end()) return Error::make(ErrorCode::kNotFound, "no tensor %s", name.c_str());
-        if (std::vector<int64_t>(shape) != it->second.shape)
-            return Error::make(ErrorCode::kInvalidArgument, "tensor %s has another shape", name.c_str());
-        return it->second.values.data();
-    }
-
-    std::vector<float>& values(const std::string& name) { return tensors_.at(name).values; }
-    void erase(const std::string& name) { tensors_.erase(name); }
-    void reshape(const std::string& name, std::vector<int64_t> shape) { tensors_.at(name).shape = std::move(shape); }
-
-private:
-    static int64_t fan_in_of(const VqTensorInfo& t) {
-        if (t.shape.size() == 1) return 64;  // a bias: the scale of its layer does not matter here
-        int64_t f = 1;
-        for (size_t i = 1; i < t.shape.size(); i++) f *= t.shape[i];
-        return f;
-    }
-    struct Tensor {
-        std::vector<int64_t> shape;
-        std::vector<float> values;
-    };
-    std::map<std::string, Tensor> tensors_;
+// Random weights for the encoder's tensors (the codebook included).
+struct RandomWeights final : test::vq::RandomVqWeights {
+    RandomWeights(const VqConfig& c, uint32_t seed) : RandomVqWeights(vq_encoder_tensors(c), seed) {}
 };
-
-// The real architecture at a small width: two levels, attention on the last, the temporal stack.
-VqConfig small_config() {
-    VqConfig c;
-    c.ch = 32;
-    c.n_levels = 3;
-    c.ch_mult[0] = 1;
-    c.ch_mult[1] = 2;
-    c.ch_mult[2] = 2;
-    c.num_res_blocks = 1;
-    c.attn_levels = 1u << 2;
-    c.codebook_size = 700;
-    return c;
-}
 
 std::vector<float> random_image(int w, int h, uint32_t seed) {
     std::mt19937 rng(seed);
@@ -170,19 +110,6 @@ TEST(VqEncoder, SingleImageIsBitIdenticalToAClipOfFourCopies) {
     EXPECT_EQ(single, clip);
     for (size_t i = 0; i < latent_single.size(); i++)
         ASSERT_EQ(std::memcmp(&latent_single[i], enc.latent() + i, sizeof(float)), 0) << "latent " << i;
-}
-
-// A ParallelFor that cuts the range into uneven pieces and runs them one after the other, with
-// worker indices as a pool would give them.
-void uneven_run(void*, int n, int grain, ParallelFor::Task task, void* arg) {
-    int begin = 0, worker = 0;
-    while (begin < n) {
-        const int len = grain * (1 + (worker * 7) % 5);
-        const int end = std::min(n, begin + len);
-        task(arg, begin, end, worker % 3);
-        begin = end;
-        worker++;
-    }
 }
 
 TEST(VqEncoder, ResultsDoNotDependOnHowTheWorkIsSplit) {
