@@ -2,8 +2,8 @@
 peer tests.
 
 Same architecture and state_dict names as baaivision/Emu3 emu3/tokenizer/modeling_emu3visionvq.py
-(docs/vision.md, docs/model-formats.md section 2), written here from that description so the
-check does not depend on transformers. VqEncoderModel is the encoding half (encoder, quant_conv,
+(docs/vision.md, docs/model-formats.md section 2), written from that description so the check does
+not depend on transformers; the modules are tools/train/emu3_vq.py's. VqEncoderModel is the encoding half (encoder, quant_conv,
 quantize); VqModel adds post_quant_conv and the decoder, whose decode() takes Emu3's literal path for
 an image: the codes as one latent frame, the temporal stack up to 4 frames, every frame through the 2-D
 decoder, frame 0 returned. emu3_postprocess is Emu3VisionVQImageProcessor.postprocess in numpy.
@@ -12,282 +12,48 @@ Also: random weights with realistic statistics, and a hand-written safetensors w
 safetensors package).
 """
 import json
-import math
+import os
 import struct
+import sys
 
 import numpy as np
 import torch
 from torch import nn
-from torch.nn import functional as F
 
 
-def swish(x):
-    return x * torch.sigmoid(x)
+# The modules are tools/train/emu3_vq.py's (the mini tokenizer is trained through them): one PyTorch
+# model of the architecture. The peer adds what its checks need on top: distinct frames through the
+# encoder, the decoder's [B*T, 3, H, W] output with every frame by default, the quantizer as a module.
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools", "train"))
+import emu3_vq  # noqa: E402
+from emu3_vq import (AttnBlock, CausalConv3d, Downsample, ResBlock, SpatialNorm, TemporalDownsample,  # noqa: E402,F401
+                     TemporalResBlock, TemporalUpsample, Upsample, group_norm, swish)
 
 
-def group_norm(c):
-    return nn.GroupNorm(num_groups=32, num_channels=c, eps=1e-6, affine=True)
-
-
-class SpatialNorm(nn.Module):
-    """The decoder's norm: GroupNorm(x) * conv_y(zq) + conv_b(zq), zq resized (nearest) to x's size."""
-
-    def __init__(self, c, zq_ch):
-        super().__init__()
-        self.norm_layer = group_norm(c)
-        self.conv_y = nn.Conv2d(zq_ch, c, 1, 1, 0)
-        self.conv_b = nn.Conv2d(zq_ch, c, 1, 1, 0)
-
-    def forward(self, x, zq):
-        zq = F.interpolate(zq, size=x.shape[-2:], mode="nearest")
-        return self.norm_layer(x) * self.conv_y(zq) + self.conv_b(zq)
-
-
-def make_norm(c, zq_ch):
-    return group_norm(c) if zq_ch is None else SpatialNorm(c, zq_ch)
-
-
-def apply_norm(norm, x, zq):
-    return norm(x) if zq is None else norm(x, zq)
-
-
-class ResBlock(nn.Module):
-    """The encoder's block (zq_ch None: GroupNorm) or the decoder's (SpatialNorm on zq)."""
-
-    def __init__(self, c_in, c_out, zq_ch=None):
-        super().__init__()
-        self.norm1 = make_norm(c_in, zq_ch)
-        self.conv1 = nn.Conv2d(c_in, c_out, 3, 1, 1)
-        self.norm2 = make_norm(c_out, zq_ch)
-        self.conv2 = nn.Conv2d(c_out, c_out, 3, 1, 1)
-        self.changes = c_in != c_out
-        if self.changes:
-            self.nin_shortcut = nn.Conv2d(c_in, c_out, 1, 1, 0)
-
-    def forward(self, x, zq=None):
-        h = self.conv1(swish(apply_norm(self.norm1, x, zq)))
-        h = self.conv2(swish(apply_norm(self.norm2, h, zq)))
-        return (self.nin_shortcut(x) if self.changes else x) + h
-
-
-class AttnBlock(nn.Module):
-    def __init__(self, c, zq_ch=None):
-        super().__init__()
-        self.norm = make_norm(c, zq_ch)
-        self.q = nn.Conv2d(c, c, 1)
-        self.k = nn.Conv2d(c, c, 1)
-        self.v = nn.Conv2d(c, c, 1)
-        self.proj_out = nn.Conv2d(c, c, 1)
-
-    def forward(self, x, zq=None):
-        n = apply_norm(self.norm, x, zq)
-        q, k, v = self.q(n), self.k(n), self.v(n)
-        b, c, h, w = q.shape
-        q = q.reshape(b, c, h * w)
-        k = k.reshape(b, c, h * w)
-        score = torch.bmm(q.permute(0, 2, 1), k) / (c ** 0.5)
-        score = F.softmax(score, dim=2)
-        v = torch.bmm(v.reshape(b, c, h * w), score.permute(0, 2, 1)).reshape(b, c, h, w)
-        return x + self.proj_out(v)
-
-
-class Downsample(nn.Module):
-    def __init__(self, c):
-        super().__init__()
-        self.conv = nn.Conv2d(c, c, 3, 2, 0)
-
-    def forward(self, x):
-        return self.conv(F.pad(x, (0, 1, 0, 1)))
-
-
-class CausalConv3d(nn.Module):
-    """Pads W and H by (k - s) split ceil/floor, time by 2 in front and 0 behind, then Conv3d."""
-
-    def __init__(self, c_in, c_out, kernel=(3, 1, 1), stride=(1, 1, 1)):
-        super().__init__()
-        pad = []
-        for k, s in reversed(list(zip(kernel[1:], stride[1:]))):
-            p = k - s
-            pad += [p // 2 + p % 2, p // 2]
-        self.padding = tuple(pad) + (2, 0)
-        self.conv = nn.Conv3d(c_in, c_out, kernel, stride=stride)
-
-    def forward(self, x):
-        return self.conv(F.pad(x, self.padding))
-
-
-class TemporalDownsample(nn.Module):
-    def __init__(self, c):
-        super().__init__()
-        self.conv = CausalConv3d(c, c, (4, 3, 3), (2, 1, 1))
-
-    def forward(self, x):
-        return self.conv(x)
-
-
-class Upsample(nn.Module):
-    def __init__(self, c):
-        super().__init__()
-        self.conv = nn.Conv2d(c, c, 3, 1, 1)
-
-    def forward(self, x):
-        return self.conv(F.interpolate(x, scale_factor=2.0, mode="nearest"))
-
-
-class TemporalUpsample(nn.Module):
-    """Every frame twice (nearest in time), then a causal 3x3x3 convolution."""
-
-    def __init__(self, c):
-        super().__init__()
-        self.conv = CausalConv3d(c, c, (3, 3, 3))
-
-    def forward(self, x):
-        b, c, t, h, w = x.shape
-        x = x.permute(0, 1, 3, 4, 2).contiguous().view(b, -1, t)
-        x = F.interpolate(x, scale_factor=2.0, mode="nearest")
-        x = x.view(b, c, h, w, -1).permute(0, 1, 4, 2, 3).contiguous()
-        return self.conv(x)
-
-
-class TemporalResBlock(nn.Module):
-    def __init__(self, c):
-        super().__init__()
-        self.norm1 = nn.BatchNorm3d(c)
-        self.conv1 = CausalConv3d(c, c, (3, 3, 3))
-        self.norm2 = nn.BatchNorm3d(c)
-        self.conv2 = CausalConv3d(c, c, (3, 3, 3))
-
-    def forward(self, x):
-        h = self.conv1(swish(self.norm1(x)))
-        h = self.conv2(swish(self.norm2(h)))
-        return x + h
-
-
-class Encoder(nn.Module):
-    def __init__(self, cfg):
-        super().__init__()
-        ch, mult = cfg["ch"], cfg["ch_mult"]
-        self.levels = len(mult)
-        self.blocks = cfg["num_res_blocks"]
-        self.conv_in = nn.Conv2d(cfg["in_channels"], ch, 3, 1, 1)
-        in_mult = (1,) + tuple(mult)
-        self.down = nn.ModuleList()
-        for l in range(self.levels):
-            d = nn.Module()
-            d.block, d.attn = nn.ModuleList(), nn.ModuleList()
-            c_in, c_out = ch * in_mult[l], ch * mult[l]
-            for _ in range(self.blocks):
-                d.block.append(ResBlock(c_in, c_out))
-                c_in = c_out
-                if l in cfg["attn_resolutions"]:
-                    d.attn.append(AttnBlock(c_out))
-            if l != self.levels - 1:
-                d.downsample = Downsample(c_out)
-            self.down.append(d)
-        top = ch * mult[-1]
-        self.mid = nn.Module()
-        self.mid.block_1 = ResBlock(top, top)
-        self.mid.attn_1 = AttnBlock(top)
-        self.mid.block_2 = ResBlock(top, top)
-        self.norm_out = group_norm(top)
-        z = cfg["z_channels"]
-        self.conv_out = nn.Conv2d(top, z, 3, 1, 1)
-        self.time_conv = nn.ModuleList(
-            [TemporalDownsample(z) for _ in range(int(math.log2(cfg["temporal_downsample_factor"])))])
-        self.time_res_stack = nn.Sequential(*[TemporalResBlock(z) for _ in range(self.blocks)])
-
-    def spatial(self, x):  # [N, 3, H, W] -> [N, z, h, w]: every 2-D layer, frame by frame
-        h = self.conv_in(x)
-        for l in range(self.levels):
-            for b in range(self.blocks):
-                h = self.down[l].block[b](h)
-                if len(self.down[l].attn) > 0:
-                    h = self.down[l].attn[b](h)
-            if l != self.levels - 1:
-                h = self.down[l].downsample(h)
-        h = self.mid.block_2(self.mid.attn_1(self.mid.block_1(h)))
-        return self.conv_out(swish(self.norm_out(h)))
-
+class Encoder(emu3_vq.Encoder):
     def forward(self, x, frames_identical=False):  # [B, T, 3, H, W] -> [B, T', z, h, w]
-        b, t = x.shape[:2]
         if frames_identical:  # the 2-D layers see each frame alone: run the first, repeat its output
-            one = self.spatial(x[:, 0])
-            h = one.unsqueeze(1).repeat(1, t, 1, 1, 1)
-        else:
-            h = self.spatial(x.reshape(-1, *x.shape[2:]))
-            h = h.reshape(b, t, *h.shape[1:])
-        h = h.permute(0, 2, 1, 3, 4)
+            return super().forward(x)
+        b, t = x.shape[:2]
+        h = self.spatial(x.reshape(-1, *x.shape[2:]))
+        h = h.reshape(b, t, *h.shape[1:]).permute(0, 2, 1, 3, 4)
         for conv in self.time_conv:
             h = swish(conv(h))
         h = self.time_res_stack(h)
         return h.permute(0, 2, 1, 3, 4)
 
 
-class Decoder(nn.Module):
+class Decoder(emu3_vq.Decoder):
     """Emu3's decoder: temporal stack on [z; zq], then the 2-D up path conditioned on zq."""
 
-    def __init__(self, cfg):
-        super().__init__()
-        ch, mult = cfg["ch"], cfg["ch_mult"]
-        self.levels = len(mult)
-        self.blocks = cfg["num_res_blocks"]
-        z, zq_ch = cfg["z_channels"], cfg["embed_dim"]
-        block_in = ch * mult[-1]
-        self.time_res_stack = nn.Sequential(*[TemporalResBlock(z) for _ in range(self.blocks)])
-        self.time_conv = nn.ModuleList(
-            [TemporalUpsample(z) for _ in range(int(math.log2(cfg["temporal_downsample_factor"])))])
-        self.conv_in = nn.Conv2d(z, block_in, 3, 1, 1)
-        self.mid = nn.Module()
-        self.mid.block_1 = ResBlock(block_in, block_in, zq_ch)
-        self.mid.attn_1 = AttnBlock(block_in, zq_ch)
-        self.mid.block_2 = ResBlock(block_in, block_in, zq_ch)
-        up = []
-        for l in reversed(range(self.levels)):
-            u = nn.Module()
-            u.block, u.attn = nn.ModuleList(), nn.ModuleList()
-            for _ in range(self.blocks + 1):
-                u.block.append(ResBlock(block_in, ch * mult[l], zq_ch))
-                block_in = ch * mult[l]
-                if l in cfg["attn_resolutions"]:
-                    u.attn.append(AttnBlock(block_in, zq_ch))
-            if l != 0:
-                u.upsample = Upsample(block_in)
-            up.insert(0, u)
-        self.up = nn.ModuleList(up)
-        self.norm_out = SpatialNorm(block_in, zq_ch)
-        self.conv_out = nn.Conv2d(block_in, cfg.get("out_channels", 3), 3, 1, 1)
-
     def forward(self, z, zq, first_frame_only=False):  # [B, T', C, h, w] each -> [B*T, 3, H, W] (or [B, ...])
-        z_zq = torch.cat((z, zq), dim=0).permute(0, 2, 1, 3, 4)
-        z_zq = self.time_res_stack(z_zq)
-        for conv in self.time_conv:
-            z_zq = swish(conv(z_zq))
-        h, zq = torch.chunk(z_zq.permute(0, 2, 1, 3, 4), 2, dim=0)
-        if first_frame_only:
-            h, zq = h[:, :1], zq[:, :1]
-        h, zq = h.reshape(-1, *h.shape[2:]), zq.reshape(-1, *zq.shape[2:])
-        h = self.mid.block_2(self.mid.attn_1(self.mid.block_1(self.conv_in(h), zq), zq), zq)
-        for l in reversed(range(self.levels)):
-            for i in range(self.blocks + 1):
-                h = self.up[l].block[i](h, zq)
-                if len(self.up[l].attn) > 0:
-                    h = self.up[l].attn[i](h, zq)
-            if l != 0:
-                h = self.up[l].upsample(h)
-        return self.conv_out(swish(self.norm_out(h, zq)))
+        video = super().forward(z, zq, first_frame_only)
+        return video.reshape(-1, *video.shape[2:])
 
 
-class Quantizer(nn.Module):
-    def __init__(self, cfg):
-        super().__init__()
-        self.embedding = nn.Embedding(cfg["codebook_size"], cfg["embed_dim"])
-
+class Quantizer(emu3_vq.Quantizer):
     def forward(self, x):  # [B, T, C, h, w] -> [B, T, h, w]
-        b, t, c, h, w = x.shape
-        flat = x.permute(0, 1, 3, 4, 2).reshape(-1, c)
-        e = self.embedding.weight
-        d = torch.sum(flat ** 2, dim=1, keepdim=True) + torch.sum(e ** 2, dim=1) - 2 * torch.einsum("bd,dn->bn", flat, e.t())
-        return torch.argmin(d, dim=1).view(b, t, h, w)
+        return self.codes(x)
 
 
 class VqEncoderModel(nn.Module):

@@ -2,11 +2,11 @@
 post_quant_conv, decoder — the module structure and state_dict names of baaivision/Emu3
 emu3/tokenizer/modeling_emu3visionvq.py, at reduced width and codebook size.
 
-The encoding half follows tests/peers/vq_torch_model.py (svla's peer of the Emu3 VQ encoder, written from
-the description of Emu3's encoder); the decoder follows the same description of Emu3's decoder
+Written from the description of Emu3's encoder and decoder (docs/vision.md); svla's PyTorch peer
+(tests/peers/vq_torch_model.py) uses these modules. The decoder follows Emu3's
 (temporal res stack, temporal upsampling, SpatialNorm conditioned on the quantised latent, 2-D up path
-with num_res_blocks + 1 blocks per level). svla runs only the encoder; the decoder is what the tokenizer
-is trained through and what measures its reconstruction (PSNR).
+with num_res_blocks + 1 blocks per level); the tokenizer is trained through it, and it measures the
+reconstruction (PSNR).
 
 The temporal BatchNorm3d layers are kept in eval mode (running mean 0, variance 1: a per-channel affine map)
 during training too, so training and inference compute the same function and svla's encoder (which reads
@@ -242,7 +242,7 @@ class Decoder(nn.Module):
                 u.upsample = Upsample(block_in)
             self.up.insert(0, u)
         self.norm_out = SpatialNorm(block_in, zq_ch)
-        self.conv_out = nn.Conv2d(block_in, cfg["out_channels"], 3, 1, 1)
+        self.conv_out = nn.Conv2d(block_in, cfg.get("out_channels", 3), 3, 1, 1)
 
     def forward(self, z, zq, first_frame_only=True):
         """z, zq: [B, T', C, h, w] -> [B, T, 3, H, W] (or frame 0 only: [B, 1, 3, H, W])."""
