@@ -21,7 +21,7 @@
 #include "tests/support/alloc_counter.h"
 #include "tests/support/test_paths.h"
 #include "tools/convert/convert.h"
-#include "tools/convert/synthetic.h"
+#include "tools/synthetic/synthetic.h"
 #include "tools/generate/generate_text.h"
 
 namespace svla::runtime {

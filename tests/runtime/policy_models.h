@@ -14,7 +14,7 @@
 #include "runtime/policy.h"
 #include "tests/support/test_paths.h"
 #include "tools/convert/policy_convert.h"
-#include "tools/convert/synthetic.h"
+#include "tools/synthetic/synthetic.h"
 
 namespace svla::test {
 

@@ -21,7 +21,7 @@
 #include "tools/convert/convert.h"
 #include "tools/int8/int8_convert.h"
 #include "tools/int8/smooth.h"
-#include "tools/convert/synthetic.h"
+#include "tools/synthetic/synthetic.h"
 
 namespace svla::tools {
 namespace {

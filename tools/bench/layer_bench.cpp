@@ -17,7 +17,7 @@
 #include "runtime/llama_config.h"
 #include "runtime/model_image.h"
 #include "runtime/policy.h"
-#include "tools/convert/synthetic.h"
+#include "tools/synthetic/synthetic.h"
 
 namespace svla::tools::bench {
 

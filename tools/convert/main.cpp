@@ -13,7 +13,7 @@
 #include "tools/convert/convert.h"
 #include "tools/int8/int8_convert.h"
 #include "tools/convert/policy_convert.h"
-#include "tools/convert/synthetic.h"
+#include "tools/synthetic/synthetic.h"
 #include "tools/convert/vq_convert.h"
 #include "tools/int8/smooth.h"
 #include "tools/int8/accuracy.h"

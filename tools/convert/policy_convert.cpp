@@ -19,7 +19,7 @@
 #include "runtime/vq/vq_weights.h"
 #include "tools/cli/files.h"
 #include "tools/convert/mapped_file.h"
-#include "tools/convert/synthetic.h"
+#include "tools/synthetic/synthetic.h"
 
 namespace svla::tools {
 

@@ -1,5 +1,5 @@
-// See tools/convert/synthetic.h.
-#include "tools/convert/synthetic.h"
+// See tools/synthetic/synthetic.h.
+#include "tools/synthetic/synthetic.h"
 
 #include <cmath>
 #include <vector>
