@@ -480,11 +480,12 @@ void Executive::print_summary(std::FILE* out) const {
         if (*pl.last_error) std::fprintf(out, "planner log last error: %s\n", pl.last_error);
     }
     std::fprintf(out, "chunks     %llu received, %llu executed, %llu superseded, %llu refused (%llu non-finite, %llu stale, %llu out of order, "
-                      "%llu future, %llu shape, %llu IK, %llu fallback); %llu actions executed, %llu IK failures, %llu holds for want of a chunk\n",
+                      "%llu future, %llu shape, %llu IK, %llu fallback, %llu after the stop); %llu actions executed, %llu IK failures, %llu holds for want of a chunk\n",
                  (unsigned long long)cs.chunks_received, (unsigned long long)cs.chunks_executed, (unsigned long long)cs.chunks_superseded,
                  (unsigned long long)cs.refused(), (unsigned long long)cs.refused_nonfinite, (unsigned long long)cs.refused_stale,
                  (unsigned long long)cs.refused_order, (unsigned long long)cs.refused_future, (unsigned long long)cs.refused_shape,
-                 (unsigned long long)cs.refused_ik, (unsigned long long)cs.refused_fallback, (unsigned long long)cs.actions_executed, (unsigned long long)cs.ik_failures,
+                 (unsigned long long)cs.refused_ik, (unsigned long long)cs.refused_fallback,
+                 (unsigned long long)cs.refused_stopping, (unsigned long long)cs.actions_executed, (unsigned long long)cs.ik_failures,
                  (unsigned long long)cs.holds);
     std::fprintf(out, "fallbacks  %llu chunks from the reference decode's fallback: %llu refused, %llu executed "
                       "(policy.on_fallback_chunk %s)\n",
