@@ -9,20 +9,7 @@ root=${SVLA_ROOT:-$(cd "$(dirname "$0")/../.." && pwd)}
 tool=$build/bin/svla-run
 out=$(mktemp -d "${TMPDIR:-/tmp}/svla-run-cli.XXXXXX")
 trap 'rm -rf "$out"' EXIT
-passed=0 failed=0
-check() {  # name, command...
-    local name=$1; shift
-    if "$@"; then passed=$((passed + 1)); echo "ok   $name"; else failed=$((failed + 1)); echo "FAIL $name"; fi
-}
-# Runs svla-run, expects exit status $1 and the text $2 in its output.
-expect() {
-    local status=$1 text=$2; shift 2
-    "$tool" "$@" > "$out/log" 2>&1
-    local got=$?
-    if [[ $got -ne $status ]] || ! grep -qF -- "$text" "$out/log"; then
-        echo "  exit $got (want $status); output:"; sed 's/^/    /' "$out/log"; return 1
-    fi
-}
+source "$root/tests/support/cli_check.sh"
 if [[ ! -x $tool ]]; then echo "$tool is missing (make builds it)"; exit 1; fi
 demo=$root/firmware/config/demo.yaml
 

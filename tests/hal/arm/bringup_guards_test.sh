@@ -9,20 +9,7 @@ root=${SVLA_ROOT:-$(cd "$(dirname "$0")/../../.." && pwd)}
 tool=$build/bin/svla-can-bringup
 out=$(mktemp -d "${TMPDIR:-/tmp}/svla-bringup-guards.XXXXXX")
 trap 'rm -rf "$out"' EXIT
-passed=0 failed=0
-check() {  # name, command...
-    local name=$1; shift
-    if "$@"; then passed=$((passed + 1)); echo "ok   $name"; else failed=$((failed + 1)); echo "FAIL $name"; fi
-}
-# Runs the tool, expects exit status $1 and the text $2 in its output.
-expect() {
-    local status=$1 text=$2; shift 2
-    "$tool" "$@" > "$out/log" 2>&1
-    local got=$?
-    if [[ $got -ne $status ]] || ! grep -qF -- "$text" "$out/log"; then
-        echo "  exit $got (want $status); output:"; sed 's/^/    /' "$out/log"; return 1
-    fi
-}
+source "$root/tests/support/cli_check.sh"
 if [[ ! -x $tool ]]; then echo "$tool is missing (make builds it)"; exit 1; fi
 
 sed 's/period_us: 4000/period_us: 1000/; s/feedback_deadline_us: 3000/feedback_deadline_us: 700/' \
