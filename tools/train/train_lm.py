@@ -225,6 +225,7 @@ def main():
     ap.add_argument("--hidden", type=int, default=64, help="hidden size (2 query heads on 1 KV head)")
     ap.add_argument("--layers", type=int, default=2)
     ap.add_argument("--intermediate", type=int, default=176, help="SwiGLU width")
+    ap.add_argument("--stage1-out", help="also write the stage-1 (planner) checkpoint here, before stage 2 overwrites it")
     args = ap.parse_args()
     common.seed_everything(args.seed)
     g = torch.Generator().manual_seed(args.seed)
@@ -256,18 +257,25 @@ def main():
     log["stage1"] = planner_skill(model, data)
     log["stage1"]["nll"], log["stage1"]["token_accuracy"], _ = evaluate(model, planner)
     print(json.dumps({"stage1": log["stage1"]}), flush=True)
+    if args.stage1_out:
+        save_checkpoint(args.stage1_out, config, model, {k: log[k] for k in log if k != "loss"} | {"loss": list(log["loss"])})
     run_stage(model, policy_train, args.stage2_steps, args.lr, args.batch, g, log["loss"], "policy", t0)
     nll, acc, whole = evaluate(model, policy)
     log["stage2"] = {"nll": round(nll, 4), "action_token_accuracy": round(acc, 4), "samples_all_tokens_right": round(whole, 4)}
     log["stage1_after_stage2"] = planner_skill(model, data)
     log["seconds"] = round(time.time() - t0, 1)
     print(json.dumps({k: log[k] for k in ("stage2", "stage1_after_stage2", "seconds")}), flush=True)
-    os.makedirs(args.out, exist_ok=True)
-    json.dump(config, open(os.path.join(args.out, "config.json"), "w"), indent=2)
+    save_checkpoint(args.out, config, model, log)
+
+
+def save_checkpoint(out, config, model, log):
+    """An HF checkpoint directory: config.json, generation_config.json, model.safetensors, train_log.json."""
+    os.makedirs(out, exist_ok=True)
+    json.dump(config, open(os.path.join(out, "config.json"), "w"), indent=2)
     json.dump({"bos_token_id": L.BOS, "eos_token_id": L.EOA, "pad_token_id": L.PAD, "do_sample": False, "max_new_tokens": 100},
-              open(os.path.join(args.out, "generation_config.json"), "w"), indent=2)
-    common.write_safetensors(os.path.join(args.out, "model.safetensors"), model.to_hf_state_dict())
-    json.dump(log, open(os.path.join(args.out, "train_log.json"), "w"), indent=1)
+              open(os.path.join(out, "generation_config.json"), "w"), indent=2)
+    common.write_safetensors(os.path.join(out, "model.safetensors"), model.to_hf_state_dict())
+    json.dump(log, open(os.path.join(out, "train_log.json"), "w"), indent=1)
 
 
 if __name__ == "__main__":
