@@ -25,6 +25,8 @@ import numpy as np
 from scipy.fft import dct, idct
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "..", "tools", "train"))
+from structvla_reference import byte_table  # noqa: E402  (the one ByteLevel table: tokenizers' bytes_char)
 ROOT = os.path.dirname(os.path.dirname(HERE))
 DATA = os.path.join(ROOT, "tests", "data", "fast_tokenizers")
 TOKENIZERS = [("fast", 10), ("fast_bridge_t5_s50", 5), ("fast_calvin_norm_a10_s50", 10)]
@@ -78,18 +80,6 @@ def js(tokdir, requests):
 
 def svla_fast(bin_dir, args, values):
     return run([os.path.join(bin_dir, "svla-fast"), *args], [json.dumps(v) for v in values])
-
-
-def byte_table():
-    bs = list(range(33, 127)) + list(range(161, 173)) + list(range(174, 256))
-    cs = bs[:]
-    n = 0
-    for b in range(256):
-        if b not in bs:
-            bs.append(b)
-            cs.append(256 + n)
-            n += 1
-    return {chr(c): b for b, c in zip(bs, cs)}
 
 
 def utf8_fault(data):

@@ -24,6 +24,7 @@ import numpy as np
 
 here = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, here)
+sys.path.insert(0, os.path.join(here, "..", "..", "tools", "train"))
 from prompt_peer import EOA  # noqa: E402
 from structvla_reference import LAST_TOKEN_ID, ReferenceProfile, ReferenceWrapper  # noqa: E402
 

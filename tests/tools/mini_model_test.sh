@@ -31,7 +31,7 @@ vq=$(/usr/bin/python3 "$root/tools/train/vq_parity.py" --bin "$build/bin" --vq "
 echo "$vq" | head -n -1
 # --min-share 0.99 (the issue's): svla-policy (strict FAST decode) must complete the episodes and at least
 # 99 % of all 250 steps must be token-identical to the reference (tools/train/reference_policy.py over
-# tests/peers/structvla_reference.py's wrapper); every step svla completes must agree entirely (codes,
+# tools/train/structvla_reference.py's wrapper); every step svla completes must agree entirely (codes,
 # prompt, generated ids). The skill (parity.py --max-ratio 0.35) is not asserted: the shipped model does
 # not reach it yet (docs/mini-model.md).
 pol=$(/usr/bin/python3 "$root/tools/train/parity.py" --bin "$build/bin" --lm "$work/hf" --vq "$ship/vq" \

@@ -10,13 +10,7 @@ import numpy as np
 import torch
 from PIL import Image
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(os.path.dirname(HERE))
-DATA = os.path.join(ROOT, "tests", "data")
-BRIDGE = os.path.join(DATA, "bridge_v1_octo_debug")
-FRAMES = os.path.join(BRIDGE, "frames")
-FAST_DIR = os.path.join(DATA, "fast_tokenizers", "fast_bridge_t5_s50")
-PEERS = os.path.join(ROOT, "tests", "peers")
+from paths import BRIDGE, DATA, FAST_DIR, FRAMES, HERE, PEERS, ROOT  # noqa: F401  (re-exported)
 
 # The miniature's one camera view. The Bridge wrapper resizes to image_size = (256, 256) and then lets the
 # Emu3 image processor (min_pixels = 80·80) smart-resize; the episodes' frames are 64×64, which that

@@ -1,7 +1,7 @@
 """StructVLA's token layout (docs/model-formats.md §1.3, §1.4(b), §3.1): Qwen text ids, Emu3's specials, visual ids
 151854 + code, FAST ids 151642 − fast_id; the image block; the FAST codec of the Bridge tokenizer
 (fast_bridge_t5_s50: scale 50, min_token −112, 1 024 BPE ids) encode; action normalisation. The decode is
-tests/peers/structvla_reference.py's (the reference wrapper's UniversalActionProcessor.decode), used by
+structvla_reference.py's (the reference wrapper's UniversalActionProcessor.decode), used by
 reference_policy.py."""
 import json
 import os
@@ -10,7 +10,7 @@ import subprocess
 import numpy as np
 from scipy.fft import dct
 
-import common
+import paths
 
 BOS, PAD, BOI, IMG, EOF, EOI, BOA, EOA = 151849, 151643, 151852, 151851, 151847, 151853, 151844, 151845
 VISUAL_BASE = 151854
@@ -30,7 +30,7 @@ def image_block(codes, h, w):
     return [BOI] + meta_ids(h, w) + [IMG] + [VISUAL_BASE + int(c) for c in codes] + [EOF, EOI]
 
 
-def norm_bounds(path=os.path.join(common.HERE, "norm_stats.json"), key="bridge_robot"):
+def norm_bounds(path=os.path.join(paths.HERE, "norm_stats.json"), key="bridge_robot"):
     s = json.load(open(path))["norm_stats"][key]
     return np.array(s["q01"], dtype=np.float64), np.array(s["q99"], dtype=np.float64)
 
@@ -54,7 +54,7 @@ def fast_codepoints(chunk):
 def fast_encode(chunks):
     """The BPE stage by @huggingface/tokenizers (npm, tests/peers/fast_tokenizers_js.mjs) -> FAST ids."""
     lines = [json.dumps({"encode": fast_codepoints(c)}) for c in chunks]
-    p = subprocess.run(["node", os.path.join(common.PEERS, "fast_tokenizers_js.mjs"), common.FAST_DIR],
+    p = subprocess.run(["node", os.path.join(paths.PEERS, "fast_tokenizers_js.mjs"), paths.FAST_DIR],
                        input="\n".join(lines) + "\n", capture_output=True, text=True, check=True)
     out = [json.loads(l)["ids"] for l in p.stdout.splitlines() if l.strip()]
     assert len(out) == len(chunks), p.stderr
@@ -63,5 +63,5 @@ def fast_encode(chunks):
 
 def instruction_ids(texts):
     """Qwen/Emu3 text ids (tiktoken, npm: tests/peers/emu3_tiktoken.mjs), without bos."""
-    p = subprocess.run(["node", os.path.join(common.PEERS, "emu3_tiktoken.mjs"), *texts], capture_output=True, text=True, check=True)
+    p = subprocess.run(["node", os.path.join(paths.PEERS, "emu3_tiktoken.mjs"), *texts], capture_output=True, text=True, check=True)
     return [json.loads(l) for l in p.stdout.splitlines()[:len(texts)]]

@@ -16,7 +16,7 @@ policy_setup "widowx_bridge"):
     action_tokenizer.decode(time_horizon 5, action_dim 7), unormalize_action with the wrapper's hard-coded
     Bridge q01/q99 ("my" set = tools/train/norm_stats.json), then transform_action per row: gripper
     relative = 2·(open > 0.5) − 1, close_gripper_num counting, late_close_gripper = 1.
-The queues, prompt and post-processing are tests/peers/structvla_reference.py's ReferenceWrapper (the
+The queues, prompt and post-processing are structvla_reference.py's ReferenceWrapper (the
 project's one Python reading of the wrappers, with UniversalActionProcessor.decode's pad/truncate and
 zero fallback); this file adds the image pre-processing and runs the model.
 Departure (named): image_size = (80, 80) instead of (256, 256): the miniature's view (docs/mini-model.md).
@@ -42,7 +42,6 @@ import layout as L  # noqa: E402
 from emu3_lm import rms_norm, rope  # noqa: E402
 from train_lm import load_vq  # noqa: E402
 
-sys.path.insert(0, common.PEERS)
 from structvla_reference import ReferenceProfile, ReferenceWrapper  # noqa: E402
 
 

@@ -26,13 +26,27 @@ import os
 import numpy as np
 from scipy.fft import idct
 
-from fast_peer import byte_table
-from prompt_peer import BOA, BOS, EOA, image_block
+from layout import BOA, BOS, EOA, image_block
 
 LAST_TOKEN_ID = 151643 - 1  # tokenizer.pad_token_id - 1
 
 FALLBACK_ORDER = ["no-eoa", "empty", "unknown-id", "invalid-utf8", "clean-up-spaces", "padded", "truncated",
                   "decode-raised"]
+
+
+
+def byte_table():
+    """GPT-2's bytes_char table (tokenizers' ByteLevel), inverted: character -> byte."""
+    bs = list(range(33, 127)) + list(range(161, 173)) + list(range(174, 256))
+    cs = bs[:]
+    n = 0
+    for b in range(256):
+        if b not in bs:
+            bs.append(b)
+            cs.append(256 + n)
+            n += 1
+    return {chr(c): b for b, c in zip(bs, cs)}
+
 
 CHAR_BYTE = byte_table()  # GPT-2 bytes_char, inverted: character -> byte
 
