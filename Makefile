@@ -336,26 +336,32 @@ help:
 -include $(shell find $(OBJ) -name '*.d' 2>/dev/null)
 
 # The trained miniature StructVLA (docs/mini-model.md, tools/train/). `make mini-model` converts the
-# shipped checkpoint (tools/train/mini-bridge/) into the int8 and f32 policy images and trains nothing;
-# `make train-mini` retrains both models from scratch into build/mini-train/ (deterministic, one thread)
-# and packages them as tools/train/mini-bridge/ is packaged, for comparison or to replace the shipped files.
+# shipped checkpoints (tools/train/mini-bridge/) into the int8 and f32 policy images and the planner image
+# (the stage-1 checkpoint with the VQ decoder, f32) and trains nothing; `make train-mini` retrains both
+# models from scratch into build/mini-train/ (deterministic, one thread) and packages them as
+# tools/train/mini-bridge/ is packaged, for comparison or to replace the shipped files.
 MINI_SHIP  := tools/train/mini-bridge
 MINI_HF    := $(BUILD)/models/mini-bridge-hf
+MINI_PLAN_HF := $(BUILD)/models/mini-bridge-planner-hf
 MINI_TRAIN := build/mini-train
-MINI_CONVERT = $(BUILD)/bin/svla-convert --hf $(MINI_HF) --policy bridge --vq $(MINI_SHIP)/vq \
+MINI_CONVERT = $(BUILD)/bin/svla-convert --policy bridge --vq $(MINI_SHIP)/vq \
                --norm-stats $(MINI_SHIP)/norm_stats.json --view-size 80x80
 
 mini-model: $(BUILD)/bin/svla-convert
-	@mkdir -p $(MINI_HF)
+	@mkdir -p $(MINI_HF) $(MINI_PLAN_HF)
 	cp $(MINI_SHIP)/lm/config.json $(MINI_SHIP)/lm/generation_config.json $(MINI_HF)/
 	gzip -dc $(MINI_SHIP)/lm/model.safetensors.gz > $(MINI_HF)/model.safetensors
-	$(MINI_CONVERT) --quant int8 -o $(BUILD)/models/mini-bridge.svm
-	$(MINI_CONVERT) --quant f32 -o $(BUILD)/models/mini-bridge-f32.svm
+	cp $(MINI_SHIP)/planner-lm/config.json $(MINI_SHIP)/planner-lm/generation_config.json $(MINI_PLAN_HF)/
+	gzip -dc $(MINI_SHIP)/planner-lm/model.safetensors.gz > $(MINI_PLAN_HF)/model.safetensors
+	$(MINI_CONVERT) --hf $(MINI_HF) --quant int8 -o $(BUILD)/models/mini-bridge.svm
+	$(MINI_CONVERT) --hf $(MINI_HF) --quant f32 -o $(BUILD)/models/mini-bridge-f32.svm
+	$(MINI_CONVERT) --hf $(MINI_PLAN_HF) --vq-decoder --quant f32 -o $(BUILD)/models/mini-bridge-planner.svm
 
 train-mini: $(BUILD)/bin/svla-keysteps
 	/usr/bin/python3 tools/train/train_vq.py --out $(MINI_TRAIN)/vq $(VQ_ARGS)
 	/usr/bin/python3 tools/train/train_lm.py --vq $(MINI_TRAIN)/vq --keysteps-bin $(BUILD)/bin/svla-keysteps \
-	    --out $(MINI_TRAIN)/lm $(LM_ARGS)
-	/usr/bin/python3 tools/train/package.py --vq $(MINI_TRAIN)/vq --lm $(MINI_TRAIN)/lm --out $(MINI_TRAIN)/package
+	    --out $(MINI_TRAIN)/lm --stage1-out $(MINI_TRAIN)/planner-lm $(LM_ARGS)
+	/usr/bin/python3 tools/train/package.py --vq $(MINI_TRAIN)/vq --lm $(MINI_TRAIN)/lm \
+	    --planner-lm $(MINI_TRAIN)/planner-lm --out $(MINI_TRAIN)/package
 
 .PHONY: mini-model train-mini

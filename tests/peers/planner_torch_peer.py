@@ -140,8 +140,8 @@ def main():
     hf = os.path.join(tmp, "mini-hf")
     os.makedirs(hf, exist_ok=True)
     for f in ("config.json", "generation_config.json"):
-        shutil.copy(os.path.join(SHIP, "lm", f), hf)
-    with gzip.open(os.path.join(SHIP, "lm", "model.safetensors.gz")) as src, open(os.path.join(hf, "model.safetensors"), "wb") as dst:
+        shutil.copy(os.path.join(SHIP, "planner-lm", f), hf)
+    with gzip.open(os.path.join(SHIP, "planner-lm", "model.safetensors.gz")) as src, open(os.path.join(hf, "model.safetensors"), "wb") as dst:
         shutil.copyfileobj(src, dst)
     svm = os.path.join(tmp, "mini-plan.svm")
     run("svla-convert", ["--hf", hf, "--policy", "bridge", "--vq", os.path.join(SHIP, "vq"), "--norm-stats",

@@ -4,7 +4,9 @@
 #   - tools/train/vq_parity.py: svla's VQ codes = PyTorch's on the 250 Bridge frames;
 #   - tools/train/parity.py: svla-policy (f32 image) vs the Python reference inference of the Bridge wrapper
 #     over the 25 episodes: >= 99 % of the steps token-identical, and every step svla completes identical
-#     (codes, prompt, generated ids).
+#     (codes, prompt, generated ids);
+#   - the skill through svla-policy on the int8 image (`make mini-model`'s mini-bridge.svm, what make demo
+#     runs): the first action's arm error <= 0.35 of the dataset-mean baseline's, gripper agreement >= 0.9.
 # Host only (PyTorch). Skips (77) without Debian's python3-torch / python3-pil / python3-numpy, fails
 # under CI=true.
 set -uo pipefail
@@ -20,7 +22,7 @@ work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 mkdir -p "$work/hf"
 cp "$ship/lm/config.json" "$work/hf/"
 gzip -dc "$ship/lm/model.safetensors.gz" > "$work/hf/model.safetensors"
-for q in f32; do
+for q in f32 int8; do
     "$build/bin/svla-convert" --hf "$work/hf" --policy bridge --vq "$ship/vq" --norm-stats "$ship/norm_stats.json" \
         --view-size 80x80 --quant $q -o "$work/mini-bridge-$q.svm" 2>/dev/null || { echo "svla-convert --quant $q failed"; exit 1; }
 done
@@ -32,14 +34,15 @@ echo "$vq" | head -n -1
 # --min-share 0.99 (the issue's): svla-policy (strict FAST decode) must complete the episodes and at least
 # 99 % of all 250 steps must be token-identical to the reference (tools/train/reference_policy.py over
 # tools/train/structvla_reference.py's wrapper); every step svla completes must agree entirely (codes,
-# prompt, generated ids). The skill (parity.py --max-ratio 0.35) is not asserted: the shipped model does
-# not reach it yet (docs/mini-model.md).
+# prompt, generated ids). The int8 image is held to the issue's skill (--max-ratio 0.35 and gripper
+# agreement >= 0.9 over all 250 steps) through svla-policy; its token-identical share is reported.
 pol=$(/usr/bin/python3 "$root/tools/train/parity.py" --bin "$build/bin" --lm "$work/hf" --vq "$ship/vq" \
-      --model "$work/mini-bridge-f32.svm" --min-share 0.99)
+      --model "$work/mini-bridge-f32.svm" --min-share 0.99 --skill-model "$work/mini-bridge-int8.svm" --max-ratio 0.35)
 echo "$pol" | head -n -1
-# Counted: the --view-size refusal, the VQ check and the f32 parity check.
+# Counted: the --view-size refusal, the VQ check, the f32 parity check and the int8 skill check.
 p=0; f=0
 [[ $bad == 2 && ! -e $work/bad.svm ]] && { echo "PASS  --view-size 80 refused (exit 2)"; p=$((p+1)); } || { echo "FAIL  --view-size 80: exit $bad"; f=$((f+1)); }
 echo "$vq" | grep -q '^PASS' && p=$((p+1)) || f=$((f+1))
 echo "$pol" | grep -q '^PASS  mini-bridge-f32.svm' && p=$((p+1)) || f=$((f+1))
+echo "$pol" | grep -q '^PASS  mini-bridge-int8.svm' && p=$((p+1)) || f=$((f+1))
 echo "$p passed, $f failed"

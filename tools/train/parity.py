@@ -2,14 +2,17 @@
 """svla-policy against the Python reference (reference_policy.py) on the 25 Bridge episodes, frames
 replayed in order, one observation per step; and the policy's skill on the same steps.
 
-  parity.py --bin build/bin --lm LMDIR --vq VQDIR --model M.svm [--model M2.svm ...] [--episodes N] [--json OUT]
+  parity.py --bin build/bin --lm LMDIR --vq VQDIR --model M.svm [--model M2.svm ...] [--skill-model Q.svm ...]
+            [--max-ratio R] [--episodes N] [--json OUT]
 
 Per image: VQ codes identical (svla's --dump-tokens codes vs PyTorch's encode), prompts identical, generated
 ids identical (token-identical steps), max |action| difference on token-identical steps; skill of svla's
 and the reference's chunks: the first action vs the recorded action (mean absolute error over the six arm
 dimensions) against the dataset-mean baseline, and gripper agreement (the gripper output > 0, i.e. open,
-vs the recorded command > 0.5). Last line: "N passed, N failed" (a check per image: codes all identical,
-≥ --min-share token-identical steps, and with --max-ratio the skill through svla).
+vs the recorded command > 0.5). Last line: "N passed, N failed" (a check per image: for a --model, codes
+all identical, every completed step identical, ≥ --min-share token-identical steps, and with --max-ratio the
+skill through svla; for a --skill-model — an int8 image, whose ids may differ from fp32's — codes all
+identical and the skill through svla on every step, its token-identical share reported, not asserted).
 """
 import argparse
 import json
@@ -56,7 +59,9 @@ def main():
     ap.add_argument("--bin", required=True)
     ap.add_argument("--lm", required=True)
     ap.add_argument("--vq", required=True)
-    ap.add_argument("--model", action="append", required=True)
+    ap.add_argument("--model", action="append", default=[], help="an image checked for parity (f32)")
+    ap.add_argument("--skill-model", action="append", default=[],
+                    help="an image checked for its skill only (--max-ratio, --min-gripper) and its VQ codes")
     ap.add_argument("--episodes", type=int, default=25)
     ap.add_argument("--json")
     ap.add_argument("--min-share", type=float, default=0.99,
@@ -68,6 +73,10 @@ def main():
     ap.add_argument("--relaxed", action="store_true",
                     help="svla-policy --relaxed: UniVLA's pad/truncate of wrong-length chunks and no clip, as the reference")
     args = ap.parse_args()
+    if not args.model and not args.skill_model:
+        ap.error("give at least one --model or --skill-model")
+    if args.skill_model and args.max_ratio is None:
+        ap.error("--skill-model needs --max-ratio")
     eps = common.episodes()[:args.episodes]
     ref = BridgeReference(args.lm, args.vq)
     ref_steps = []
@@ -78,7 +87,8 @@ def main():
     report = {"reference": skill(ref_first, eps), "images": {}}
     results = []
     with tempfile.TemporaryDirectory() as work:
-        for model in args.model:
+        for model in args.model + args.skill_model:
+            skill_only = model in args.skill_model
             codes_same = prompts_same = tokens_same = n = 0
             errors, max_diff, first, clipped, completed = [], 0.0, [], 0, 0
             for ep, rsteps in zip(eps, ref_steps):
@@ -109,7 +119,10 @@ def main():
                 entry["skill"] = skill(first, eps)
             report["images"][os.path.basename(model)] = entry
             # Every step svla completed must agree entirely; the share of all steps must reach --min-share.
-            ok = codes_same == prompts_same == tokens_same == completed and tokens_same >= args.min_share * n
+            if skill_only:
+                ok = codes_same == completed == n
+            else:
+                ok = codes_same == prompts_same == tokens_same == completed and tokens_same >= args.min_share * n
             if args.max_ratio is not None:  # the skill, through svla, on every step
                 sk = entry.get("skill")
                 ok = ok and sk is not None and sk["ratio"] <= args.max_ratio and sk["gripper_agreement"] >= args.min_gripper
