@@ -19,6 +19,7 @@ import tempfile
 
 import numpy as np
 import torch
+from peer_checks import report  # noqa: E402  (PASS/FAIL lines and the closing count)
 
 TOLERANCE = 1e-4
 
@@ -193,11 +194,7 @@ def main():
                 check_case(bin_dir, work, name, cfg, dtype, shards, results)
             except Exception as e:  # a failed conversion is a failed check, with its message
                 results.append((name, False, str(e)))
-    for name, ok, detail in results:
-        print(f"{'PASS' if ok else 'FAIL'}  {name}: {detail}")
-    passed = sum(ok for _, ok, _ in results)
-    print(f"{passed} passed, {len(results) - passed} failed")
-    return 0 if passed == len(results) else 1
+    return report(results)
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from hf_llama_torch import make_checkpoint, torch_forward, write_safetensors  # noqa: E402
+from peer_checks import report  # noqa: E402  (PASS/FAIL lines and the closing count)
 
 WEIGHT_TOLERANCE = 1e-6
 LOGIT_TOLERANCE = 1e-4
@@ -195,11 +196,7 @@ def main():
                 check_refusal(bin_dir, work, name, cfg, damage, expect, results)
             except Exception as e:
                 results.append((f"refuse {name}", False, str(e)))
-    for name, ok, detail in results:
-        print(f"{'PASS' if ok else 'FAIL'}  {name}: {detail}")
-    passed = sum(ok for _, ok, _ in results)
-    print(f"{passed} passed, {len(results) - passed} failed")
-    return 0 if passed == len(results) else 1
+    return report(results)
 
 
 if __name__ == "__main__":

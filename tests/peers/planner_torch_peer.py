@@ -23,7 +23,6 @@ import json
 import math
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -40,25 +39,19 @@ import common  # noqa: E402
 import layout as L  # noqa: E402
 from emu3_lm import HfEmu3, rms_norm, rotate_half  # noqa: E402
 from train_lm import keysteps, planner_candidates  # noqa: E402
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from peer_checks import Checks, run_tool  # noqa: E402
 
 SHIP = os.path.join(ROOT, "tools", "train", "mini-bridge")
 FRAMES = os.path.join(ROOT, "tests", "data", "bridge_v1_octo_debug", "frames")
 SIDE = 10
-passed = failed = 0
+check = Checks()
 
 
-def check(name, ok, detail=""):
-    global passed, failed
-    print(("PASS " if ok else "FAIL ") + name + ((": " + detail) if detail else ""), flush=True)
-    passed += ok
-    failed += not ok
 
 
 def run(tool, args):
-    r = subprocess.run([os.path.join(BUILD, "bin", tool)] + args, capture_output=True, text=True)
-    if r.returncode != 0:
-        raise RuntimeError("%s %s failed: %s" % (tool, " ".join(args), r.stderr.strip()))
-    return r.stderr
+    return run_tool(BUILD, tool, args)
 
 
 class CachedLM:
@@ -203,8 +196,7 @@ def main():
               float(np.median(ms_frame)), float(np.median(ms_token)), 1000 * torch_s / (n + 2)))
     if not args.keep:
         shutil.rmtree(tmp, ignore_errors=True)
-    print("%d passed, %d failed" % (passed, failed))
-    return 0 if failed == 0 else 1
+    return check.summary()
 
 
 if __name__ == "__main__":

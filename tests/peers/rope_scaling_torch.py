@@ -38,6 +38,7 @@ import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from hf_llama_torch import make_checkpoint, rms_norm, rotate_half, write_safetensors  # noqa: E402
+from peer_checks import report  # noqa: E402  (PASS/FAIL lines and the closing count)
 
 TOLERANCE = 1e-4
 POWER = 10 * TOLERANCE  # a wrong rule must miss by at least this much, or the case proves nothing
@@ -228,11 +229,7 @@ def main():
             except Exception as e:  # a failed conversion or run is a failed check, with its message
                 results.append((name, False, str(e)))
         check_refusals(bin_dir, work, results)
-    for name, ok, detail in results:
-        print(f"{'PASS' if ok else 'FAIL'}  {name}{': ' + detail if detail else ''}")
-    passed = sum(ok for _, ok, _ in results)
-    print(f"{passed} passed, {len(results) - passed} failed")
-    return 0 if passed == len(results) else 1
+    return report(results)
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ import tempfile
 here = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, here)
 from prompt_peer import check_episode  # noqa: E402
+from peer_checks import report  # noqa: E402  (PASS/FAIL lines and the closing count)
 
 root = os.path.abspath(os.path.join(here, "..", ".."))
 FRAMES = os.path.join(root, "tests/data/bridge_v1_octo_debug/frames")
@@ -97,11 +98,7 @@ def main():
             reused = sum(s["prompt_tokens"] - s["prefilled_tokens"] for s in steps)
             results.append((f"{preset} KV reuse = full prefill", same and len(full["steps"]) == len(steps),
                             f"same ids and actions; {reused} prompt ids came from the cache"))
-    for name, ok, detail in results:
-        print(f"{'PASS' if ok else 'FAIL'}  {name}: {detail}")
-    passed = sum(ok for _, ok, _ in results)
-    print(f"{passed} passed, {len(results) - passed} failed")
-    return 0 if passed == len(results) else 1
+    return report(results)
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ sys.path.insert(0, here)
 sys.path.insert(0, os.path.join(here, "..", "..", "tools", "train"))
 from prompt_peer import EOA  # noqa: E402
 from structvla_reference import LAST_TOKEN_ID, ReferenceProfile, ReferenceWrapper  # noqa: E402
+from peer_checks import report  # noqa: E402  (PASS/FAIL lines and the closing count)
 
 root = os.path.abspath(os.path.join(here, "..", ".."))
 DATA = os.path.join(root, "tests", "data")
@@ -200,11 +201,7 @@ def main():
                 check_case(preset, profile, n_views, grids, steps, bin_dir, work, results)
             except Exception as e:  # noqa: BLE001 — reported as a failure
                 results.append((preset, False, str(e)[-1500:]))
-    for name, ok, detail in results:
-        print(f"{'PASS' if ok else 'FAIL'}  {name}: {detail}")
-    passed = sum(ok for _, ok, _ in results)
-    print(f"{passed} passed, {len(results) - passed} failed")
-    return 0 if passed == len(results) else 1
+    return report(results)
 
 
 if __name__ == "__main__":

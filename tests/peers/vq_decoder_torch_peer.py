@@ -22,7 +22,6 @@ import glob
 import json
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -33,26 +32,19 @@ from PIL import Image
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import vq_torch_model as vqm  # noqa: E402
+from peer_checks import Checks, emu3_pixels, run_tool  # noqa: E402
 
 ROOT = os.environ.get("SVLA_ROOT", os.path.join(os.path.dirname(__file__), "..", ".."))
 BUILD = os.environ.get("SVLA_BUILD", os.path.join(ROOT, "build"))
 DATA = os.path.join(ROOT, "tests", "data")
 MINI_VQ = os.path.join(ROOT, "tools", "train", "mini-bridge", "vq")
-passed = failed = 0
+check = Checks()
 
 
-def check(name, ok, detail=""):
-    global passed, failed
-    print(("PASS " if ok else "FAIL ") + name + ((": " + detail) if detail else ""), flush=True)
-    passed += ok
-    failed += not ok
 
 
 def run(tool, args):
-    r = subprocess.run([os.path.join(BUILD, "bin", tool)] + args, capture_output=True, text=True)
-    if r.returncode != 0:
-        raise RuntimeError("%s failed: %s" % (tool, r.stderr.strip()))
-    return r.stderr
+    return run_tool(BUILD, tool, args)
 
 
 def read_safetensors(path):
@@ -71,10 +63,6 @@ def read_safetensors(path):
     return out
 
 
-def emu3_pixels(rgb):
-    x = (rgb.astype(np.float64) * (1 / 255)).astype(np.float32)
-    x = (x - np.array([0.5] * 3, np.float32)) / np.array([0.5] * 3, np.float32)
-    return torch.from_numpy(x.transpose(2, 0, 1).copy())
 
 
 def compare(label, model, svm, codes, tmp, isa, threads, literal=False):
@@ -159,8 +147,7 @@ def main():
         mini_checks(tmp, isa, args.threads)
     if not args.keep:
         shutil.rmtree(tmp, ignore_errors=True)
-    print("%d passed, %d failed" % (passed, failed))
-    return 0 if failed == 0 else 1
+    return check.summary()
 
 
 def mini_checks(tmp, isa, threads):
