@@ -37,8 +37,9 @@ struct ActivationLayout {
     std::vector<BufferRequest> requests;
 };
 
-ActivationLayout activation_requests(const LlamaConfig& c, int m) {
-    const uint64_t f = sizeof(float), M = static_cast<uint64_t>(m);
+// `heads`: rows of the final norm and the logits (1, or max_verify for speculative verification).
+ActivationLayout activation_requests(const LlamaConfig& c, int m, int heads) {
+    const uint64_t f = sizeof(float), M = static_cast<uint64_t>(m), H = static_cast<uint64_t>(heads < 1 ? 1 : heads);
     ActivationLayout l;
     l.requests = {
         {"x (residual)", M * c.dim * f, kEmbed, kFinalNorm},
@@ -51,8 +52,8 @@ ActivationLayout activation_requests(const LlamaConfig& c, int m) {
         {"gate", M * c.hidden_dim * f, kGateUp, kDown},
         {"up", M * c.hidden_dim * f, kGateUp, kSiluMul},
         {"ffn_out", M * c.dim * f, kDown, kFfnAdd},
-        {"final_in", c.dim * f, kFinalNorm, kHead},
-        {"logits", static_cast<uint64_t>(c.vocab_size) * f, kHead, kReturn},
+        {"final_in", H * c.dim * f, kFinalNorm, kHead},
+        {"logits", H * static_cast<uint64_t>(c.vocab_size) * f, kHead, kReturn},
     };
     return l;
 }
@@ -93,11 +94,13 @@ static Result<MemoryPlan> make_plan(const LlamaConfig& c, const DecoderOptions& 
     p.max_batch = o.max_batch;
     if (p.max_batch < 1 || p.max_batch > 4096)
         return Error::make(ErrorCode::kInvalidArgument, "prefill batch of %d tokens (1 to 4096 allowed)", p.max_batch);
+    if (o.max_verify < 0 || o.max_verify > p.max_batch)
+        return Error::make(ErrorCode::kInvalidArgument, "max_verify of %d rows (0 to the prefill batch, %d)", o.max_verify, p.max_batch);
     p.workers = o.parallel.workers < 1 ? 1 : o.parallel.workers;
     p.weights_bytes = weights_bytes;
     p.kv_bytes_per_position = 2ull * c.n_layers * c.kv_dim() * sizeof(float);
     p.kv_cache_bytes = p.kv_bytes_per_position * p.max_context;
-    const ActivationLayout layout = activation_requests(c, p.max_batch);
+    const ActivationLayout layout = activation_requests(c, p.max_batch, o.max_verify);
     p.activation_bytes = plan_buffers(layout.requests, &p.activations);
     for (const BufferRequest& r : layout.requests) p.activation_unshared_bytes += r.bytes;
     p.scratch_bytes = scratch_floats_per_worker(c, p.max_context, dequant_floats) * sizeof(float) * p.workers;
@@ -261,6 +264,8 @@ Result<Decoder> Decoder::create(const ModelImage& image, const DecoderOptions& o
     d.rope_table_len_ = d.config_.rope_max_position_embeddings();
     d.rope_base_ = d.config_.rope_theta;
     d.position_base_.assign(static_cast<size_t>(d.plan_.max_context), 0.0f);
+    d.verify_table_len_.assign(static_cast<size_t>(options.max_verify), 0);
+    d.verify_base_.assign(static_cast<size_t>(options.max_verify), 0.0f);
     return d;
 }
 
@@ -335,10 +340,43 @@ Status Decoder::rewind(int pos) {
     if (pos < 0 || pos > pos_)
         return Error::make(ErrorCode::kInvalidArgument, "cannot rewind to position %d; the cache holds %d", pos, pos_);
     pos_ = pos;
+    verify_pos0_ = -1;
     return {};
 }
 
-Status Decoder::forward(const int32_t* tokens, int m, bool want_logits, int rope_end) {
+Result<const float*> Decoder::verify(const int32_t* tokens, int n) {
+    if (n < 1 || n > options_.max_verify)
+        return Error::make(ErrorCode::kInvalidArgument, "verification of %d tokens (1 to DecoderOptions::max_verify = %d)", n,
+                           options_.max_verify);
+    verify_pos0_ = -1;
+    const int pos0 = pos_, saved_len = rope_table_len_;
+    const float saved_base = rope_base_;
+    if (Status s = forward(tokens, n, true, pos0 + n, true); !s.ok()) {
+        rope_table_len_ = saved_len;  // nothing was decoded
+        rope_base_ = saved_base;
+        pos_ = pos0;
+        return s.error();
+    }
+    verify_pos0_ = pos0;
+    verify_rows_ = n;
+    verify_saved_table_len_ = saved_len;
+    verify_saved_base_ = saved_base;
+    return static_cast<const float*>(act_.logits);
+}
+
+Status Decoder::keep_verified(int rows) {
+    if (verify_pos0_ < 0) return Error(ErrorCode::kInvalidArgument, "keep_verified() without a verify() just before");
+    if (rows < 0 || rows > verify_rows_)
+        return Error::make(ErrorCode::kInvalidArgument, "keep_verified(%d) after verifying %d tokens", rows, verify_rows_);
+    pos_ = verify_pos0_ + rows;
+    // The RoPE state of `rows` decode() calls: after the last kept row, or as before the verification.
+    rope_table_len_ = rows ? verify_table_len_[static_cast<size_t>(rows - 1)] : verify_saved_table_len_;
+    rope_base_ = rows ? verify_base_[static_cast<size_t>(rows - 1)] : verify_saved_base_;
+    verify_pos0_ = -1;
+    return {};
+}
+
+Status Decoder::forward(const int32_t* tokens, int m, bool want_logits, int rope_end, bool verify) {
     const LlamaConfig& c = config_;
     if (pos_ + m > plan_.max_context)
         return Error::make(ErrorCode::kOutOfMemory, "context full: %d positions cached, %d more do not fit in %d", pos_, m,
@@ -346,6 +384,7 @@ Status Decoder::forward(const int32_t* tokens, int m, bool want_logits, int rope
     for (int t = 0; t < m; t++)
         if (tokens[t] < 0 || tokens[t] >= c.vocab_size)
             return Error::make(ErrorCode::kInvalidArgument, "token id %d is outside the vocabulary of %d", tokens[t], c.vocab_size);
+    if (!verify) verify_pos0_ = -1;  // a pending verification is settled by anything else
     const kernels::Table& k = kernels::active();
     linear_.kernels = &k;
     const int dim = c.dim, hd = c.head_dim, half = hd / 2, qd = c.q_dim(), kvd = c.kv_dim(), hidden = c.hidden_dim;
@@ -353,15 +392,19 @@ Status Decoder::forward(const int32_t* tokens, int m, bool want_logits, int rope
 
     // The RoPE table of this pass: with dynamic NTK scaling, a pass ending beyond the longest table
     // so far rebuilds it with a new base (Emu3RotaryEmbedding.forward: seq_len > max_seq_len_cached).
-    const float base = rope_base_for(rope_end);
-    if (c.rope_scaling == RopeScaling::kDynamic && rope_end > rope_table_len_) rope_table_len_ = rope_end;
-    rope_base_ = base;
+    // A verification pass is m decode passes: row t's table is the one a pass ending at pos + t + 1 has.
+    float base = verify ? rope_base_ : rope_base_of_row(rope_end);
     // Linear scaling divides the positions (t / factor, in fp32 as torch does).
     const float position_divisor = c.rope_scaling == RopeScaling::kLinear ? c.rope_scaling_factor : 1.0f;
 
     // Embedding rows, and the rotary angles of each position: pair i turns by pos · base^(−2i/head_dim),
     // computed as llama2.c and the reference do (fp32 powf, then the product with the position).
     for (int t = 0; t < m; t++) {
+        if (verify) {
+            base = rope_base_of_row(pos_ + t + 1);
+            verify_table_len_[static_cast<size_t>(t)] = rope_table_len_;
+            verify_base_[static_cast<size_t>(t)] = rope_base_;
+        }
         dequantize_rows(*embedding_, tokens[t], 1, a.x + static_cast<size_t>(t) * dim);
         float* cs = a.rope + static_cast<size_t>(t) * hd;  // cos[half] then sin[half]
         float position = static_cast<float>(pos_ + t);
@@ -394,7 +437,7 @@ Status Decoder::forward(const int32_t* tokens, int m, bool want_logits, int rope
             k.rope_f32(a.q + static_cast<size_t>(t) * qd, c.n_heads, hd, cs, cs + half, c.rope_layout);
             k.rope_f32(k_rows + static_cast<size_t>(t) * kvd, c.n_kv_heads, hd, cs, cs + half, c.rope_layout);
         }
-        attention(l, m);
+        attention(l, m, verify);
         observe(l, ProductInput::kAttnOut, a.attn_out, m, qd);
         LinearInput attn_out{a.attn_out, m, q8(&q8_.attn_out)};
         linear(a.attn_proj, dim, attn_out, *L.wo, 0, dim, linear_);
@@ -416,11 +459,24 @@ Status Decoder::forward(const int32_t* tokens, int m, bool want_logits, int rope
     pos_ += m;
     largest_batch_ = std::max(largest_batch_, m);
     arena_.note_used(kv_region_, static_cast<uint64_t>(pos_) * plan_.kv_bytes_per_position);
-    if (want_logits) {
+    if (want_logits && verify) {
+        for (int t = 0; t < m; t++)
+            k.rmsnorm_f32(a.final_in + static_cast<size_t>(t) * dim, a.x + static_cast<size_t>(t) * dim, final_norm_->f32(), dim,
+                          c.norm_eps);
+        output_head(m);
+    } else if (want_logits) {
         k.rmsnorm_f32(a.final_in, a.x + static_cast<size_t>(m - 1) * dim, final_norm_->f32(), dim, c.norm_eps);
-        output_head();
+        output_head(1);
     }
     return {};
+}
+
+// The base of the pass (or, verifying, of the row) ending at `end`, and the RoPE state after it.
+float Decoder::rope_base_of_row(int end) {
+    const float base = rope_base_for(end);
+    if (config_.rope_scaling == RopeScaling::kDynamic && end > rope_table_len_) rope_table_len_ = end;
+    rope_base_ = base;
+    return base;
 }
 
 namespace {
@@ -484,11 +540,11 @@ int prefill_chunk_tokens(const LlamaConfig& c, int m, int workers) {
 }
 }  // namespace
 
-void Decoder::attention(int layer, int m) {
+void Decoder::attention(int layer, int m, bool row_by_row) {
     const size_t layer_at = static_cast<size_t>(layer) * plan_.max_context * config_.kv_dim();
     AttentionTask task{linear_.kernels, &config_, act_.q, key_cache_ + layer_at, value_cache_ + layer_at, act_.attn_out,
                        scores_, linear_.scratch_floats_per_worker, pos_};
-    const bool blocked = m > 1 && options_.prefill_attention == PrefillAttention::kBlocked &&
+    const bool blocked = m > 1 && !row_by_row && options_.prefill_attention == PrefillAttention::kBlocked &&
                          config_.n_heads / config_.n_kv_heads <= kernels::kAttnMaxQueryHeads;
     if (blocked) {
         PrefillTask p{task, m, prefill_chunk_tokens(config_, m, linear_.parallel.workers)};
@@ -499,17 +555,18 @@ void Decoder::attention(int layer, int m) {
     linear_.parallel(m * config_.n_kv_heads, 1, attend, &task);
 }
 
-void Decoder::output_head() {
+// The logits of `rows` final-norm rows (1, or a verification's rows: the GEMM's rows are the GEMV's).
+void Decoder::output_head(int rows) {
     const int vocab = config_.vocab_size;
-    observe(config_.n_layers, ProductInput::kHeadIn, act_.final_in, 1, config_.dim);
-    LinearInput in{act_.final_in, 1, q8(&q8_.attn_in)};  // attn_in's rows are free after the layers
+    observe(config_.n_layers, ProductInput::kHeadIn, act_.final_in, rows, config_.dim);
+    LinearInput in{act_.final_in, rows, q8(&q8_.attn_in)};  // attn_in's rows are free after the layers
     if (!output_mask_) {
         linear(act_.logits, vocab, in, *output_, 0, vocab, linear_);
         return;
     }
     for (const TokenRange& r : output_mask_->ranges())
         linear(act_.logits, vocab, in, *output_, r.begin, r.end, linear_);
-    output_mask_->apply(act_.logits);
+    for (int t = 0; t < rows; t++) output_mask_->apply(act_.logits + static_cast<size_t>(t) * vocab);
 }
 
 std::string Decoder::memory_report() const {
@@ -517,7 +574,7 @@ std::string Decoder::memory_report() const {
     std::vector<Arena::Region> used = arena_.regions();
     if (largest_batch_ > 0) {
         std::vector<PlannedBuffer> planned;
-        used[static_cast<size_t>(act_region_)].used = plan_buffers(activation_requests(config_, largest_batch_).requests, &planned);
+        used[static_cast<size_t>(act_region_)].used = plan_buffers(activation_requests(config_, largest_batch_, options_.max_verify).requests, &planned);
     }
     // Scratch: scores for the positions reached, dequant rows if any weight needed them, per worker in use.
     const uint64_t scores = align64(score_floats(config_, pos_) * sizeof(float));

@@ -53,6 +53,9 @@ struct DecoderOptions {
     ParallelFor parallel;         // default: everything on the caller's thread
     ActivationObserver observer;  // calibration only: sees every product input (default: none)
     PrefillAttention prefill_attention = PrefillAttention::kBlocked;
+    // Rows verify() returns logits for (speculative decoding); 0: verify() is refused. Each row costs
+    // vocab_size + dim floats of activations. At most max_batch.
+    int max_verify = 0;
 };
 
 // What the decoder needs, by region, for given options (svla-inspect prints it).
@@ -97,6 +100,19 @@ public:
     // Forgets positions ≥ pos, so a shared prefix (an instruction) stays cached.
     Status rewind(int pos);
 
+    // Speculative verification, exact: runs n tokens (1 ≤ n ≤ max_verify) at position() .. + n − 1 in
+    // one forward pass, as n decode() calls would, and returns n rows of vocab_size logits, row i the
+    // logits after tokens[i] — bit for bit what decode(tokens[i]) returns after decode(tokens[0..i−1]).
+    // That holds by construction: every product's output row depends only on its input row (fp32: one
+    // FMA chain per output; int8: per-row activation scales and exact int32 sums, the GEMM = the GEMV),
+    // attention runs row by row with the decode kernel (never the blocked prefill kernel), each row's
+    // RoPE uses the base a decode() ending there would (dynamic NTK included), and the head is computed
+    // for every row under the same output mask. Valid until the next call. Then keep_verified(r) keeps
+    // the first r positions (0 ≤ r ≤ n) and forgets the rest — the cache, position() and the RoPE
+    // state are then exactly those of r decode() calls.
+    Result<const float*> verify(const int32_t* tokens, int n);
+    Status keep_verified(int rows);
+
     // RoPE scaling (LlamaConfig::rope_scaling). A call (prefill, append, decode) that ends at position
     // E is one forward pass of the reference with seq_len E: with dynamic NTK scaling its base comes
     // from the longest such E seen so far (the reference's max_seq_len_cached, never reset, as its
@@ -135,10 +151,12 @@ private:
     Status bind_weights(const ModelImage& image);
     Status reserve_memory();
     // `rope_end`: the position the whole call ends at (the reference's seq_len for its one pass).
-    Status forward(const int32_t* tokens, int m, bool want_logits, int rope_end);
+    // `verify`: every row as a decode step (row-by-row attention, per-row RoPE base, logits of every row).
+    Status forward(const int32_t* tokens, int m, bool want_logits, int rope_end, bool verify = false);
+    float rope_base_of_row(int end);
     double dynamic_base(int table_len) const;
-    void attention(int layer, int m);
-    void output_head();
+    void attention(int layer, int m, bool row_by_row);
+    void output_head(int rows);
     kernels::Int8Rows* q8(kernels::Int8Rows* rows) { return int8_ ? rows : nullptr; }
     void observe(int layer, ProductInput which, const float* x, int m, int k) const {
         if (options_.observer.fn) options_.observer.fn(options_.observer.ctx, layer, which, x, m, k);
@@ -169,6 +187,12 @@ private:
     int rope_table_len_ = 0;            // max_seq_len_cached of the reference's rotary module
     float rope_base_ = 0.0f;            // the base of that table
     std::vector<float> position_base_;  // [max_context]: the base each cached position was rotated with
+    // The pending verify(): its first position, and the RoPE state before it and after each row.
+    int verify_pos0_ = -1, verify_rows_ = 0;
+    int verify_saved_table_len_ = 0;
+    float verify_saved_base_ = 0.0f;
+    std::vector<int> verify_table_len_;    // [max_verify]
+    std::vector<float> verify_base_;       // [max_verify]
 };
 
 }  // namespace svla::runtime
