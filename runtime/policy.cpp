@@ -29,6 +29,15 @@ const char* policy_decoding_name(PolicyDecoding d) {
     return d == PolicyDecoding::kGrammar ? "grammar" : "reference";
 }
 
+const char* policy_speculation_name(PolicySpeculation s) {
+    switch (s) {
+        case PolicySpeculation::kOff: return "off";
+        case PolicySpeculation::kHistory: return "history";
+        case PolicySpeculation::kCallback: return "callback";
+    }
+    return "unknown";
+}
+
 const char* policy_fault_name(PolicyFault f) {
     switch (f) {
         case PolicyFault::kNone: return "ok";
@@ -107,6 +116,11 @@ struct Policy::Impl {
     // --force-tokens: the ids the next step generates instead of the model's choice (borrowed).
     std::span<const int32_t> forced;
     bool have_forced = false;
+    // Speculative decoding: the draft (filled by the source) and the verified batch (the chosen id, then
+    // the kept draft); what the last generation did.
+    int32_t draft[kPolicyMaxDraft] = {};
+    int32_t batch[kPolicyMaxDraft + 1] = {};
+    int forwards = 0, drafted = 0, accepted = 0;
 
     bool reference() const { return options.lengths == fast::LengthPolicy::kReference; }
     // The lowest LM id the logits mask admits: the reference's range(151642 − V, 151643) holds one id
@@ -139,6 +153,10 @@ struct Policy::Impl {
     Status encode_views(const PolicyObservation& obs, int slot, PolicyTimings& t);
     Status prefill_prompt(float** logits, int* prefilled);
     Result<int> generate(float* logits);
+    Result<int> generate_speculative(float* logits);
+    Result<int> ended_without_eoa();
+    int make_draft(int n, int budget);
+    int draft_from_history(int n, int budget);
     Result<int> take_forced();
     Status decode_reference(std::span<const int32_t> ids, PolicyStep& out);
     int32_t choose(const float* logits) const;
@@ -162,6 +180,13 @@ Status Policy::Impl::load(const std::string& path, std::string_view instruction_
     if (max_new > kPolicyMaxNewTokensLimit)
         return Error::make(ErrorCode::kInvalidArgument, "max_new_tokens %d is above %d", max_new, kPolicyMaxNewTokensLimit);
     if (options.max_instruction_tokens < 1) return Error(ErrorCode::kInvalidArgument, "max_instruction_tokens must be positive");
+    if (options.speculative != PolicySpeculation::kOff) {
+        if (options.speculative_draft < 1 || options.speculative_draft > kPolicyMaxDraft || options.speculative_draft >= options.prefill_batch)
+            return Error::make(ErrorCode::kInvalidArgument, "speculative_draft of %d tokens (1 to %d, and below prefill_batch %d)",
+                               options.speculative_draft, kPolicyMaxDraft, options.prefill_batch);
+        if (options.speculative == PolicySpeculation::kCallback && !options.draft_source.fn)
+            return Error(ErrorCode::kInvalidArgument, "speculative decoding from a callback without PolicyOptions::draft_source");
+    }
     horizon = config.horizon;
     dim = config.action_dim;
     shape = {static_cast<uint32_t>(horizon), static_cast<uint32_t>(dim)};
@@ -297,6 +322,7 @@ Status Policy::Impl::load_decoder(const ModelImage& image) {
     dopt.max_batch = options.prefill_batch;
     dopt.memory_budget = options.decoder_memory_budget;
     dopt.parallel = options.parallel;
+    if (options.speculative != PolicySpeculation::kOff) dopt.max_verify = options.speculative_draft + 1;
     SVLA_ASSIGN_OR_RETURN(Decoder dec, Decoder::create(image, dopt));
     if (dec.vocab_size() != vocab.vocab_size)
         return Error::make(ErrorCode::kCorrupt, "the decoder has %d ids; the vocabulary layout %d", dec.vocab_size(), vocab.vocab_size);
@@ -440,6 +466,7 @@ int32_t Policy::Impl::choose(const float* logits) const {
 
 // Generates into `generated` until eoa; returns the count including eoa.
 Result<int> Policy::Impl::generate(float* logits) {
+    if (options.speculative != PolicySpeculation::kOff) return generate_speculative(logits);
     if (grammar) grammar->reset();
     for (int n = 0; n < max_new; n++) {
         const int32_t id = choose(logits);
@@ -453,14 +480,112 @@ Result<int> Policy::Impl::generate(float* logits) {
             return failed(PolicyFault::kContextFull, Error::make(ErrorCode::kOutOfMemory, "the KV cache (%d positions) is full", max_context));
         Result<float*> l = decoder->decode(id);
         if (!l.ok()) return failed(PolicyFault::kInternal, l.error().with_context("decode"));
+        forwards++;
         cached[cached_len++] = id;
         logits = *l;
     }
-    // The reference's generate() stops at max_new_tokens; its decode drops the last real token.
+    return ended_without_eoa();
+}
+
+// The reference's generate() stops at max_new_tokens; its decode drops the last real token.
+Result<int> Policy::Impl::ended_without_eoa() {
     if (reference()) return max_new;
     return failed(PolicyFault::kNoEndOfAction,
                   Error::make(ErrorCode::kCorrupt, "%d action tokens generated without eoa (max_new_tokens); the reference would "
                               "drop the last token and decode the rest, svla refuses the chunk", max_new));
+}
+
+// The same ids as generate(), fewer forward passes. Each round: the greedy choice from the current
+// logits (exactly generate()'s), then a draft of what follows it, verified with it in one pass; the
+// draft's longest prefix equal to the greedy choices is accepted, each choice made from the row of
+// the token before it; the rows after the first mismatch are forgotten (keep_verified). Greedy
+// decodes every id but the last (eoa, or the max_new_tokens-th), so the draft never holds eoa and
+// never reaches past position max_new − 2: the cache ends exactly as generate() leaves it.
+Result<int> Policy::Impl::generate_speculative(float* logits) {
+    if (grammar) grammar->reset();
+    int n = 0;  // ids generated
+    const float* row = logits;
+    const int vocab_size = decoder->vocab_size();
+    for (;;) {
+        const int32_t id = choose(row);
+        if (id < 0)
+            return failed(PolicyFault::kInternal, Error::make(ErrorCode::kInternal, "no allowed token at generated position %d", n));
+        generated[n] = id;
+        if (id == vocab.eoa) return n + 1;
+        if (grammar) grammar->advance(fast_of(id));
+        if (n + 1 == max_new) return ended_without_eoa();
+        if (cached_len >= max_context)
+            return failed(PolicyFault::kContextFull, Error::make(ErrorCode::kOutOfMemory, "the KV cache (%d positions) is full", max_context));
+        const int budget = std::min({options.speculative_draft, max_new - 2 - n, max_context - cached_len - 1});
+        const int d = budget > 0 ? make_draft(n, budget) : 0;
+        batch[0] = id;
+        for (int i = 0; i < d; i++) batch[i + 1] = draft[i];
+        Result<const float*> rows = decoder->verify(batch, d + 1);
+        if (!rows.ok()) return failed(PolicyFault::kInternal, rows.error().with_context("verify"));
+        forwards++;
+        drafted += d;
+        cached[cached_len++] = id;
+        n++;
+        row = *rows;
+        int kept = 1;
+        for (int i = 0; i < d; i++) {  // draft[i] is kept if it is the choice after the kept rows
+            const int32_t next = choose(row);
+            if (next != draft[i]) break;
+            generated[n++] = next;  // not eoa and n < max_new − 1: the draft was cut so
+            if (grammar) grammar->advance(fast_of(next));
+            cached[cached_len++] = next;
+            row = *rows + static_cast<size_t>(++kept - 1) * vocab_size;
+            accepted++;
+        }
+        if (Status s = decoder->keep_verified(kept); !s.ok()) return failed(PolicyFault::kInternal, s.error());
+    }
+}
+
+// A draft of at most `budget` ids after generated[0..n], from the source the options name, cut at
+// eoa and at the first id the logits mask never admits. Returns its length (0: none).
+int Policy::Impl::make_draft(int n, int budget) {
+    int d = 0;
+    if (options.speculative == PolicySpeculation::kHistory) d = draft_from_history(n, budget);
+    else d = options.draft_source.fn(options.draft_source.ctx, {generated, static_cast<size_t>(n + 1)}, {draft, kPolicyMaxDraft});
+    d = std::clamp(d, 0, budget);
+    for (int i = 0; i < d; i++)
+        if (draft[i] == vocab.eoa || !in_mask(draft[i])) return i;
+    return d;
+}
+
+// kHistory: the continuation of the longest n-gram (≤ kDraftNgram ids) that ends the generation so
+// far and occurs in a committed observation's ids — newest observation first, and within one the
+// occurrence nearest the same position; without any, the newest observation's ids at the positions
+// that follow (consecutive chunks of a smooth motion are alike).
+int Policy::Impl::draft_from_history(int n, int budget) {
+    constexpr int kDraftNgram = 3;
+    if (count == 0) return 0;
+    auto copy_from = [&](const int32_t* seq, int len, int at) {
+        int d = 0;
+        while (d < budget && at + d < len) {
+            draft[d] = seq[at + d];
+            d++;
+        }
+        return d;
+    };
+    for (int g = std::min(kDraftNgram, n + 1); g >= 1; g--) {
+        const int32_t* pattern = generated + n + 1 - g;
+        for (int i = count - 1; i >= 0; i--) {
+            const int slot = (head + i) % slots;
+            const int32_t* seq = slot_actions(slot);
+            const int len = action_len[slot];
+            // Start positions p with seq[p .. p+g) = pattern and a continuation, nearest p = n + 1 − g first.
+            for (int dist = 0; dist < len; dist++) {
+                for (int p : {n + 1 - g + dist, n + 1 - g - dist}) {
+                    if (p < 0 || p + g >= len) continue;
+                    if (std::equal(pattern, pattern + g, seq + p)) return copy_from(seq, len, p + g);
+                }
+                if (n + 1 - g + dist >= len && n + 1 - g - dist < 0) break;
+            }
+        }
+    }
+    const int newest = (head + count - 1) % slots;
+    return copy_from(slot_actions(newest), action_len[newest], n + 1);
 }
 
 // The forced ids of this step (set by Policy::force_tokens), as generate() would have produced them:
@@ -573,6 +698,7 @@ Result<PolicyStep> Policy::Impl::step(const PolicyObservation& obs) {
     const Clock::time_point t0 = Clock::now();
     fault = PolicyFault::kNone;
     fast_fault = fast::DecodeFault::kNone;
+    forwards = drafted = accepted = 0;
     PolicyStep out;
     PolicyTimings& t = out.timing;
     if (have_forced && options.decoding == PolicyDecoding::kGrammar)
@@ -647,6 +773,9 @@ Result<PolicyStep> Policy::Impl::step(const PolicyObservation& obs) {
 
     out.step_index = step_index++;
     out.prompt_tokens = prompt_len;
+    out.decode_forwards = forwards;
+    out.drafted_tokens = drafted;
+    out.accepted_tokens = accepted;
     t.total_ms = ms_between(t0, Clock::now());
     return out;
 }

@@ -68,6 +68,30 @@ enum class PolicyDecoding : uint8_t {
 };
 const char* policy_decoding_name(PolicyDecoding d);
 
+// Exact speculative decoding of the action tokens (svla extension; the generated ids are the greedy
+// ones either way, docs/policy.md "Speculative decoding"). A draft of the tokens that follow is
+// verified in one forward pass (Decoder::verify: bit for bit the logits of one decode per token); the
+// longest prefix equal to the constrained greedy choice is kept, the model's own token taken at the
+// first mismatch, the KV cache rolled back past the rejected positions.
+enum class PolicySpeculation : uint8_t {
+    kOff,       // one decode per token (the default: what the reference does, and no extra head rows)
+    kHistory,   // drafts from the history's action ids: the longest n-gram (≤ 3) ending the generation so
+                // far, found in the committed observations' ids (newest first, nearest the same position),
+                // continued; without a match, the previous step's ids at the same positions
+    kCallback,  // drafts from PolicyOptions::draft_source (tests; another draft model)
+};
+const char* policy_speculation_name(PolicySpeculation s);
+inline constexpr int kPolicyMaxDraft = 32;
+
+// kCallback: fills `out` (kPolicyMaxDraft ids) with a guess of the ids after `generated` (the ids so far,
+// the last one just chosen) and returns how many. Anything is safe: the policy keeps at most the budget
+// left, cuts the draft at eoa and at the first id the logits mask never admits (negative, outside the
+// vocabulary, not an action id), and a count ≤ 0 means no draft. Must not allocate (it runs in step()).
+struct PolicyDraftSource {
+    int (*fn)(void* ctx, std::span<const int32_t> generated, std::span<int32_t> out) = nullptr;
+    void* ctx = nullptr;
+};
+
 struct PolicyOptions {
     int history = 0;                 // observations in the window; 0: the image's policy.history (StructVLA: 4)
     int max_new_tokens = 0;          // 0: the image's policy.max_new_tokens (StructVLA LIBERO 80, Bridge 100)
@@ -89,6 +113,12 @@ struct PolicyOptions {
     // The frames are the simulator's raw renders: rotate them 180° first when the profile's client
     // does (policy.source_rotate_180: LIBERO's get_libero_image). Default: frames as the wrapper gets them.
     bool raw_simulator_frames = false;
+    // Exact speculative decoding of the action tokens (same ids; off: the reference's one decode per
+    // token). speculative_draft: draft tokens verified per forward pass (1 .. kPolicyMaxDraft, and
+    // below prefill_batch); the head then computes speculative_draft + 1 rows.
+    PolicySpeculation speculative = PolicySpeculation::kOff;
+    int speculative_draft = 8;
+    PolicyDraftSource draft_source;  // kCallback only
 };
 
 // One view's camera frame: JPEG bytes, or a packed RGB image. Borrowed for the duration of step().
@@ -134,6 +164,11 @@ struct PolicyStep {
     bool forced = false;                 // the generated ids were forced (Policy::force_tokens), the model not run
     int prompt_tokens = 0;               // the prompt's length
     int prefilled_tokens = 0;            // prompt tokens computed this step (the rest came from the KV cache)
+    // Generation: decoder forward passes after the prefill (decode or verify calls; greedy: one per
+    // generated id but the last), and with speculation the draft ids verified and those accepted.
+    int decode_forwards = 0;
+    int drafted_tokens = 0;
+    int accepted_tokens = 0;
     PolicyTimings timing;
 };
 

@@ -17,6 +17,7 @@
 #include "runtime/llama_config.h"
 #include "runtime/model_image.h"
 #include "runtime/policy.h"
+#include "runtime/sampler.h"
 #include "tools/synthetic/synthetic.h"
 
 namespace svla::tools::bench {
@@ -89,6 +90,41 @@ Timed time_prefill(Decoder& d, const std::vector<int32_t>& ids, int reps) {
     return t;
 }
 
+// Speculative verification (Decoder::verify): k ids at position m in one pass against one decode
+// step, both with the head over an action mask (the first half of the vocabulary and its last id,
+// as the policy's FAST ids and eoa), so a pass of k costs `verify_over_decode` decode steps and
+// gains k ids when the whole draft is accepted.
+void verify_records(Decoder& dec, const std::vector<int32_t>& ids, int m, const LayerBenchOptions& o, nlohmann::json& out) {
+    const int vocab = dec.vocab_size();
+    TokenMask mask(vocab);
+    if (!mask.allow_range(0, vocab / 2).ok() || !mask.allow(vocab - 1).ok() || !dec.set_output_mask(&mask).ok()) return;
+    const int reps = std::max(2, o.decode_reps / 2);
+    double decode_best = 1e30;
+    for (int r = 0; r < reps; r++) {
+        (void)dec.rewind(m);
+        const double t0 = seconds_now();
+        if (!dec.decode(ids[static_cast<size_t>(r)]).ok()) return;
+        decode_best = std::min(decode_best, seconds_now() - t0);
+    }
+    std::printf("  %-40s %10.3f\n", "decode with the masked head", decode_best * 1e3);
+    for (int k : {2, 4, 8}) {
+        double best = 1e30;
+        for (int r = 0; r < reps; r++) {
+            (void)dec.rewind(m);
+            const double t0 = seconds_now();
+            if (!dec.verify(ids.data() + r, k).ok()) return;
+            best = std::min(best, seconds_now() - t0);
+            (void)dec.keep_verified(0);
+        }
+        std::printf("  %-40s %10.3f %14s  %.2f decode steps\n", ("layer_verify, " + std::to_string(k) + " ids at position " + std::to_string(m)).c_str(),
+                    best * 1e3, "", best / decode_best);
+        out.push_back({{"kernel", "layer_verify"}, {"model", "emu3-8b"}, {"isa", kernels::isa_name(kernels::active().isa)}, {"k", k},
+                       {"context", m}, {"threads", o.threads}, {"seconds", best}, {"decode_seconds", decode_best},
+                       {"verify_over_decode", best / decode_best}, {"attention", "row_by_row"}});
+    }
+    (void)dec.set_output_mask(nullptr);
+}
+
 }  // namespace
 
 nlohmann::json run_layer_bench(const LayerBenchOptions& o, const measure::Limits& limits, ThreadPool* pool) {
@@ -110,6 +146,7 @@ nlohmann::json run_layer_bench(const LayerBenchOptions& o, const measure::Limits
     DecoderOptions d;
     d.max_context = m + 8;
     d.max_batch = PolicyOptions{}.prefill_batch;
+    d.max_verify = 8;
     if (pool && pool->size() > 1) d.parallel = pool->as_parallel_for();
     const double int8 = at_threads(limits.int8_gops, o.threads) * 1e9, fp32 = at_threads(limits.fp32_gflops, o.threads) * 1e9;
     const double gbs = at_threads(limits.read_gbs, o.threads) * 1e9;
@@ -191,6 +228,7 @@ nlohmann::json run_layer_bench(const LayerBenchOptions& o, const measure::Limits
                    {"context", m}, {"threads", o.threads}, {"seconds", best}, {"roofline_seconds", decode_roof},
                    {"share_of_limit", decode_roof / best}, {"limit", "read_gbs"}, {"bytes", weights + kv_bytes},
                    {"weight_bytes", weights}, {"kv_bytes", kv_bytes}});
+    verify_records(*dec, ids, m, o, out);
     return out;
 }
 

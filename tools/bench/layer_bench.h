@@ -6,6 +6,9 @@
 //                           + its causal attention ops (4 · q_dim · m(m+1)/2) at the fp32 FMA peak
 //   layer_decode   one token at position m (the first action token of a step);
 //                  roofline = (the layer's weight bytes + the K/V rows it reads) / read bandwidth
+//   layer_verify   k = 2, 4, 8 ids at position m in one pass (speculative decoding's verification, exact:
+//                  row-by-row attention), against one decode step with the same masked head
+//                  ("verify_over_decode": the pass's cost in decode steps)
 // plus layer_prefill_row_by_row: the same prefill with the decode kernel's attention (one query row
 // at a time; the decoder before blocked prefill attention), for the before/after comparison, and
 // layer_prefill on 1 thread with its CPU time ("cpu_share_of_limit": what a shared machine's load

@@ -4,6 +4,7 @@
 //   svla-policy --model M.svm --instruction TEXT --front a.jpg [--wrist b.jpg] [--history DIR]
 //               [--dump-tokens] [--grammar] [--strict | --relaxed] [--no-kv-reuse] [--threads N]
 //               [--max-new-tokens N] [--history-length L] [--force-tokens FILE] [--memory]
+//               [--speculative off|history] [--draft N]
 //
 // --history DIR steps through earlier observations first, oldest first: DIR/front/*.jpg and
 // DIR/wrist/*.jpg (sorted by name, equally many), or for a one-view model the JPEGs in DIR itself.
@@ -36,6 +37,7 @@ void usage() {
                  "usage: svla-policy --model M.svm --instruction TEXT --front A.jpg [--wrist B.jpg] [--history DIR]\n"
                  "       [--dump-tokens] [--grammar] [--strict | --relaxed] [--no-kv-reuse] [--threads N]\n"
                  "       [--max-new-tokens N] [--history-length L] [--force-tokens FILE] [--memory]\n"
+                 "       [--speculative off|history] [--draft N]\n"
                  "  --history DIR     earlier observations, oldest first: DIR/front/*.jpg, DIR/wrist/*.jpg (or DIR/*.jpg\n"
                  "                    for a one-view model); each is a step before the one for --front/--wrist\n"
                  "  --dump-tokens     print each step's exact prompt ids, the instruction ids and the new codes\n"
@@ -49,7 +51,10 @@ void usage() {
                  "                    client does (LIBERO)\n"
                  "  --force-tokens F  testing hook: step i takes line i of F (LM ids, space-separated) as its generated\n"
                  "                    ids instead of running the model; a line \"-\" runs the model\n"
-                 "  --no-kv-reuse     re-prefill the whole prompt every step (same results, slower)\n");
+                 "  --no-kv-reuse     re-prefill the whole prompt every step (same results, slower)\n"
+                 "  --speculative S   svla extension, exact (the same ids): 'history' drafts the action tokens from the\n"
+                 "                    history's and verifies up to --draft N (default 8) of them per forward pass; 'off'\n"
+                 "                    (the default) decodes one token per pass\n");
 }
 
 std::vector<uint8_t> read_bytes(const std::string& path) {
@@ -118,6 +123,11 @@ json step_json(const Policy& policy, const svla::runtime::PolicyStep& s, bool du
     if (s.forced) j["forced"] = true;
     j["prompt_tokens"] = s.prompt_tokens;
     j["prefilled_tokens"] = s.prefilled_tokens;
+    j["decode_forwards"] = s.decode_forwards;
+    if (policy.options().speculative != svla::runtime::PolicySpeculation::kOff) {
+        j["drafted_tokens"] = s.drafted_tokens;
+        j["accepted_tokens"] = s.accepted_tokens;
+    }
     const auto& t = s.timing;
     j["timing_ms"] = {{"jpeg_decode", t.jpeg_decode_ms}, {"resize", t.resize_ms},   {"vq_encode", t.vq_encode_ms},
                       {"prompt", t.prompt_ms},           {"prefill", t.prefill_ms}, {"decode_tokens", t.decode_ms},
@@ -138,7 +148,7 @@ json step_json(const Policy& policy, const svla::runtime::PolicyStep& s, bool du
 }  // namespace
 
 int main(int argc, char** argv) {
-    std::string model, instruction, front, wrist, history, force_file;
+    std::string model, instruction, front, wrist, history, force_file, speculative = "off";
     bool dump_tokens = false, memory = false, have_instruction = false;
     int threads = 1;
     svla::runtime::PolicyOptions options;
@@ -164,12 +174,19 @@ int main(int argc, char** argv) {
         else if (a.option("threads", &threads)) {}
         else if (a.option("max-new-tokens", &options.max_new_tokens)) {}
         else if (a.option("history-length", &options.history)) {}
+        else if (a.option("speculative", &speculative)) {}
+        else if (a.option("draft", &options.speculative_draft)) {}
         else (void)a.unexpected();  // recorded: a.ok() is false now
         if (!a.ok()) {
             std::fprintf(stderr, "svla-policy: %s\n", a.status().message());
             usage();
             return 2;
         }
+    }
+    if (speculative == "history") options.speculative = svla::runtime::PolicySpeculation::kHistory;
+    else if (speculative != "off") {
+        std::fprintf(stderr, "svla-policy: --speculative takes off or history, not '%s'\n", speculative.c_str());
+        return 2;
     }
     if (model.empty() || !have_instruction || front.empty() || threads < 1) {
         usage();
@@ -257,6 +274,7 @@ int main(int argc, char** argv) {
     out["action_dim"] = config.action_dim;
     out["decoding"] = svla::runtime::policy_decoding_name(options.decoding);
     out["lengths"] = svla::runtime::fast::length_policy_name(options.lengths);
+    out["speculative"] = svla::runtime::policy_speculation_name(options.speculative);
     out["synthetic"] = config.synthetic;
     if (config.synthetic) {
         out["warning"] = "randomly initialised weights: these actions carry no skill";

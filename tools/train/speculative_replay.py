@@ -1,0 +1,110 @@
+#!/usr/bin/python3
+"""Exact speculative decoding (svla-policy --speculative history) on the mini model's 25 Bridge episodes,
+replayed as parity.py replays them (svla-policy --history with frames 0-8, --front frame 9: ten steps, the
+window sliding from step 4), against the same episodes with --speculative off.
+
+  speculative_replay.py --bin build/bin --model M.svm [--model M2.svm ...] [--draft 8] [--episodes N] [--json OUT]
+
+Per image: steps whose generated ids equal greedy's (must be all), the draft ids verified and accepted
+(acceptance rate), the generated ids per decoder forward pass (greedy: 1), and the summed decode and step
+times of both runs (each episode runs greedy, then speculative, back to back, so both see the same load).
+Last line: "N passed, N failed" (a check per image: every step's ids identical).
+Needs only the standard library (no torch).
+"""
+import argparse
+import glob
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+BRIDGE = os.path.join(os.path.dirname(os.path.dirname(HERE)), "tests", "data", "bridge_v1_octo_debug")
+
+
+def episodes():
+    """The 25 episodes in record order, as tools/train/common.py reads them: instruction, frame paths."""
+    meta = json.load(open(os.path.join(BRIDGE, "episodes.json")))["episodes"]
+    out = []
+    for ep in meta:
+        files = [os.path.join(BRIDGE, f) if not os.path.isabs(f) else f for f in ep["image_0_files"]]
+        if not all(os.path.exists(f) for f in files):
+            files = sorted(glob.glob(os.path.join(BRIDGE, "frames", f"ep{ep['record_index']:02d}_*", "image_0_t*.jpg")))
+        out.append({"instruction": ep["language_instruction"], "frames": files})
+    return out
+
+
+def run_episode(bin_dir, model, ep, work, speculative, draft):
+    hist = os.path.join(work, "history")
+    shutil.rmtree(hist, ignore_errors=True)
+    os.makedirs(hist)
+    for f in ep["frames"][:-1]:
+        shutil.copy(f, hist)
+    cmd = [os.path.join(bin_dir, "svla-policy"), "--model", model, "--instruction", ep["instruction"], "--front", ep["frames"][-1],
+           "--history", hist, "--threads", "1", "--speculative", speculative, "--draft", str(draft)]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if not r.stdout.strip().startswith("{"):
+        return {"error": r.stderr.strip()}
+    return json.loads(r.stdout)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bin", required=True)
+    ap.add_argument("--model", action="append", required=True)
+    ap.add_argument("--draft", type=int, default=8)
+    ap.add_argument("--episodes", type=int, default=25)
+    ap.add_argument("--json")
+    args = ap.parse_args()
+    eps = episodes()[:args.episodes]
+    report, passed, failed = {}, 0, 0
+    with tempfile.TemporaryDirectory() as work:
+        for model in args.model:
+            s = {"steps": 0, "identical": 0, "generated": 0, "greedy_forwards": 0, "forwards": 0, "drafted": 0, "accepted": 0,
+                 "greedy_decode_ms": 0.0, "decode_ms": 0.0, "greedy_step_ms": 0.0, "step_ms": 0.0, "errors": []}
+            for e, ep in enumerate(eps):
+                g = run_episode(args.bin, model, ep, work, "off", args.draft)
+                h = run_episode(args.bin, model, ep, work, "history", args.draft)
+                if "error" in g or "error" in h:
+                    s["errors"].append({"episode": e, "greedy": g.get("error"), "speculative": h.get("error")})
+                    continue
+                for a, b in zip(g["steps"], h["steps"]):
+                    if "generated" not in a or "generated" not in b:
+                        s["errors"].append({"episode": e, "step": a.get("step"), "greedy": a.get("message"), "speculative": b.get("message")})
+                        continue
+                    s["steps"] += 1
+                    s["identical"] += a["generated"] == b["generated"] and a["actions"] == b["actions"]
+                    s["generated"] += len(a["generated"])
+                    s["greedy_forwards"] += a["decode_forwards"]
+                    s["forwards"] += b["decode_forwards"]
+                    s["drafted"] += b["drafted_tokens"]
+                    s["accepted"] += b["accepted_tokens"]
+                    s["greedy_decode_ms"] += a["timing_ms"]["decode_tokens"]
+                    s["decode_ms"] += b["timing_ms"]["decode_tokens"]
+                    s["greedy_step_ms"] += a["timing_ms"]["total"]
+                    s["step_ms"] += b["timing_ms"]["total"]
+            s["acceptance"] = round(s["accepted"] / s["drafted"], 4) if s["drafted"] else None
+            s["ids_per_forward"] = round(s["greedy_forwards"] / s["forwards"], 3) if s["forwards"] else None
+            s["decode_speedup"] = round(s["greedy_decode_ms"] / s["decode_ms"], 3) if s["decode_ms"] else None
+            s["step_speedup"] = round(s["greedy_step_ms"] / s["step_ms"], 3) if s["step_ms"] else None
+            name = os.path.basename(model)
+            report[name] = s
+            ok = s["steps"] == len(eps) * 10 and s["identical"] == s["steps"] and not s["errors"]
+            print(f"{'PASS' if ok else 'FAIL'}  {name}: {s['identical']} of {s['steps']} steps identical to greedy; "
+                  f"draft {args.draft}: {s['accepted']} of {s['drafted']} draft ids accepted ({s['acceptance']}), "
+                  f"{s['greedy_forwards']} -> {s['forwards']} forward passes ({s['ids_per_forward']} ids per pass); "
+                  f"decode {s['greedy_decode_ms']:.0f} -> {s['decode_ms']:.0f} ms (x{s['decode_speedup']}), "
+                  f"step {s['greedy_step_ms']:.0f} -> {s['step_ms']:.0f} ms (x{s['step_speedup']})")
+            passed += ok
+            failed += not ok
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"draft": args.draft, "episodes": len(eps), "load_average": os.getloadavg(), "images": report}, f, indent=1)
+    print(f"{passed} passed, {failed} failed")
+    return 0 if failed == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
