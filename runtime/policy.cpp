@@ -184,6 +184,8 @@ Status Policy::Impl::load(const std::string& path, std::string_view instruction_
         if (options.speculative_draft < 1 || options.speculative_draft > kPolicyMaxDraft || options.speculative_draft >= options.prefill_batch)
             return Error::make(ErrorCode::kInvalidArgument, "speculative_draft of %d tokens (1 to %d, and below prefill_batch %d)",
                                options.speculative_draft, kPolicyMaxDraft, options.prefill_batch);
+        if (options.speculative_min_ngram < 1 || options.speculative_min_ngram > 3)
+            return Error::make(ErrorCode::kInvalidArgument, "speculative_min_ngram of %d (1 to 3)", options.speculative_min_ngram);
         if (options.speculative == PolicySpeculation::kCallback && !options.draft_source.fn)
             return Error(ErrorCode::kInvalidArgument, "speculative decoding from a callback without PolicyOptions::draft_source");
     }
@@ -553,13 +555,13 @@ int Policy::Impl::make_draft(int n, int budget) {
     return d;
 }
 
-// kHistory: the continuation of the longest n-gram (≤ kDraftNgram ids) that ends the generation so
-// far and occurs in a committed observation's ids — newest observation first, and within one the
-// occurrence nearest the same position; without any, the newest observation's ids at the positions
-// that follow (consecutive chunks of a smooth motion are alike).
+// kHistory: the continuation of the longest n-gram (kDraftNgram down to speculative_min_ngram ids)
+// that ends the generation so far and occurs earlier — in a committed observation's ids (newest
+// observation first, within one the occurrence nearest the same position), then earlier in this
+// generation; without any and with speculative_aligned, the newest observation's ids at the
+// positions that follow (consecutive chunks of a smooth motion would be alike).
 int Policy::Impl::draft_from_history(int n, int budget) {
     constexpr int kDraftNgram = 3;
-    if (count == 0) return 0;
     auto copy_from = [&](const int32_t* seq, int len, int at) {
         int d = 0;
         while (d < budget && at + d < len) {
@@ -568,22 +570,28 @@ int Policy::Impl::draft_from_history(int n, int budget) {
         }
         return d;
     };
-    for (int g = std::min(kDraftNgram, n + 1); g >= 1; g--) {
+    // The start p nearest `aligned` with seq[p .. p+g) = pattern and at least one id after it; −1: none.
+    auto find = [](const int32_t* seq, int len, const int32_t* pattern, int g, int aligned) {
+        for (int dist = 0; dist < len; dist++) {
+            const int later = aligned + dist, earlier = aligned - dist;
+            if (later + g >= len && earlier < 0) break;
+            if (later >= 0 && later + g < len && std::equal(pattern, pattern + g, seq + later)) return later;
+            if (earlier >= 0 && earlier + g < len && std::equal(pattern, pattern + g, seq + earlier)) return earlier;
+        }
+        return -1;
+    };
+    for (int g = std::min(kDraftNgram, n + 1); g >= options.speculative_min_ngram; g--) {
         const int32_t* pattern = generated + n + 1 - g;
         for (int i = count - 1; i >= 0; i--) {
             const int slot = (head + i) % slots;
-            const int32_t* seq = slot_actions(slot);
-            const int len = action_len[slot];
-            // Start positions p with seq[p .. p+g) = pattern and a continuation, nearest p = n + 1 − g first.
-            for (int dist = 0; dist < len; dist++) {
-                for (int p : {n + 1 - g + dist, n + 1 - g - dist}) {
-                    if (p < 0 || p + g >= len) continue;
-                    if (std::equal(pattern, pattern + g, seq + p)) return copy_from(seq, len, p + g);
-                }
-                if (n + 1 - g + dist >= len && n + 1 - g - dist < 0) break;
-            }
+            const int p = find(slot_actions(slot), action_len[slot], pattern, g, n + 1 - g);
+            if (p >= 0) return copy_from(slot_actions(slot), action_len[slot], p + g);
         }
+        // This generation before the pattern itself (its last occurrence first).
+        for (int p = n - g; p >= 0; p--)
+            if (std::equal(pattern, pattern + g, generated + p)) return copy_from(generated, n + 1, p + g);
     }
+    if (!options.speculative_aligned || count == 0) return 0;
     const int newest = (head + count - 1) % slots;
     return copy_from(slot_actions(newest), action_len[newest], n + 1);
 }

@@ -75,9 +75,10 @@ const char* policy_decoding_name(PolicyDecoding d);
 // first mismatch, the KV cache rolled back past the rejected positions.
 enum class PolicySpeculation : uint8_t {
     kOff,       // one decode per token (the default: what the reference does, and no extra head rows)
-    kHistory,   // drafts from the history's action ids: the longest n-gram (≤ 3) ending the generation so
-                // far, found in the committed observations' ids (newest first, nearest the same position),
-                // continued; without a match, the previous step's ids at the same positions
+    kHistory,   // drafts from action ids already known: the longest n-gram (3 down to speculative_min_ngram)
+                // ending the generation so far, found in the committed observations' ids (newest first,
+                // nearest the same position) or earlier in this generation, continued; without a match
+                // and with speculative_aligned, the previous step's ids at the same positions
     kCallback,  // drafts from PolicyOptions::draft_source (tests; another draft model)
 };
 const char* policy_speculation_name(PolicySpeculation s);
@@ -116,8 +117,12 @@ struct PolicyOptions {
     // Exact speculative decoding of the action tokens (same ids; off: the reference's one decode per
     // token). speculative_draft: draft tokens verified per forward pass (1 .. kPolicyMaxDraft, and
     // below prefill_batch); the head then computes speculative_draft + 1 rows.
+    // speculative_min_ngram (1 .. 3): the shortest match that makes a history draft (1 drafts far more
+    // and wastes the verified rows on the mini model: docs/policy.md, "Speculative decoding").
     PolicySpeculation speculative = PolicySpeculation::kOff;
     int speculative_draft = 8;
+    int speculative_min_ngram = 2;
+    bool speculative_aligned = false;
     PolicyDraftSource draft_source;  // kCallback only
 };
 

@@ -99,10 +99,19 @@ TEST_P(SpeculativeHistory, GivesTheGreedyIdsInFewerPasses) {
     ASSERT_TRUE(greedy);
     const std::vector<StepRecord> want = run(*greedy);
     const bool all_lengths = GetParam().scheme == quant::Scheme::kInt8 && GetParam().decoding == PolicyDecoding::kReference;
-    for (int draft : all_lengths ? std::vector<int>{1, 8, kPolicyMaxDraft} : std::vector<int>{8}) {
+    struct Drafting {
+        int draft, min_ngram;
+        bool aligned;
+    };
+    const std::vector<Drafting> settings =
+        all_lengths ? std::vector<Drafting>{{1, 1, true}, {8, 2, false}, {kPolicyMaxDraft, 1, true}} : std::vector<Drafting>{{8, 2, false}};
+    for (const Drafting& setting : settings) {
+        const int draft = setting.draft;
         PolicyOptions s = o;
         s.speculative = PolicySpeculation::kHistory;
         s.speculative_draft = draft;
+        s.speculative_min_ngram = setting.min_ngram;
+        s.speculative_aligned = setting.aligned;
         auto spec = make(image, s);
         ASSERT_TRUE(spec);
         const std::vector<StepRecord> got = run(*spec);
@@ -121,8 +130,9 @@ TEST_P(SpeculativeHistory, GivesTheGreedyIdsInFewerPasses) {
             drafted += r.drafted;
             accepted += r.accepted;
         }
-        std::printf("  %s %s draft %2d: %d of %d draft ids accepted\n", quant::scheme_name(GetParam().scheme),
-                    policy_decoding_name(GetParam().decoding), draft, accepted, drafted);
+        std::printf("  %s %s draft %2d, n-grams from %d%s: %d of %d draft ids accepted\n", quant::scheme_name(GetParam().scheme),
+                    policy_decoding_name(GetParam().decoding), draft, setting.min_ngram, setting.aligned ? ", aligned" : "", accepted,
+                    drafted);
     }
 }
 
@@ -233,6 +243,8 @@ TEST(SpeculativeCallback, StepsMakeNoHeapAllocation) {
         ctx.truth = &truth;
         PolicyOptions o;
         o.speculative = mode;
+        o.speculative_min_ngram = 1;
+        o.speculative_aligned = true;  // drafts at every position once the history holds a step
         o.draft_source = {draft_callback, &ctx};
         auto p = make(image, o);
         ASSERT_TRUE(p);
@@ -251,6 +263,12 @@ TEST(SpeculativeCallback, StepsMakeNoHeapAllocation) {
 
 TEST(SpeculativeCallback, BadOptionsAreRefused) {
     const std::string image = test::policy_image("bridge", 32, 7, quant::Scheme::kInt8);
+    for (int bad_ngram : {0, 4}) {
+        PolicyOptions o;
+        o.speculative = PolicySpeculation::kHistory;
+        o.speculative_min_ngram = bad_ngram;
+        EXPECT_FALSE(Policy::create(image, "put the carrot on the plate", o).ok()) << bad_ngram;
+    }
     for (int draft : {0, -1, kPolicyMaxDraft + 1}) {
         PolicyOptions o;
         o.speculative = PolicySpeculation::kHistory;

@@ -4,7 +4,7 @@
 //   svla-policy --model M.svm --instruction TEXT --front a.jpg [--wrist b.jpg] [--history DIR]
 //               [--dump-tokens] [--grammar] [--strict | --relaxed] [--no-kv-reuse] [--threads N]
 //               [--max-new-tokens N] [--history-length L] [--force-tokens FILE] [--memory]
-//               [--speculative off|history] [--draft N]
+//               [--speculative off|history] [--draft N] [--min-ngram N] [--aligned]
 //
 // --history DIR steps through earlier observations first, oldest first: DIR/front/*.jpg and
 // DIR/wrist/*.jpg (sorted by name, equally many), or for a one-view model the JPEGs in DIR itself.
@@ -37,7 +37,7 @@ void usage() {
                  "usage: svla-policy --model M.svm --instruction TEXT --front A.jpg [--wrist B.jpg] [--history DIR]\n"
                  "       [--dump-tokens] [--grammar] [--strict | --relaxed] [--no-kv-reuse] [--threads N]\n"
                  "       [--max-new-tokens N] [--history-length L] [--force-tokens FILE] [--memory]\n"
-                 "       [--speculative off|history] [--draft N]\n"
+                 "       [--speculative off|history] [--draft N] [--min-ngram N] [--aligned]\n"
                  "  --history DIR     earlier observations, oldest first: DIR/front/*.jpg, DIR/wrist/*.jpg (or DIR/*.jpg\n"
                  "                    for a one-view model); each is a step before the one for --front/--wrist\n"
                  "  --dump-tokens     print each step's exact prompt ids, the instruction ids and the new codes\n"
@@ -54,7 +54,9 @@ void usage() {
                  "  --no-kv-reuse     re-prefill the whole prompt every step (same results, slower)\n"
                  "  --speculative S   svla extension, exact (the same ids): 'history' drafts the action tokens from the\n"
                  "                    history's and verifies up to --draft N (default 8) of them per forward pass; 'off'\n"
-                 "                    (the default) decodes one token per pass\n");
+                 "                    (the default) decodes one token per pass; --min-ngram N (1-3, default 2): the\n"
+                 "                    shortest n-gram match that drafts; --aligned: without a match, the previous\n"
+                 "                    step's ids at the same positions\n");
 }
 
 std::vector<uint8_t> read_bytes(const std::string& path) {
@@ -176,6 +178,8 @@ int main(int argc, char** argv) {
         else if (a.option("history-length", &options.history)) {}
         else if (a.option("speculative", &speculative)) {}
         else if (a.option("draft", &options.speculative_draft)) {}
+        else if (a.option("min-ngram", &options.speculative_min_ngram)) {}
+        else if (a.flag("aligned")) options.speculative_aligned = true;
         else (void)a.unexpected();  // recorded: a.ok() is false now
         if (!a.ok()) {
             std::fprintf(stderr, "svla-policy: %s\n", a.status().message());

@@ -3,7 +3,8 @@
 replayed as parity.py replays them (svla-policy --history with frames 0-8, --front frame 9: ten steps, the
 window sliding from step 4), against the same episodes with --speculative off.
 
-  speculative_replay.py --bin build/bin --model M.svm [--model M2.svm ...] [--draft 8] [--episodes N] [--json OUT]
+  speculative_replay.py --bin build/bin --model M.svm [--model M2.svm ...] [--draft 8] [--min-ngram 2] [--aligned]
+                        [--episodes N] [--json OUT]
 
 Per image: steps whose generated ids equal greedy's (must be all), the draft ids verified and accepted
 (acceptance rate), the generated ids per decoder forward pass (greedy: 1), and the summed decode and step
@@ -36,14 +37,14 @@ def episodes():
     return out
 
 
-def run_episode(bin_dir, model, ep, work, speculative, draft):
+def run_episode(bin_dir, model, ep, work, speculative, draft, extra=()):
     hist = os.path.join(work, "history")
     shutil.rmtree(hist, ignore_errors=True)
     os.makedirs(hist)
     for f in ep["frames"][:-1]:
         shutil.copy(f, hist)
     cmd = [os.path.join(bin_dir, "svla-policy"), "--model", model, "--instruction", ep["instruction"], "--front", ep["frames"][-1],
-           "--history", hist, "--threads", "1", "--speculative", speculative, "--draft", str(draft)]
+           "--history", hist, "--threads", "1", "--speculative", speculative, "--draft", str(draft)] + list(extra)
     r = subprocess.run(cmd, capture_output=True, text=True)
     if not r.stdout.strip().startswith("{"):
         return {"error": r.stderr.strip()}
@@ -56,6 +57,8 @@ def main():
     ap.add_argument("--model", action="append", required=True)
     ap.add_argument("--draft", type=int, default=8)
     ap.add_argument("--episodes", type=int, default=25)
+    ap.add_argument("--min-ngram", type=int, default=2)
+    ap.add_argument("--aligned", action="store_true", help="svla-policy --aligned")
     ap.add_argument("--json")
     args = ap.parse_args()
     eps = episodes()[:args.episodes]
@@ -66,7 +69,8 @@ def main():
                  "greedy_decode_ms": 0.0, "decode_ms": 0.0, "greedy_step_ms": 0.0, "step_ms": 0.0, "errors": []}
             for e, ep in enumerate(eps):
                 g = run_episode(args.bin, model, ep, work, "off", args.draft)
-                h = run_episode(args.bin, model, ep, work, "history", args.draft)
+                extra = ["--min-ngram", str(args.min_ngram)] + (["--aligned"] if args.aligned else [])
+                h = run_episode(args.bin, model, ep, work, "history", args.draft, extra)
                 if "error" in g or "error" in h:
                     s["errors"].append({"episode": e, "greedy": g.get("error"), "speculative": h.get("error")})
                     continue
@@ -101,7 +105,7 @@ def main():
             failed += not ok
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"draft": args.draft, "episodes": len(eps), "load_average": os.getloadavg(), "images": report}, f, indent=1)
+            json.dump({"draft": args.draft, "min_ngram": args.min_ngram, "aligned": args.aligned, "episodes": len(eps), "load_average": os.getloadavg(), "images": report}, f, indent=1)
     print(f"{passed} passed, {failed} failed")
     return 0 if failed == 0 else 1
 
