@@ -536,8 +536,9 @@ Result<int> Policy::Impl::generate_speculative(float* logits) {
             generated[n++] = next;  // not eoa and n < max_new − 1: the draft was cut so
             if (grammar) grammar->advance(fast_of(next));
             cached[cached_len++] = next;
-            row = *rows + static_cast<size_t>(++kept - 1) * vocab_size;
+            kept++;
             accepted++;
+            row = *rows + static_cast<size_t>(kept - 1) * vocab_size;  // the logits after draft[i]
         }
         if (Status s = decoder->keep_verified(kept); !s.ok()) return failed(PolicyFault::kInternal, s.error());
     }

@@ -120,7 +120,7 @@ struct PolicyOptions {
     // speculative_min_ngram (1 .. 3): the shortest match that makes a history draft (1 drafts far more
     // and wastes the verified rows on the mini model: docs/policy.md, "Speculative decoding").
     PolicySpeculation speculative = PolicySpeculation::kOff;
-    int speculative_draft = 8;
+    int speculative_draft = 1;  // 1: the only length that did not lose on the mini model's episodes
     int speculative_min_ngram = 2;
     bool speculative_aligned = false;
     PolicyDraftSource draft_source;  // kCallback only

@@ -277,6 +277,7 @@ TEST(SpeculativeCallback, BadOptionsAreRefused) {
     }
     PolicyOptions small_batch;
     small_batch.speculative = PolicySpeculation::kHistory;
+    small_batch.speculative_draft = 8;
     small_batch.prefill_batch = 8;  // draft 8 + the chosen id do not fit a batch
     EXPECT_FALSE(Policy::create(image, "put the carrot on the plate", small_batch).ok());
     PolicyOptions no_fn;

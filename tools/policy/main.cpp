@@ -53,7 +53,7 @@ void usage() {
                  "                    ids instead of running the model; a line \"-\" runs the model\n"
                  "  --no-kv-reuse     re-prefill the whole prompt every step (same results, slower)\n"
                  "  --speculative S   svla extension, exact (the same ids): 'history' drafts the action tokens from the\n"
-                 "                    history's and verifies up to --draft N (default 8) of them per forward pass; 'off'\n"
+                 "                    history's and verifies up to --draft N (default 1) of them per forward pass; 'off'\n"
                  "                    (the default) decodes one token per pass; --min-ngram N (1-3, default 2): the\n"
                  "                    shortest n-gram match that drafts; --aligned: without a match, the previous\n"
                  "                    step's ids at the same positions\n");

@@ -7,8 +7,10 @@ window sliding from step 4), against the same episodes with --speculative off.
                         [--episodes N] [--json OUT]
 
 Per image: steps whose generated ids equal greedy's (must be all), the draft ids verified and accepted
-(acceptance rate), the generated ids per decoder forward pass (greedy: 1), and the summed decode and step
-times of both runs (each episode runs greedy, then speculative, back to back, so both see the same load).
+(acceptance rate), the generated ids per decoder forward pass (greedy: 1), the summed decode and step
+times of both runs (each episode runs greedy, then speculative, back to back, so both see the same load),
+and the decode phase's speed-up at full size estimated from the passes and a cost per verified row
+(--row-cost, from svla-bench's layer_verify records).
 Last line: "N passed, N failed" (a check per image: every step's ids identical).
 Needs only the standard library (no torch).
 """
@@ -59,6 +61,9 @@ def main():
     ap.add_argument("--episodes", type=int, default=25)
     ap.add_argument("--min-ngram", type=int, default=2)
     ap.add_argument("--aligned", action="store_true", help="svla-policy --aligned")
+    ap.add_argument("--row-cost", type=float, default=0.25,
+                    help="a verified row past the first, in decode steps, at full size (docs/kernels.md, layer_verify: "
+                         "k = 2, 4, 8 cost 1.19, 1.69, 2.93 steps)")
     ap.add_argument("--json")
     args = ap.parse_args()
     eps = episodes()[:args.episodes]
@@ -93,6 +98,9 @@ def main():
             s["ids_per_forward"] = round(s["greedy_forwards"] / s["forwards"], 3) if s["forwards"] else None
             s["decode_speedup"] = round(s["greedy_decode_ms"] / s["decode_ms"], 3) if s["decode_ms"] else None
             s["step_speedup"] = round(s["greedy_step_ms"] / s["step_ms"], 3) if s["step_ms"] else None
+            # The decode phase at full size: a pass costs 1 + row_cost per draft id it verifies.
+            cost = s["forwards"] + args.row_cost * s["drafted"]
+            s["full_size_decode_speedup_estimate"] = round(s["greedy_forwards"] / cost, 4) if cost else None
             name = os.path.basename(model)
             report[name] = s
             ok = s["steps"] == len(eps) * 10 and s["identical"] == s["steps"] and not s["errors"]
@@ -100,7 +108,8 @@ def main():
                   f"draft {args.draft}: {s['accepted']} of {s['drafted']} draft ids accepted ({s['acceptance']}), "
                   f"{s['greedy_forwards']} -> {s['forwards']} forward passes ({s['ids_per_forward']} ids per pass); "
                   f"decode {s['greedy_decode_ms']:.0f} -> {s['decode_ms']:.0f} ms (x{s['decode_speedup']}), "
-                  f"step {s['greedy_step_ms']:.0f} -> {s['step_ms']:.0f} ms (x{s['step_speedup']})")
+                  f"step {s['greedy_step_ms']:.0f} -> {s['step_ms']:.0f} ms (x{s['step_speedup']}); "
+                  f"full-size decode estimate x{s['full_size_decode_speedup_estimate']} at {args.row_cost} steps per extra row")
             passed += ok
             failed += not ok
     if args.json:
