@@ -36,6 +36,7 @@
 #include "runtime/thread_pool.h"
 #include "kernels/base/args.h"
 #include "tools/bench/decode.h"
+#include "tools/bench/llamacpp_bench.h"
 #include "tools/bench/layer_bench.h"
 #include "tools/measure/limits.h"
 #include "tools/measure/peers.h"
@@ -477,7 +478,10 @@ int usage() {
                  "  --policy-layers MODEL  per-layer prefill/decode figures and rooflines (e.g. --synthetic libero-8b)\n"
                  "  --policy-only          skip the kernel benchmarks\n"
                  "  --no-layer             skip the full-width layer's prefill/decode (layer_prefill, layer_decode)\n"
-                 "  --data DIR             the camera frames of tests/data (default: ./tests/data)\n");
+                 "  --data DIR             the camera frames of tests/data (default: ./tests/data)\n"
+                 "  --llamacpp SVM,GGUF[,PROMPT[,DECODE]]  prefill and decode tokens/s beside llama.cpp (node-llama-cpp) on the\n"
+                 "                         same Q8_0 weights, 1..N threads (repeatable; tools/bench/llamacpp_bench.h)\n"
+                 "  --llamacpp-peer FILE   the peer script (default: tests/peers/llamacpp_peer.mjs); --node FILE: node\n");
     return 2;
 }
 
@@ -488,7 +492,8 @@ int main(int argc, char** argv) {
     using namespace svla::tools::bench;
     Options opt;
     std::vector<char*> rest{argv[0]};
-    std::string residency;
+    std::string residency, llamacpp_spec;
+    LlamacppBenchOptions llamacpp;
     svla::Args a(argc, argv);
     while (a.more()) {
         if (a.flag("help") || std::strcmp(a.peek(), "-h") == 0) return usage();
@@ -504,6 +509,16 @@ int main(int argc, char** argv) {
         else if (a.flag("no-layer")) opt.layers = false;
         else if (a.option("data", &opt.policy.data_dir)) {}
         else if (a.option("decode", &opt.decode_model)) {}
+        else if (a.option("llamacpp", &llamacpp_spec)) {
+            auto m = parse_llamacpp_model(llamacpp_spec);
+            if (!m.ok()) {
+                std::fprintf(stderr, "svla-bench: %s\n", m.message());
+                return usage();
+            }
+            llamacpp.models.push_back(*m);
+        }
+        else if (a.option("llamacpp-peer", &llamacpp.peer)) {}
+        else if (a.option("node", &llamacpp.node)) {}
         else if (a.option("residency", &residency)) {
             if (!a.ok()) break;
             auto r = svla::runtime::parse_residency(residency);
@@ -622,6 +637,16 @@ int main(int argc, char** argv) {
         lo.threads = opt.max_threads;
         lo.row_by_row = true;
         for (nlohmann::json& r : run_layer_bench(lo, g_limits, g_pools[opt.max_threads])) results.push_back(std::move(r));
+    }
+    if (!llamacpp.models.empty()) {
+        llamacpp.max_threads = opt.max_threads;
+        llamacpp.residency = opt.residency;
+        auto r = run_llamacpp_bench(llamacpp, g_limits, g_pools);
+        if (!r.ok()) {
+            std::fprintf(stderr, "svla-bench: llama.cpp side by side: %s\n", r.message());
+            return 1;
+        }
+        for (nlohmann::json& j : *r) results.push_back(std::move(j));
     }
     nlohmann::json policy = nlohmann::json::object();
     if (!opt.policy.policy_model.empty() || !opt.policy.layers_model.empty()) {

@@ -1,6 +1,12 @@
 #!/usr/bin/env bash
-# The npm peers of the tests (tests/peers/package-lock.json: tiktoken, @huggingface/tokenizers),
-# installed with `npm ci` into tests/peers/node_modules. Nothing else installs them.
+# The npm peers of the tests (tests/peers/package-lock.json: tiktoken, @huggingface/tokenizers, and
+# node-llama-cpp with its prebuilt llama.cpp for the CPU), installed with `npm ci` into
+# tests/peers/node_modules. Nothing else installs them. node-llama-cpp's install step never builds
+# or downloads llama.cpp here (NODE_LLAMA_CPP_SKIP_DOWNLOAD): its prebuilt binary comes from npm as
+# @node-llama-cpp/linux-x64 (…-arm64 on arm64), and tests/peers/llamacpp_peer.mjs refuses to build
+# (getLlama({build: "never"})) — a host without a working prebuilt fails llamacpp_peer_test.sh.
+# npm installs every optional platform package that fits linux (the CUDA and Vulkan builds too,
+# ~0.7 GB in all); only the CPU one is loaded.
 #
 #   tools/deps/test.post.sh [--check]
 #
@@ -23,5 +29,5 @@ if ! command -v npm > /dev/null; then
     exit 1
 fi
 echo "svla: installing the npm peers (npm ci in tests/peers)"
-(cd "$peers" && npm ci --no-audit --no-fund --loglevel=error)
+(cd "$peers" && NODE_LLAMA_CPP_SKIP_DOWNLOAD=true npm ci --no-audit --no-fund --loglevel=error)
 echo "$want" > "$stamp"
