@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# svla beside llama.cpp (npm's node-llama-cpp 3.21.1, its prebuilt CPU build; tests/peers/llamacpp_peer.mjs)
+# svla beside llama.cpp (npm's node-llama-cpp 3.21.1, its prebuilt CPU build; tools/bench/llamacpp_peer.mjs)
 # on stories260K, greedy:
 #   F32: llama.cpp's ids on ggml-org's stories260K.gguf are the expected ids (llama2.c's run.c), and svla's
 #        f32 conversion of the same GGUF picks llama.cpp's next id at every one of the 256 positions;
@@ -12,7 +12,7 @@ set -u
 root=$(cd "$(dirname "$0")/../.." && pwd)
 bin=${SVLA_BUILD:-$root/build}/bin
 data=$root/tests/data/stories260K
-peer=$root/tests/peers/llamacpp_peer.mjs
+peer=$root/tools/bench/llamacpp_peer.mjs
 py=/usr/bin/python3
 greedy=$root/tests/peers/llamacpp_greedy.py
 if [[ ! -d $root/tests/peers/node_modules/node-llama-cpp ]]; then

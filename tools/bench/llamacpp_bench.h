@@ -1,7 +1,7 @@
 // svla-bench --llamacpp SVM,GGUF,PROMPT,DECODE: svla beside llama.cpp — the runtime a user would pick
 // instead — on the same model, in the same run. llama.cpp is npm's node-llama-cpp with its prebuilt
 // CPU build (pinned in tests/peers/package.json, installed by tools/deps/install.sh test), driven by
-// tests/peers/llamacpp_peer.mjs. The GGUF is Q8_0 (tools/bench/gguf_q8.py) and the svla image is its
+// tools/bench/llamacpp_peer.mjs. The GGUF is Q8_0 (tools/bench/gguf_q8.py) and the svla image is its
 // `svla-convert --gguf … --quant int8-g32` conversion (the blocks kept value for value), so both
 // runtimes multiply by the same weights.
 //
@@ -36,7 +36,7 @@ Result<LlamacppModel> parse_llamacpp_model(const std::string& spec);
 
 struct LlamacppBenchOptions {
     std::vector<LlamacppModel> models;
-    std::string peer = "tests/peers/llamacpp_peer.mjs";
+    std::string peer = "tools/bench/llamacpp_peer.mjs";
     std::string node = "node";
     int max_threads = 2;
     int repeats = 3;

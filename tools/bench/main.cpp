@@ -481,7 +481,7 @@ int usage() {
                  "  --data DIR             the camera frames of tests/data (default: ./tests/data)\n"
                  "  --llamacpp SVM,GGUF[,PROMPT[,DECODE]]  prefill and decode tokens/s beside llama.cpp (node-llama-cpp) on the\n"
                  "                         same Q8_0 weights, 1..N threads (repeatable; tools/bench/llamacpp_bench.h)\n"
-                 "  --llamacpp-peer FILE   the peer script (default: tests/peers/llamacpp_peer.mjs); --node FILE: node\n");
+                 "  --llamacpp-peer FILE   the peer script (default: tools/bench/llamacpp_peer.mjs); --node FILE: node\n");
     return 2;
 }
 

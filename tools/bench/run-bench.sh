@@ -57,6 +57,6 @@ if [[ $models == 1 ]]; then
     make_llamacpp_pair --emu3-8b-layers 2 emu3-8b-l2-q8_0
     args+=(--llamacpp "$out/stories260K-q8_0.svm,$out/stories260K-q8_0.gguf,256,128"
            --llamacpp "$out/emu3-8b-l2-q8_0.svm,$out/emu3-8b-l2-q8_0.gguf,128,16"
-           --llamacpp-peer "$root/tests/peers/llamacpp_peer.mjs")
+           --llamacpp-peer "$root/tools/bench/llamacpp_peer.mjs")
 fi
 exec "$build/bin/svla-bench" --json "$out/bench.json" "${args[@]}"

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Installs what svla needs, from Debian's packages (and npm for two test peers).
+# Installs what svla needs, from Debian's packages (and npm for three test peers).
 #
 #   tools/deps/install.sh [--check] GROUP...     GROUP: build test cross fuzz vm all
 #

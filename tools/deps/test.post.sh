@@ -3,7 +3,7 @@
 # node-llama-cpp with its prebuilt llama.cpp for the CPU), installed with `npm ci` into
 # tests/peers/node_modules. Nothing else installs them. node-llama-cpp's install step never builds
 # or downloads llama.cpp here (NODE_LLAMA_CPP_SKIP_DOWNLOAD): its prebuilt binary comes from npm as
-# @node-llama-cpp/linux-x64 (…-arm64 on arm64), and tests/peers/llamacpp_peer.mjs refuses to build
+# @node-llama-cpp/linux-x64 (…-arm64 on arm64), and tools/bench/llamacpp_peer.mjs refuses to build
 # (getLlama({build: "never"})) — a host without a working prebuilt fails llamacpp_peer_test.sh.
 # npm installs every optional platform package that fits linux (the CUDA and Vulkan builds too,
 # ~0.7 GB in all); only the CPU one is loaded.

@@ -1,6 +1,9 @@
-// llama.cpp as a peer: node-llama-cpp (pinned in package.json) with its prebuilt CPU build of
-// llama.cpp — what a user would pick instead of svla. Never builds: getLlama({build: "never"}) fails
-// when the prebuilt binary is missing or does not load, and this script exits 1 with its message.
+// llama.cpp beside svla: node-llama-cpp (pinned in tests/peers/package.json, installed there by
+// tools/deps/install.sh test — its one install) with its prebuilt CPU build of llama.cpp, what a user
+// would pick instead of svla. Never builds: getLlama({build: "never"}) fails when the prebuilt binary
+// is missing or does not load, and this script exits 1 with its message. Used by svla-bench
+// --llamacpp (tools/bench/llamacpp_bench.h) and tests/peers/llamacpp_peer_test.sh.
+// SVLA_NODE_MODULES names another node_modules folder holding node-llama-cpp (development only).
 //
 //   node llamacpp_peer.mjs greedy --model F.gguf --tokens 1,403,... --steps N [--threads T]
 //       prints {"ids": [...]}: the prompt, then greedy continuation until `steps` positions
@@ -9,7 +12,16 @@
 //   node llamacpp_peer.mjs bench --model F.gguf --threads T --prompt P --decode D [--repeats R]
 //       prints {"prefill_seconds": …, "decode_seconds": …, …}: the best of R runs of a P-token
 //       prefill (one batch of P) and of D greedy decode steps after it, in a context of P + D + 8.
-import {getLlama, LlamaLogLevel} from "node-llama-cpp";
+import {existsSync} from "node:fs";
+import {pathToFileURL} from "node:url";
+
+const modules = process.env.SVLA_NODE_MODULES || new URL("../../tests/peers/node_modules", import.meta.url).pathname;
+const entry = `${modules}/node-llama-cpp/dist/index.js`;
+if (!existsSync(entry)) {
+    process.stderr.write(`llamacpp_peer.mjs: node-llama-cpp is not installed (no ${entry}); run tools/deps/install.sh test\n`);
+    process.exit(1);
+}
+const {getLlama, LlamaLogLevel} = await import(pathToFileURL(entry).href);
 
 function parse(argv) {
     const a = {mode: argv[0], threads: 1, steps: 0, prompt: 0, decode: 0, repeats: 3};
@@ -66,7 +78,8 @@ async function bench(a) {
         decode = Math.min(decode, now() - t2);
     }
     return {prefill_tokens: a.prompt, prefill_seconds: prefill, decode_tokens: a.decode, decode_seconds: decode,
-            threads: a.threads, repeats: a.repeats, build: r.llama.buildType, runtime: "node-llama-cpp"};
+            threads: a.threads, repeats: a.repeats, build: r.llama.buildType, runtime: "node-llama-cpp",
+            llama_cpp_release: r.llama.llamaCppRelease, system_info: r.llama.systemInfo.trim()};
 }
 
 try {
