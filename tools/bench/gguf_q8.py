@@ -15,6 +15,7 @@ The format is GGUF v3 (ggml-org/ggml docs/gguf.md): header, key/values, tensor i
 data aligned to general.alignment (32).
 """
 import argparse
+import os
 import struct
 import sys
 
@@ -146,7 +147,6 @@ def write_gguf(path, kv, tensors):
                 written += len(chunk)
             assert written == nbytes, (written, nbytes)
             f.write(b"\0" * (-nbytes % ALIGN))
-    import os
     os.replace(path + ".part", path)
 
 
@@ -166,7 +166,8 @@ def from_f32(src, dst):
     write_gguf(dst, kv, out)
 
 
-EMU3_8B = dict(dim=4096, heads=32, kv_heads=8, hidden=14336, vocab=184622, context=5120 * 2, theta=1e6, eps=1e-5)
+# As svla-convert --synthetic emu3-8b (tools/synthetic/synthetic.cpp): Emu3-8B's config.
+EMU3_8B = dict(dim=4096, heads=32, kv_heads=8, hidden=14336, vocab=184622, context=9216, theta=1e6, eps=1e-5)
 
 
 def random_q8(rng, rows, cols, std=0.02):
