@@ -295,6 +295,9 @@ bool read_planner(Reader& r, const YAML::Node& v, ExecutiveConfig& c) {
         if (k == "seed") return r.integer(x, "planner.seed", 0, (1LL << 62), c.planner_seed);
         if (k == "threads") return r.integer(x, "planner.threads", 1, 64, c.planner_threads);
         if (k == "save_dir") return r.path(x, "planner.save_dir", c.planner_save_dir);
+        if (k == "model") return r.path(x, "planner.model", c.planner_model);
+        if (k == "context_frames") return r.integer(x, "planner.context_frames", 1, kMaxPlannerContextFrames, c.planner_context_frames);
+        if (k == "context_stride") return r.integer(x, "planner.context_stride", 1, kMaxPlannerKeptFrames - 1, c.planner_context_stride);
         if (k == "sampling") {
             std::string v;
             if (!r.scalar(x, "planner.sampling", v)) return false;
@@ -446,9 +449,15 @@ Status validate_executive_config(const ExecutiveConfig& c) {
     if (c.planner) {
         if (c.role != Role::kRobot)
             return Error::make(ErrorCode::kInvalidArgument, "%s: planner.enabled: the planner runs on the robot (role robot), not a policy server", f);
-        if (c.model.empty())
+        if (c.model.empty() && c.planner_model.empty())
             return Error::make(ErrorCode::kInvalidArgument,
-                               "%s: planner.enabled needs policy.model (a .svm model image with the VQ decoder: svla-convert ... --vq-decoder)", f);
+                               "%s: planner.enabled needs planner.model or policy.model (a .svm model image with the VQ decoder: svla-convert ... "
+                               "--vq-decoder)", f);
+        const int kept = (c.planner_context_frames - 1) * c.planner_context_stride + 1;
+        if (kept > kMaxPlannerKeptFrames)
+            return Error::make(ErrorCode::kInvalidArgument,
+                               "%s: planner.context_frames %d every %d frame sets keeps %d frames, more than %d: fewer or closer context frames", f,
+                               c.planner_context_frames, c.planner_context_stride, kept, kMaxPlannerKeptFrames);
         if (c.cameras.empty())
             return Error::make(ErrorCode::kInvalidArgument, "%s: planner.enabled needs a camera (it foresees from the newest frame)", f);
     }

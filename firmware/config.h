@@ -123,6 +123,15 @@ struct ExecutiveConfig {
     std::uint64_t planner_seed = 1;    // planner.seed (sample)
     int planner_threads = 1;           // planner.threads: the planner's own pool (never the policy's)
     std::string planner_save_dir;      // planner.save_dir: each foreseen frame also written as JPEG there (empty: not)
+    // planner.model: the planner's own model image (a stage-1 world model with the VQ decoder);
+    // empty: policy.model. StructVLA's policy checkpoint is stage 2, which overwrites the planner.
+    std::string planner_model;
+    // planner.context_frames: frames of context in the INTERLEAVE prompt, the newest and the ones
+    // before it (inference_vision.py's --context_frames, default 1); planner.context_stride: frame
+    // sets between two context frames. The worker keeps copies of the last
+    // (context_frames − 1)·context_stride + 1 front-view JPEGs it has seen (memory.frame_kb each).
+    int planner_context_frames = 1;
+    int planner_context_stride = 1;
 
     // action:
     ActionConvention convention;       // preset (action.convention) plus overrides
@@ -186,6 +195,10 @@ Status validate_executive_config(const ExecutiveConfig& c);
 
 // planner.frames at most (each foreseen frame is a KV-cache reservation of h·w + 9 positions; svla-plan's bound).
 inline constexpr int kMaxPlannerFrames = 64;
+// planner.context_frames at most (each is h·w + 1 prompt positions), and the frames the worker keeps
+// for its context, (context_frames − 1)·context_stride + 1, at most (each memory.frame_kb).
+inline constexpr int kMaxPlannerContextFrames = 8;
+inline constexpr int kMaxPlannerKeptFrames = 64;
 
 // The "ready" pose of franka_ros / libfranka's examples.
 inline constexpr hal::arm::JointVector kReadyPose{0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398};

@@ -48,6 +48,7 @@ void usage() {
                  "usage: svla-run --config FILE [--role robot|policy-server] [--seconds S] [--model FILE.svm]\n"
                  "                [--backend local|remote|replay] [--trace FILE.csv] [--plots DIR] [--no-realtime]\n"
                  "                [--quiet] [--verbose] [--fault-schedule FILE (simulated HAL only)]\n"
+                 "                [--planner-model FILE.svm (planner.enabled, planner.model)] [--foresight-dir DIR (planner.save_dir)]\n"
                  "       svla-run --check-config FILE\n"
                  "       svla-run --features                 what this build has (local policy, DDS)\n"
                  "       svla-run --plot TRACE.csv --out DIR\n"
@@ -91,6 +92,8 @@ int main(int argc, char** argv) {
     const char* out_dir = nullptr;
     const char* role = nullptr;
     const char* model = nullptr;
+    const char* planner_model = nullptr;  // --planner-model: planner.enabled with planner.model
+    const char* foresight_dir = nullptr;  // --foresight-dir: planner.save_dir
     const char* backend = nullptr;
     const char* trace = nullptr;
     const char* plots = nullptr;
@@ -111,7 +114,8 @@ int main(int argc, char** argv) {
             a.option("plot", &plot_path) || a.option("out", &out_dir) || a.option("role", &role) ||
             a.option("model", &model) || a.option("backend", &backend) || a.option("trace", &trace) ||
             a.option("plots", &plots) || a.option("fault-schedule", &fault_schedule) ||
-            a.option("seconds", &seconds)) {
+            a.option("seconds", &seconds) || a.option("planner-model", &planner_model) ||
+            a.option("foresight-dir", &foresight_dir)) {
             if (!a.ok()) break;
         } else if (a.flag("no-realtime")) no_realtime = true;
         else if (a.flag("quiet")) quiet = true;
@@ -213,6 +217,11 @@ int main(int argc, char** argv) {
         if (!backend && c.role == Role::kRobot) c.backend = PolicyBackendKind::kLocal;
         if (c.role == Role::kPolicyServer) c.server_backend = "local";
     }
+    if (planner_model) {
+        c.planner = true;
+        c.planner_model = planner_model;
+    }
+    if (foresight_dir) c.planner_save_dir = foresight_dir;
     if (seconds >= 0) c.duration_s = seconds;
     if (trace) c.trace_path = trace;
     if (plots) c.plot_dir = plots;

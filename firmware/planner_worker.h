@@ -60,7 +60,8 @@ struct PlannerStats {
     Histogram plan_ms{0.01};          // Planner::plan (prompt and generation)
     Histogram decode_ms{0.01};        // VQ decode of one foreseen frame
     std::size_t last_jpeg_bytes = 0;
-    std::uint64_t last_frame_set = 0; // the frame set the last plan foresaw from
+    std::uint64_t last_frame_set = 0; // the frame set the last plan foresaw from (its newest context frame)
+    int context_frames = 0;           // of the last plan (planner.context_frames, fewer at the start)
     int prompt_tokens = 0, generated_tokens = 0;  // of the last plan
     char last_error[200] = {};
 };
@@ -80,6 +81,11 @@ public:
     const PlannerStats& stats() const { return stats_; }
     // The last foreseen frame's JPEG (valid after a published foresight).
     const std::uint8_t* last_jpeg() const;
+    // The last plan's prompt ids (before the first generated id) and its context's frame sets, oldest
+    // first (stats().context_frames of them), for checks.
+    const std::int32_t* last_prompt() const;
+    int last_prompt_length() const;
+    const std::uint64_t* last_context_frame_sets() const;
     int image_width() const;
     int image_height() const;
     int code_width() const;
@@ -90,8 +96,9 @@ public:
 
 private:
     PlannerWorker(const ExecutiveConfig& config, EventLog& log, svla::LatestValue<FrameSet>* frames, ForesightSink* sink);
-    Status plan_once(const FrameSet& set, std::int64_t now_ns);
-    Status write_saved(int frame, const std::uint8_t* jpeg, std::size_t bytes);
+    void keep(const FrameSet& set);
+    Status plan_once(std::int64_t now_ns);
+    Status write_saved(const char* what, int frame, const std::uint8_t* jpeg, std::size_t bytes);
 
     const ExecutiveConfig& config_;
     EventLog& log_;

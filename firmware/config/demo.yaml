@@ -1,8 +1,9 @@
 # svla-run demo (make demo): the closed loop on the simulated HAL — 7 simulated CiA 402 joint drives
 # and the Franka Hand on a SimBus, driven through the real CANopen master — with camera frames
 # replayed from real BridgeData (tests/data/bridge_v1_octo_debug) and a policy. tools/demo/run-demo.sh
-# runs it with the synthetic StructVLA-architecture model when the converter can make one
-# (--model), and with the replay backend (the recorded BridgeData actions) otherwise.
+# runs it with svla's trained miniature StructVLA (--model build/models/mini-bridge.svm) and, when a
+# stage-1 planner image exists, the planner worker (--planner-model, --foresight-dir); `run-demo.sh
+# --replay` keeps the replay backend below (the recorded BridgeData actions).
 # Every key is documented in docs/executive.md. Relative paths are relative to this file.
 role: robot
 robot: panda                  # limits profile: panda or fr3
@@ -56,6 +57,12 @@ safety:
   chunk_max_age_ms: 1500
   feedback_timeout_ms: 3
   camera_timeout_ms: 1000
+
+planner:                      # the planner worker (docs/planner.md §3a); run-demo.sh turns it on
+  enabled: false              # with --planner-model when the mini model has a stage-1 planner image
+  frames: 1                   # one structured frame foreseen per plan (the mini planner's "1*h*w")
+  every_s: 2                  # at most one plan per 2 s: several in a 20 s demo
+  context_frames: 1           # inference_vision.py's --context_frames default: the newest frame
 
 dds:
   enabled: false

@@ -51,9 +51,9 @@ for round in $(seq "$rounds"); do
         [[ $fail -gt 0 ]] && { echo "--- $log"; cat "$log"; }
     done
 done
-jpegs=$(ls "$work/foresight"/*.jpg 2>/dev/null | wc -l)
+jpegs=$(ls "$work/foresight"/foresight_*.jpg 2>/dev/null | wc -l)
 check "foresight JPEGs written ($jpegs)" bash -c "[[ $jpegs -ge 1 ]]"
-first=$(ls "$work/foresight"/*.jpg 2>/dev/null | head -1)
+first=$(ls "$work/foresight"/foresight_*.jpg 2>/dev/null | head -1)
 check "a foresight is a JPEG" bash -c "[[ -n '$first' && \$(head -c 2 '$first' | od -An -tx1 | tr -d ' ') == ffd8 ]]"
 echo "load: $(uptime)"
 echo "$pass passed, $fail failed"

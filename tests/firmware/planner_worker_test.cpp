@@ -6,14 +6,18 @@
 //     by a second DDS participant on rt/svla/foresight as sensor_msgs/CompressedImage;
 //   * the control loop does exactly what it does without the planner: the same cycles, chunks,
 //     actions, zero deadline misses and the same final joint positions, run for run;
+//   * the context is the frames the worker has seen (planner.context_frames, planner.context_stride):
+//     the prompt carries exactly their codes, oldest first, and keeping them allocates nothing;
 //   * a model without the VQ decoder is refused with the command that makes one;
 //   * the planner: block is read and checked like the others.
 // Timing (jitter with and without the planner in real time) is measured by
 // tests/firmware/planner_run_test.sh and reported, never asserted.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <mutex>
 #include <sstream>
@@ -23,7 +27,9 @@
 #include "hal/dds/messages.h"
 #include "hal/dds/names.h"
 #include "hal/dds/participant.h"
+#include "firmware/planner_worker.h"
 #include "tests/firmware/executive_world.h"
+#include "tests/support/alloc_counter.h"
 #include "tests/support/netns.h"
 
 namespace svla::test {
@@ -160,6 +166,103 @@ TEST(PlannerWorker, PublishesTheForesightAndLeavesTheControlLoopAsItIs) {
     EXPECT_EQ(rows, runs[1].plans) << "foresight rows in " << trace;
 }
 
+// Emu3's visual ids (VocabLayout: visual_base 151 854, 32 768 of them): the prompt's frame codes.
+std::vector<std::int32_t> visual_ids(const firmware::PlannerWorker& w) {
+    constexpr std::int32_t kVisualBase = 151854, kVisualCount = 32768;
+    std::vector<std::int32_t> out;
+    for (int i = 0; i < w.last_prompt_length(); ++i) {
+        const std::int32_t id = w.last_prompt()[i];
+        if (id >= kVisualBase && id < kVisualBase + kVisualCount) out.push_back(id);
+    }
+    return out;
+}
+
+std::vector<std::string> bridge_frame_files() {
+    std::vector<std::string> files;
+    for (const auto& e : std::filesystem::directory_iterator(bridge_frames()))
+        if (e.path().extension() == ".jpg") files.push_back(e.path().string());
+    std::sort(files.begin(), files.end());
+    return files;
+}
+
+// Publishes file `path` as frame set `id` into the worker's handoff.
+void publish_frame(svla::LatestValue<firmware::FrameSet>& frames, const std::string& path, std::uint64_t id) {
+    std::ifstream in(path, std::ios::binary);
+    const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    firmware::FrameSet& set = frames.back();
+    set.n_views = 1;
+    ASSERT_TRUE(set.views[0].assign(bytes.data(), bytes.size(), path.c_str()).ok());
+    set.status[0] = Status();
+    set.id = id;
+    frames.publish();
+}
+
+struct DirectWorker {
+    firmware::EventLog log;
+    svla::LatestValue<firmware::FrameSet> frames;
+    std::unique_ptr<firmware::PlannerWorker> worker;
+    Status create(const ExecutiveConfig& c) {
+        for (firmware::FrameSet& set : frames.slots()) set.reserve(1, c.frame_bytes);
+        auto w = firmware::PlannerWorker::create(c, log, &frames, nullptr);
+        if (!w.ok()) return w.status();
+        worker = std::move(*w);
+        return Status();
+    }
+};
+
+constexpr std::int64_t kSecond = 1'000'000'000;
+
+TEST(PlannerWorker, TheContextIsTheFramesItHasSeen) {
+    const std::string& model = model_with_decoder();
+    ASSERT_FALSE(model.empty()) << "svla-convert --synthetic bridge-tiny --vq-decoder failed";
+    const std::vector<std::string> files = bridge_frame_files();
+    ASSERT_GE(files.size(), 6u);
+    ExecutiveConfig c = planner_config(model, true);
+    c.dds = false;
+    c.planner_greedy = true;
+    c.planner_context_frames = 3;
+    c.planner_context_stride = 2;
+    DirectWorker many;
+    ASSERT_TRUE(many.create(c).ok());
+
+    // Frame set 1 alone: the first plan has one context frame (the window grows, as the policy's).
+    publish_frame(many.frames, files[0], 1);
+    ASSERT_TRUE(many.worker->poll(0)) << many.worker->stats().last_error;
+    EXPECT_EQ(many.worker->stats().context_frames, 1);
+    // Frame sets 2..6 arrive before the next plan is due: kept, without allocating.
+    for (std::uint64_t id = 2; id <= 6; ++id) {
+        publish_frame(many.frames, files[id - 1], id);
+        AllocCounter allocations;
+        EXPECT_FALSE(many.worker->poll(kSecond / 10)) << "a plan before planner.every_s";
+        if (AllocCounter::counts_malloc()) {
+            EXPECT_EQ(allocations.count(), 0) << "keeping frame set " << id << " allocated";
+        }
+    }
+    ASSERT_TRUE(many.worker->poll(2 * kSecond)) << many.worker->stats().last_error;
+    ASSERT_EQ(many.worker->stats().context_frames, 3);
+    const std::uint64_t* sets = many.worker->last_context_frame_sets();
+    EXPECT_EQ(sets[0], 2u);
+    EXPECT_EQ(sets[1], 4u);
+    EXPECT_EQ(sets[2], 6u);
+    EXPECT_EQ(many.worker->stats().last_frame_set, 6u);
+
+    // Each context frame's codes, as a one-frame worker (the reference's default) sees that frame alone.
+    c.planner_context_frames = 1;
+    c.planner_context_stride = 1;
+    std::vector<std::int32_t> expected;
+    for (std::uint64_t id : {2, 4, 6}) {
+        DirectWorker one;
+        ASSERT_TRUE(one.create(c).ok());
+        publish_frame(one.frames, files[id - 1], id);
+        ASSERT_TRUE(one.worker->poll(0)) << one.worker->stats().last_error;
+        EXPECT_EQ(one.worker->stats().context_frames, 1);
+        const std::vector<std::int32_t> codes = visual_ids(*one.worker);
+        ASSERT_EQ(codes.size(), static_cast<std::size_t>(one.worker->code_width() * one.worker->code_height()));
+        expected.insert(expected.end(), codes.begin(), codes.end());
+    }
+    EXPECT_EQ(visual_ids(*many.worker), expected) << "the prompt's context is not frame sets 2, 4, 6 in that order";
+}
+
 TEST(PlannerWorker, AModelWithoutTheVqDecoderIsRefused) {
     const std::string model = convert("svla-bridge-tiny-novq.svm", "");
     ASSERT_FALSE(model.empty());
@@ -185,6 +288,22 @@ TEST(PlannerWorker, TheConfigBlockIsReadAndChecked) {
     EXPECT_TRUE(c->planner_greedy);
     EXPECT_EQ(c->planner_threads, 2);
     EXPECT_EQ(c->planner_save_dir, "/base/out");
+    EXPECT_EQ(c->planner_context_frames, 1) << "inference_vision.py's --context_frames default";
+    EXPECT_EQ(c->planner_context_stride, 1);
+    EXPECT_TRUE(c->planner_model.empty()) << "the policy's image by default";
+    auto ctx = firmware::parse_executive_config(
+        (base + "planner: {enabled: true, context_frames: 4, context_stride: 5, model: p.svm}\n").c_str(), "t.yaml", "/base");
+    ASSERT_TRUE(ctx.ok()) << ctx.message();
+    EXPECT_EQ(ctx->planner_context_frames, 4);
+    EXPECT_EQ(ctx->planner_context_stride, 5);
+    EXPECT_EQ(ctx->planner_model, "/base/p.svm");
+    auto too_far = firmware::parse_executive_config((base + "planner: {enabled: true, context_frames: 8, context_stride: 20}\n").c_str(), "t.yaml");
+    ASSERT_FALSE(too_far.ok());
+    EXPECT_NE(std::string(too_far.message()).find("keeps 141 frames"), std::string::npos) << too_far.message();
+    auto only_planner_model = firmware::parse_executive_config(
+        "policy: {backend: replay, replay: {episodes: e.json}}\ncameras:\n  - {name: front, source: files, files: [a.jpg]}\n"
+        "planner: {enabled: true, model: p.svm}\n", "t.yaml");
+    EXPECT_TRUE(only_planner_model.ok()) << "planner.model alone is enough: " << only_planner_model.message();
     auto d = firmware::parse_executive_config(base.c_str(), "t.yaml");
     ASSERT_TRUE(d.ok());
     EXPECT_FALSE(d->planner) << "the planner is off by default";
