@@ -365,6 +365,10 @@ void Controller::cycle() {
         const double jitter_us = std::abs(static_cast<double>(period - period_ns_)) * 1e-3;
         stats_.jitter_us.record(jitter_us);
         jitter_window_max_us_ = std::max(jitter_window_max_us_, jitter_us);
+        if (jitter_us > stats_.jitter_max_us) {
+            stats_.jitter_max_us = jitter_us;
+            stats_.jitter_max_at_ns = now;
+        }
         if (period > period_ns_ + period_ns_ / 2) ++stats_.deadline_misses;
     }
     last_cycle_ns_ = now;

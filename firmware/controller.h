@@ -77,6 +77,8 @@ struct ControlStats {
     std::uint64_t cycles = 0;
     std::uint64_t deadline_misses = 0;   // a cycle began ≥ half a period late
     Histogram jitter_us{0.01};           // |period − nominal|, µs
+    double jitter_max_us = 0;            // the worst of them, and when its cycle began (the clock's ns)
+    std::int64_t jitter_max_at_ns = 0;
     Histogram work_us{0.01};             // time from wake-up to command sent, µs
     std::uint64_t chunks_received = 0;
     std::uint64_t chunks_executed = 0;   // started executing

@@ -1,6 +1,8 @@
 // svla executive — wiring, threads, observer and summary. See executive.h.
 #include "firmware/executive.h"
 
+#include <sys/resource.h>
+
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -378,6 +380,7 @@ Status Executive::run() {
             if (stopping && (controller_->quiescent() || now_ns() > stop_deadline)) break;
         }
         (void)period;
+        (void)getrusage(RUSAGE_THREAD, &control_rusage_);  // for the summary: faults and preemptions of this thread
         control_done.store(true, std::memory_order_release);
     });
     std::thread camera;
@@ -406,7 +409,7 @@ Status Executive::run() {
     std::thread planner;
     if (planner_) {
         planner = std::thread([&] {
-            lower_planner_thread_priority();
+            lower_planner_thread_priority(config_.control_cpu);
             while (!threads_stop.load(std::memory_order_acquire)) {
                 if (!planner_->poll(now_ns())) sleep_ms(10);
             }
@@ -461,6 +464,11 @@ void Executive::print_summary(std::FILE* out) const {
                       "%llu deadline misses (a cycle >= half a period late)\n",
                  (unsigned long long)cs.cycles, config_.control_rate_hz, cs.jitter_us.percentile(0.5), cs.jitter_us.percentile(0.99),
                  cs.jitter_us.percentile(0.999), cs.jitter_us.max(), (unsigned long long)cs.deadline_misses);
+    if (cs.jitter_max_at_ns > 0 && !options_.simulated_time)
+        std::fprintf(out, "           worst cycle at t = %.3f s; control thread: %ld minor / %ld major page faults, %ld voluntary / %ld involuntary "
+                          "context switches\n",
+                     (cs.jitter_max_at_ns - t0_ns_) * 1e-9, control_rusage_.ru_minflt, control_rusage_.ru_majflt, control_rusage_.ru_nvcsw,
+                     control_rusage_.ru_nivcsw);
     std::fprintf(out, "           work per cycle (after the HAL's feedback) p50 %.1f us, p99 %.1f us, max %.1f us%s%s\n",
                  cs.work_us.percentile(0.5), cs.work_us.percentile(0.99), cs.work_us.max(), *realtime_note_ ? "; " : "", realtime_note_);
     std::fprintf(out, "policy     %llu steps, %llu failed (%llu late), %llu frame sets refused; latency p50 %.2f ms, p99 %.2f ms, max %.2f ms\n",
@@ -477,6 +485,11 @@ void Executive::print_summary(std::FILE* out) const {
                      planner_->image_height(), pl.last_jpeg_bytes, foresight_sink_ ? ", on rt/svla/foresight" : "",
                      config_.planner_save_dir.empty() ? "" : (", in " + config_.planner_save_dir).c_str(), pl.plan_ms.percentile(0.5),
                      pl.plan_ms.max(), pl.decode_ms.percentile(0.5), pl.total_ms.percentile(0.5));
+        std::fprintf(out, "           page faults in plans: %lld minor (%lld in the first), %lld major; plans at", (long long)pl.minor_faults,
+                     (long long)pl.first_plan_minor_faults, (long long)pl.major_faults);
+        for (int i = 0; i < PlannerStats::kPlansTimed && pl.plan_end_ns[i] > 0; ++i)
+            std::fprintf(out, " %.2f-%.2f s", (pl.plan_start_ns[i] - t0_ns_) * 1e-9, (pl.plan_end_ns[i] - t0_ns_) * 1e-9);
+        std::fprintf(out, "\n");
         if (*pl.last_error) std::fprintf(out, "planner log last error: %s\n", pl.last_error);
     }
     std::fprintf(out, "chunks     %llu received, %llu executed, %llu superseded, %llu refused (%llu non-finite, %llu stale, %llu out of order, "

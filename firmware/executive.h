@@ -17,6 +17,8 @@
 // HAL's SimClock — deterministic, and as fast as the host can compute.
 #pragma once
 
+#include <sys/resource.h>
+
 #include <atomic>
 #include <cstdio>
 #include <functional>
@@ -122,6 +124,7 @@ private:
     std::int64_t next_joint_state_ns_ = 0;
     std::int64_t next_estop_poll_ns_ = 0;
     double run_seconds_ = 0;
+    struct rusage control_rusage_ {};  // the control thread's, at its end (getrusage RUSAGE_THREAD)
     char realtime_note_[300] = {};
     FaultPolicyBackend* faulty_backend_ = nullptr;  // the wrapper around backend_ when a schedule is set
     Status memory_locked_;  // mlockall(MCL_CURRENT) at create(), before the model (control.realtime)

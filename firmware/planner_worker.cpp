@@ -1,6 +1,7 @@
 // svla executive — the planner worker. See planner_worker.h.
 #include "firmware/planner_worker.h"
 
+#include <sched.h>
 #include <sys/resource.h>
 #include <sys/syscall.h>
 #include <turbojpeg.h>
@@ -251,7 +252,21 @@ bool PlannerWorker::poll(std::int64_t now_ns) {
     if (planned_ && newest_id == stats_.last_frame_set) return false;  // nothing newer than the last plan's frame set
     last_plan_ns_ = now_ns;
     planned_ = true;
+    struct rusage before {}, after {};
+    (void)getrusage(RUSAGE_THREAD, &before);
+    const std::uint64_t n = stats_.plans + stats_.failures;
+    const auto started = std::chrono::steady_clock::now();
     Status s = plan_once(now_ns);
+    const auto took_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - started).count();
+    (void)getrusage(RUSAGE_THREAD, &after);
+    const std::int64_t minor = after.ru_minflt - before.ru_minflt;
+    if (n == 0) stats_.first_plan_minor_faults = minor;
+    stats_.minor_faults += minor;
+    stats_.major_faults += after.ru_majflt - before.ru_majflt;
+    if (n < PlannerStats::kPlansTimed) {
+        stats_.plan_start_ns[n] = now_ns;
+        stats_.plan_end_ns[n] = now_ns + static_cast<std::int64_t>(took_ns);
+    }
     if (s.ok()) return true;
     ++stats_.failures;
     std::snprintf(stats_.last_error, sizeof stats_.last_error, "%.199s", s.message());
@@ -321,7 +336,15 @@ Status PlannerWorker::write_saved(const char* what, int frame, const std::uint8_
 }
 
 // The planner's thread runs after the control loop and the policy worker: nice +10 (Linux: per
-// thread). Best effort: a refusal leaves it at the process's priority.
-void lower_planner_thread_priority() { (void)setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10); }
+// thread), and, when the control thread is pinned (control.cpu), on every other CPU only, so that it
+// never shares the control loop's core. Best effort: a refusal leaves it as it was.
+void lower_planner_thread_priority(int control_cpu) {
+    (void)setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
+    if (control_cpu < 0) return;
+    cpu_set_t allowed;
+    if (sched_getaffinity(0, sizeof allowed, &allowed) != 0 || !CPU_ISSET(control_cpu, &allowed) || CPU_COUNT(&allowed) < 2) return;
+    CPU_CLR(control_cpu, &allowed);
+    (void)sched_setaffinity(0, sizeof allowed, &allowed);
+}
 
 }  // namespace svla::firmware

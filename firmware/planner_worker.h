@@ -1,14 +1,16 @@
 // svla executive — the planner worker (planner.enabled): what the world model foresees from the
-// newest frame, shown to the people beside the robot. Never in the control path.
+// frames the camera gave (planner.context_frames of them, the newest last), shown to the people
+// beside the robot. Never in the control path.
 //
 // Its own thread (nice +10, after the control loop and the policy worker), its own model mapping,
 // VQ encoder, Planner (runtime/planner.h: its own decoder, KV cache and arena) and VQ decoder, so it
 // neither blocks nor shares state with the policy step. It reads its own copy of the camera's frame
 // sets (CameraInput::planner_frames(), the same lock-free newest-wins handoff the policy worker
-// reads, one consumer each). poll(now) is one iteration: when planner.every_s has passed since the
-// last plan and a frame set newer than that plan's is there, it
+// reads, one consumer each). poll(now) is one iteration: it copies a new frame set's front view into
+// its ring of kept JPEGs (the context; reserved at start-up), and when planner.every_s has passed since
+// the last plan and a frame set newer than that plan's is there, it
 //
-//   front view JPEG → FramePreprocessor (the model's view size) → VQ encoder → codes (the context)
+//   each context frame's JPEG → FramePreprocessor (the model's view size) → VQ encoder → codes (the context)
 //   → Planner::plan (StructVLA's INTERLEAVE prompt, planner.frames frames, sample or greedy)
 //   → VQ decoder → Emu3 postprocess → RGB8 → JPEG (libjpeg-turbo, quality 90, 4:4:4)
 //   → ForesightSink (rt/svla/foresight, sensor_msgs/CompressedImage, with DDS) and planner.save_dir
@@ -49,8 +51,9 @@ public:
 Result<std::unique_ptr<ForesightSink>> create_dds_foresight_sink(hal::dds::Participant& participant);
 #endif
 
-// Called first on the planner's thread: nice +10, after the control loop and the policy worker.
-void lower_planner_thread_priority();
+// Called first on the planner's thread: nice +10, after the control loop and the policy worker, and
+// off the control thread's CPU when it is pinned (control_cpu ≥ 0: control.cpu).
+void lower_planner_thread_priority(int control_cpu);
 
 struct PlannerStats {
     std::uint64_t plans = 0;          // plans that published their frames
@@ -62,6 +65,11 @@ struct PlannerStats {
     std::size_t last_jpeg_bytes = 0;
     std::uint64_t last_frame_set = 0; // the frame set the last plan foresaw from (its newest context frame)
     int context_frames = 0;           // of the last plan (planner.context_frames, fewer at the start)
+    // The planner thread's page faults (getrusage RUSAGE_THREAD) in plans, and when the first plans
+    // ran (the executive's clock, ns): to set the control loop's worst cycles against them.
+    std::int64_t minor_faults = 0, major_faults = 0, first_plan_minor_faults = 0;
+    static constexpr int kPlansTimed = 8;
+    std::int64_t plan_start_ns[kPlansTimed] = {}, plan_end_ns[kPlansTimed] = {};
     int prompt_tokens = 0, generated_tokens = 0;  // of the last plan
     char last_error[200] = {};
 };

@@ -9,10 +9,11 @@ set -uo pipefail
 root=${SVLA_ROOT:-$(cd "$(dirname "$0")/../.." && pwd)}
 build=${SVLA_BUILD:-$root/build}
 work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
+trap '[[ -n ${SVLA_KEEP_WORK:-} ]] || rm -rf "$work"' EXIT
 frames=$root/tests/data/bridge_v1_octo_debug/frames
 seconds=${SVLA_PLANNER_RUN_SECONDS:-3}
 rounds=${SVLA_PLANNER_RUN_ROUNDS:-1}  # more rounds for steadier figures (docs/planner.md used 3)
+cpu=${SVLA_PLANNER_RUN_CONTROL_CPU:-}   # control.cpu for both runs (the planner then keeps off that CPU)
 pass=0 fail=0
 check() {  # name condition...
     local name=$1; shift
@@ -22,7 +23,7 @@ model=$work/bridge-tiny-vqdec.svm
 "$build/bin/svla-convert" --synthetic bridge-tiny --vq-decoder --data "$root/tests/data" -o "$model" > "$work/convert.log" 2>&1 ||
     { cat "$work/convert.log"; echo "0 passed, 1 failed"; exit 1; }
 config() {  # planner: true|false
-    echo "control: {rate_hz: 1000, action_period_ms: 200, realtime: best_effort, home_on_start: false}"
+    echo "control: {rate_hz: 1000, action_period_ms: 200, realtime: best_effort, home_on_start: false${cpu:+, cpu: $cpu}}"
     echo "policy: {backend: local, model: $model, instruction: \"put carrot on plate\"}"
     echo "action: {convention: bridge}"
     echo "hal: {kind: sim}"
@@ -47,7 +48,8 @@ for round in $(seq "$rounds"); do
             check "planner off, round $round: no planner" bash -c "! grep -q '^planner ' '$log'"
         fi
         echo "figures planner $mode round $round: $(grep -E '^control' "$log" | sed 's/^control *//')"
-        grep -E '^planner ' "$log" | sed "s/^/figures planner $mode round $round: /"
+        grep -E '^ +worst cycle' "$log" | sed "s/^ */figures planner $mode round $round: /"
+        grep -E '^planner |^ +page faults in plans' "$log" | sed "s/^ */figures planner $mode round $round: /"
         [[ $fail -gt 0 ]] && { echo "--- $log"; cat "$log"; }
     done
 done
