@@ -63,15 +63,18 @@ unpack_checkpoint() {  # lm_dir hf
     fi
 }
 # svla-convert of the mini model as the Makefile's MINI_CONVERT (docs/mini-model.md), when `svm` is
-# missing or older than its checkpoint.
+# missing, older than its checkpoint or made from another folder.
 convert_mini() {  # hf svm log extra-args...
     local hf=$1 svm=$2 log=$3
     shift 3
-    if [[ ! -s $svm || $hf/model.safetensors -nt $svm ]]; then
+    local source
+    source=$(cd "$hf" && pwd)
+    if [[ ! -s $svm || $hf/model.safetensors -nt $svm || $(cat "$svm.source" 2>/dev/null) != "$source" ]]; then
         echo "run-demo.sh: converting $hf -> $svm"
         "$convert" --hf "$hf" --policy bridge --vq "$ship/vq" --norm-stats "$ship/norm_stats.json" --view-size 80x80 "$@" \
             -o "$svm.tmp" > "$log" 2>&1 || { echo "run-demo.sh: svla-convert failed (see $log)" >&2; return 1; }
         mv "$svm.tmp" "$svm"
+        echo "$source" > "$svm.source"  # which checkpoint it was made from (another one is converted anew)
     fi
 }
 
@@ -144,8 +147,12 @@ if [[ $planner == on ]]; then
     if [[ -n $planner_hf ]]; then
         [[ -f $planner_hf/config.json ]] || { echo "run-demo.sh: --planner-hf $planner_hf: no config.json there" >&2; exit 2; }
         mkdir -p "$models"
-        unpack_checkpoint "$planner_hf" "$models/mini-bridge-planner-hf"
-        convert_mini "$models/mini-bridge-planner-hf" "$models/mini-bridge-planner.svm" "$out/convert-planner.log" --vq-decoder || exit 1
+        planner_dir=$planner_hf  # a folder with model.safetensors as it is, or the shipped layout (.gz)
+        if [[ ! -f $planner_hf/model.safetensors ]]; then
+            unpack_checkpoint "$planner_hf" "$models/mini-bridge-planner-hf"
+            planner_dir=$models/mini-bridge-planner-hf
+        fi
+        convert_mini "$planner_dir" "$models/mini-bridge-planner.svm" "$out/convert-planner.log" --vq-decoder || exit 1
         planner_model=$models/mini-bridge-planner.svm
     fi
     [[ -f $planner_model ]] || { echo "run-demo.sh: planner image '$planner_model' not found" >&2; exit 2; }
