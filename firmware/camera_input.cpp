@@ -19,12 +19,16 @@ Result<std::unique_ptr<CameraInput>> CameraInput::create(const ExecutiveConfig& 
         std::snprintf(in->names_[i], sizeof in->names_[i], "%s", cam.name);
         switch (cam.kind) {
             case CameraKind::kFiles:
-                in->sources_[i] = std::make_unique<hal::camera::FileListSource>(cam.files, cam.loop, cam.fps);
+                // Per step: unpaced (each newest() call the next file), called only when asked for.
+                in->sources_[i] = std::make_unique<hal::camera::FileListSource>(cam.files, cam.loop, cam.advance_per_step ? 0 : cam.fps);
                 break;
             case CameraKind::kDirectory: {
                 auto s = hal::camera::DirectoryReplaySource::open(cam.path, cam.fps, cam.loop);
                 if (!s.ok()) return s.error().with_context("camera '%s'", cam.name);
-                in->sources_[i] = std::move(*s);
+                if (cam.advance_per_step)
+                    in->sources_[i] = std::make_unique<hal::camera::FileListSource>((*s)->paths(), cam.loop, 0);
+                else
+                    in->sources_[i] = std::move(*s);
                 break;
             }
             case CameraKind::kDds: {
@@ -41,6 +45,8 @@ Result<std::unique_ptr<CameraInput>> CameraInput::create(const ExecutiveConfig& 
             }
         }
         in->current_[i].reserve(c.frame_bytes);
+        in->per_step_[i] = cam.advance_per_step && cam.kind != CameraKind::kDds;
+        in->any_per_step_ = in->any_per_step_ || in->per_step_[i];
     }
     for (FrameSet& set : in->frames_.slots()) set.reserve(in->n_, c.frame_bytes);
     if (c.planner) {
@@ -64,8 +70,11 @@ Result<bool> corrupted(hal::camera::Frame& f) {
 
 void CameraInput::poll(std::int64_t now) {
     bool changed = false;
+    const std::uint64_t wanted = frames_wanted_.load(std::memory_order_acquire);
     for (int i = 0; i < n_; ++i) {
+        if (per_step_[i] && delivered_[i] >= wanted) continue;  // the policy has not asked for the next one
         Result<bool> got = sources_[i]->newest(&current_[i], now);
+        if (per_step_[i]) ++delivered_[i];  // a file or the end of the list: this request is answered
         if (got.ok() && *got && corrupt_frames_.load(std::memory_order_acquire)) got = corrupted(current_[i]);
         if (!got.ok()) {
             // Report each distinct error once (a list that ended stays ended).

@@ -40,6 +40,11 @@ public:
     // With planner.enabled, the same frame sets for the planner worker (its own handoff, so that it
     // never takes a set from the policy worker); null otherwise.
     svla::LatestValue<FrameSet>* planner_frames() { return planner_frames_.get(); }
+    // Cameras with `advance: step` hand over their next file only after the policy worker asked for
+    // another observation (request_frame(), from the worker's thread); time-paced ones ignore it.
+    // The first file is there without asking.
+    bool steps_frames() const { return any_per_step_; }
+    void request_frame() { frames_wanted_.fetch_add(1, std::memory_order_acq_rel); }
     int views() const { return n_; }
     const char* view_name(int i) const { return names_[i]; }
     const CameraStats& stats() const { return stats_; }
@@ -56,6 +61,10 @@ private:
     hal::camera::Frame current_[kMaxViews];
     Status status_[kMaxViews];
     bool have_[kMaxViews] = {};
+    bool per_step_[kMaxViews] = {};
+    bool any_per_step_ = false;
+    std::uint64_t delivered_[kMaxViews] = {};  // per-step views: files handed over so far
+    std::atomic<std::uint64_t> frames_wanted_{1};
     std::uint64_t next_set_id_ = 1;
     svla::LatestValue<FrameSet> frames_;
     std::unique_ptr<svla::LatestValue<FrameSet>> planner_frames_;

@@ -61,6 +61,8 @@ constexpr const char* kHalWords[] = {"sim", "can"};
 constexpr HalKind kHals[] = {HalKind::kSim, HalKind::kCan};
 constexpr const char* kCameraWords[] = {"files", "directory", "dds"};
 constexpr CameraKind kCameraKinds[] = {CameraKind::kFiles, CameraKind::kDirectory, CameraKind::kDds};
+constexpr const char* kAdvanceWords[] = {"time", "step"};
+constexpr bool kAdvancePerStep[] = {false, true};
 constexpr const char* kRotationWords[] = {"rpy", "axis_angle"};
 constexpr RotationDelta kRotations[] = {RotationDelta::kRpy, RotationDelta::kAxisAngle};
 constexpr const char* kFrameWords[] = {"base", "tool"};
@@ -213,6 +215,7 @@ bool read_camera(Reader& r, const YAML::Node& item, CameraConfig& cam) {
             if (k == "path") return r.path(x, "cameras[].path", cam.path);
             if (k == "fps") return r.number(x, "cameras[].fps", 0.1, 1000, cam.fps);
             if (k == "loop") return r.boolean(x, "cameras[].loop", cam.loop);
+            if (k == "advance") return r.choice(x, "cameras[].advance", kAdvanceWords, kAdvancePerStep, cam.advance_per_step);
             if (k == "topic") return r.text(x, "cameras[].topic", cam.topic);
             if (k == "files") {
                 if (!x.IsSequence() || x.size() == 0) return r.fail(x, "cameras[].files: expected a list of JPEG files");

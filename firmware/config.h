@@ -64,6 +64,10 @@ struct CameraConfig {
     std::string path;                // kDirectory: *.jpg in name order
     double fps = 5.0;                // kDirectory: replay rate
     bool loop = true;                // kFiles / kDirectory: start again after the last frame
+    // kFiles / kDirectory: "time" (default) replays at fps as a camera would; "step" hands the policy
+    // the next file each time it asks for an observation (one file per policy step, none skipped or
+    // repeated): a recorded episode replayed exactly as a model trained on it saw it.
+    bool advance_per_step = false;
     std::string topic;               // kDds: a sensor_msgs/CompressedImage topic (rt/...)
 };
 

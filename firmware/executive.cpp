@@ -155,6 +155,7 @@ Result<std::unique_ptr<Executive>> Executive::create(const ExecutiveConfig& conf
     }
     ex->worker_ = std::make_unique<PolicyWorker>(c, *ex->backend_, ex->events_, ex->cameras_ ? &ex->cameras_->frames() : nullptr,
                                                  ex->robot_, ex->chunks_, &ex->chunk_ring_);
+    if (ex->cameras_ && ex->cameras_->steps_frames()) ex->worker_->set_frame_requester(ex->cameras_.get());
 #ifndef SVLA_NO_DDS
     if (dds) {
         SVLA_ASSIGN_OR_RETURN(ex->telemetry_, create_dds_telemetry(c, *dds, &ex->estop_));

@@ -49,6 +49,7 @@ void usage() {
                  "                [--backend local|remote|replay] [--trace FILE.csv] [--plots DIR] [--no-realtime]\n"
                  "                [--quiet] [--verbose] [--fault-schedule FILE (simulated HAL only)]\n"
                  "                [--planner-model FILE.svm (planner.enabled, planner.model)] [--foresight-dir DIR (planner.save_dir)]\n"
+                 "                [--chunk-execute K (control.chunk_execute: actions executed per chunk, 1..64)]\n"
                  "       svla-run --check-config FILE\n"
                  "       svla-run --features                 what this build has (local policy, DDS)\n"
                  "       svla-run --plot TRACE.csv --out DIR\n"
@@ -99,6 +100,7 @@ int main(int argc, char** argv) {
     const char* plots = nullptr;
     const char* fault_schedule = nullptr;
     double seconds = -1;
+    int chunk_execute = 0;  // --chunk-execute: control.chunk_execute (0: the config's)
     bool no_realtime = false, quiet = false, verbose = false;
     Args a(argc, argv);
     while (a.more()) {
@@ -115,7 +117,7 @@ int main(int argc, char** argv) {
             a.option("model", &model) || a.option("backend", &backend) || a.option("trace", &trace) ||
             a.option("plots", &plots) || a.option("fault-schedule", &fault_schedule) ||
             a.option("seconds", &seconds) || a.option("planner-model", &planner_model) ||
-            a.option("foresight-dir", &foresight_dir)) {
+            a.option("foresight-dir", &foresight_dir) || a.option("chunk-execute", &chunk_execute)) {
             if (!a.ok()) break;
         } else if (a.flag("no-realtime")) no_realtime = true;
         else if (a.flag("quiet")) quiet = true;
@@ -222,6 +224,14 @@ int main(int argc, char** argv) {
         c.planner_model = planner_model;
     }
     if (foresight_dir) c.planner_save_dir = foresight_dir;
+    if (chunk_execute != 0) {
+        if (chunk_execute < 1 || chunk_execute > 64) {
+            std::fprintf(stderr, "svla-run: --chunk-execute %d: 1 to 64 actions per chunk\n", chunk_execute);
+            return 2;
+        }
+        c.chunk_execute = chunk_execute;
+        c.chunk_execute_given = true;
+    }
     if (seconds >= 0) c.duration_s = seconds;
     if (trace) c.trace_path = trace;
     if (plots) c.plot_dir = plots;

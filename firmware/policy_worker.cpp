@@ -1,6 +1,8 @@
 // svla executive — policy worker. See policy_worker.h.
 #include "firmware/policy_worker.h"
 
+#include "firmware/camera_input.h"
+
 #include <chrono>
 #include <cmath>
 #include <cstdarg>
@@ -71,6 +73,7 @@ bool PolicyWorker::poll_once(std::int64_t now) {
         if (robot_state_.settled_chunk_id >= awaiting_chunk_) {
             settled_ns_ = robot_state_.settled_ns;
             awaiting_chunk_ = 0;
+            if (frame_requester_) frame_requester_->request_frame();
         } else if (now - awaiting_since_ns_ < sync_timeout_ns_) {
             return false;
         } else {
@@ -78,6 +81,7 @@ bool PolicyWorker::poll_once(std::int64_t now) {
             report(EventKind::kPolicyError, now, "sync stepping: chunk %llu not executed after %.0f ms; stepping again",
                    (unsigned long long)awaiting_chunk_, (now - awaiting_since_ns_) * 1e-6);
             awaiting_chunk_ = 0;
+            if (frame_requester_) frame_requester_->request_frame();
         }
     }
     const FrameSet* set = nullptr;
@@ -168,6 +172,8 @@ bool PolicyWorker::poll_once(std::int64_t now) {
     if (sync_) {
         awaiting_chunk_ = out.chunk_id;
         awaiting_since_ns_ = now;
+    } else if (frame_requester_) {
+        frame_requester_->request_frame();
     }
     return true;
 }

@@ -40,6 +40,8 @@ struct PolicyStats {
     char last_error[200] = {};
 };
 
+class CameraInput;
+
 class PolicyWorker {
 public:
     PolicyWorker(const ExecutiveConfig& config, PolicyBackend& backend, EventLog& log, svla::LatestValue<FrameSet>* frames,
@@ -54,6 +56,9 @@ public:
     // A copy of the counters for another thread (the observer): published after every poll that
     // changed them (lock-free, newest wins); take() it there, then read front().
     svla::LatestValue<PolicyStats>& shared_stats() { return shared_stats_; }
+    // Cameras that advance one file per observation (cameras[].advance: step): asked for the next one
+    // once the last observation is used — after the chunk settled with sync stepping, else after the step.
+    void set_frame_requester(CameraInput* cameras) { frame_requester_ = cameras; }
     PolicyBackend& backend() { return backend_; }
 
 private:
@@ -64,6 +69,7 @@ private:
     PolicyBackend& backend_;
     EventLog& log_;
     svla::LatestValue<FrameSet>* frames_;
+    CameraInput* frame_requester_ = nullptr;
     svla::LatestValue<RobotSnapshot>& robot_;
     svla::LatestValue<ActionChunk>& chunks_;
     SpscRing<ActionChunk>* published_;

@@ -48,7 +48,11 @@ cameras:
     source: directory
     path: ../../tests/data/bridge_v1_octo_debug/frames/ep17_put_carrot_on_plate_6
     fps: 5
-    loop: true
+    # One recorded frame per policy step, in order (docs/executive.md, cameras[].advance): the episode
+    # as the mini model saw it in training and in its parity test; after its last frame the camera
+    # reports the end of the list and the policy stops stepping (the arm holds).
+    advance: step
+    loop: false
 
 safety:
   workspace:

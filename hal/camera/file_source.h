@@ -45,6 +45,7 @@ public:
     const char* name() const override { return directory_.c_str(); }
     std::size_t frame_count() const { return paths_.size(); }
     std::uint64_t skipped() const { return skipped_; }
+    const std::vector<std::string>& paths() const { return paths_; }  // the files, in name order
 
 private:
     DirectoryReplaySource() = default;

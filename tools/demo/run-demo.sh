@@ -23,7 +23,7 @@ mode=mini
 planner_hf=""
 planner_model=""
 planner=auto
-seconds=20
+seconds=8
 out="$root/build/demo"
 extra=()
 while [[ $# -gt 0 ]]; do
@@ -126,7 +126,10 @@ case $mode in
         mkdir -p "$models"
         unpack_checkpoint "$ship/lm" "$models/mini-bridge-hf"
         convert_mini "$models/mini-bridge-hf" "$models/mini-bridge.svm" "$out/convert.log" --quant int8 || exit 1
-        backend_args=(--model "$models/mini-bridge.svm")
+        # k = 1: the mini model was trained on windows of consecutive frames, one step apart, each with
+        # the chunk from that step (docs/mini-model.md); executing one action per replayed frame keeps
+        # the arm on the demonstration's time line (k = 5 would run five actions per recorded frame).
+        backend_args=(--model "$models/mini-bridge.svm" --chunk-execute 1)
         note="policy: svla's trained miniature StructVLA (build/models/mini-bridge.svm, int8; docs/mini-model.md), trained on the 25 ten-step BridgeData episodes whose frames are replayed here. What 25 ten-step episodes teach is to reproduce those demonstrations from their own frames (which motion follows which frame of which of four tasks), not a general skill: it has never seen another scene, and the arm follows the demonstrations' motions only as far as the model remembers them (docs/mini-model.md, Skill)."
         if [[ $planner == auto && -d $ship/planner-lm ]]; then planner_hf=$ship/planner-lm; planner=on; fi ;;
     synthetic)
@@ -173,6 +176,15 @@ rc=$?
 set -e
 if [[ ${#planner_args[@]} -gt 0 ]]; then
     foresight_sheet "$out/foresight" "$out/trace.csv" "$out/plots/foresight.svg"
+fi
+# The mini model was shown one recorded episode, a frame per step: what it executed beside what the
+# demonstrator did (tools/demo/follow_check.py; demo.yaml's camera path is the episode).
+if [[ $mode == mini && -s $out/trace.csv ]]; then
+    echo
+    frames_dir=$(sed -nE 's/^ *path: *(.*frames\/[^ ]+).*/\1/p' "$root/firmware/config/demo.yaml" | head -1)
+    /usr/bin/python3 "$root/tools/demo/follow_check.py" --trace "$out/trace.csv" \
+        --episodes "$root/tests/data/bridge_v1_octo_debug/episodes.json" --frames "$root/firmware/config/$frames_dir" |
+        tee "$out/follow.txt" || true
 fi
 echo
 echo "run-demo.sh: $note"
