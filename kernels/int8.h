@@ -6,10 +6,13 @@
 // The scheme (docs/kernels.md has the full story):
 //   weights       symmetric int8 in [-127, 127], one fp32 scale per output channel ("per-channel",
 //                 group = 0) or per group of 32/64/128 inputs along K ("group-wise");
-//   activations   symmetric int8 in [-127, 127], one fp32 scale per row (token), computed once per
-//                 row and shared by every matrix that reads the row;
-//   result        y[i][j] = a.scale[i] · Σ_g w.scale[j][g] · acc[i][j][g],
-//                 acc[i][j][g] = Σ_{k ∈ g} a.q[i][k] · w.q[j][k]   (exact, in int32).
+//   activations   symmetric int8 in [-127, 127], one fp32 scale per row (token, block = 0) or per
+//                 block of 32 inputs of a row (block = 32, as ggml's Q8_0), computed once per row
+//                 and shared by every matrix that reads the row;
+//   result        per-row activations:   y[i][j] = a.scale[i] · Σ_g w.scale[j][g] · acc[i][j][g],
+//                                        acc[i][j][g] = Σ_{k ∈ g} a.q[i][k] · w.q[j][k]   (exact, in int32);
+//                 per-block activations: y[i][j] = Σ_b acc[i][j][b] · (w.scale[j][g(b)] · a.scale[i][b])
+//                                        over the blocks b of 32 k, in order, one fused multiply-add each.
 // With per-channel scales the int32 accumulator spans all of K (the point: ggml's Q8_0 converts to
 // fp32 every 32 values). |acc| ≤ K · 127² stays inside int32 for K < 133,000.
 //
@@ -38,6 +41,7 @@ constexpr int kInt8PanelCols = 16;   // output channels per packed panel
 constexpr int kInt8StepK = 4;        // k values per int32 lane in one dot step
 constexpr int kInt8StepBytes = kInt8PanelCols * kInt8StepK;  // 64: one packed step
 constexpr int kInt8SumBlock = 32;    // activation sums are kept per 32 k (the smallest weight group)
+constexpr int kInt8ActBlock = 32;   // the block of per-block activation scales (= kInt8SumBlock)
 constexpr int kInt8MaxAbs = 127;     // symmetric range: -128 never occurs (AVX2's sign trick needs that)
 
 // Per-channel scales (group == 0) or the group size along K.
@@ -63,14 +67,29 @@ struct Int8Weights {
     int groups() const { return int8_groups(k_pad, group); }
 };
 
-// Activation rows quantised per row (per token), ready for any matrix with the same k.
+// Activation rows quantised per row (per token) or per block of 32 k, ready for any matrix with the
+// same k. `block` is the caller's choice (set before quantize_rows_s8, which keeps it).
 struct Int8Rows {
     int8_t* q = nullptr;        // [m][k_pad], zero past k; k_pad = int8_rows_k_pad(k)
-    float* scale = nullptr;     // [m]: x ≈ scale · q
+    float* scale = nullptr;     // block 0: [m], x ≈ scale · q;  block 32: [m][k_pad / 32], x ≈ scale[b] · q
     int32_t* sum = nullptr;     // [m][k_pad / 32]: Σ q over each block of 32 k (the vpdpbusd offset term)
     int32_t m = 0, k = 0, k_pad = 0;
+    int32_t block = 0;          // 0: one scale per row; kInt8ActBlock: one per 32 k
     int sum_blocks() const { return k_pad / kInt8SumBlock; }
+    int scales_per_row() const { return block == 0 ? 1 : k_pad / kInt8ActBlock; }
 };
+constexpr bool int8_act_block_ok(int block) { return block == 0 || block == kInt8ActBlock; }
+
+// The int32 accumulations of one output: per weight group (per-row activations), or per block of 32 k
+// (per-block activations, whatever the weights' group). The _s32 kernels write this many per output.
+inline int int8_product_groups(const Int8Rows& a, const Int8Weights& w) {
+    return a.block == 0 ? w.groups() : w.k_pad / kInt8ActBlock;
+}
+// The weight scale group of accumulation b (per-block activations: the group holding block b).
+inline int int8_weight_group_of(const Int8Rows& a, const Int8Weights& w, int b) {
+    if (a.block == 0) return b;
+    return w.group == 0 ? 0 : b * kInt8ActBlock / w.group;
+}
 
 // Activation rows are padded to a multiple of the largest group, so one quantised row serves every
 // scheme; a kernel reads the first w.k_pad bytes of it.

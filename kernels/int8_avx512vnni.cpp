@@ -45,6 +45,9 @@ struct Avx512Vnni {
     }
     static F zero_f() { return _mm512_setzero_ps(); }
     static F fma_group(Acc acc, const float* ws, F prev) { return _mm512_fmadd_ps(_mm512_cvtepi32_ps(acc), _mm512_loadu_ps(ws), prev); }
+    static F fma_group_scaled(Acc acc, const float* ws, float as, F prev) {
+        return _mm512_fmadd_ps(_mm512_cvtepi32_ps(acc), _mm512_mul_ps(_mm512_loadu_ps(ws), _mm512_set1_ps(as)), prev);
+    }
     static F load_f(const float* p, int count) { return _mm512_maskz_loadu_ps(mask(count), p); }
     static void store_f(float* p, F v, int count) { _mm512_mask_storeu_ps(p, mask(count), v); }
     static F scale_f(F v, float s) { return _mm512_mul_ps(v, _mm512_set1_ps(s)); }
@@ -63,21 +66,34 @@ void quantize_rows(Int8Rows* out, const float* x, int ldx, int m, int k) {
     out->k = k;
     out->k_pad = k_pad;
     const __m512 abs_mask = _mm512_castsi512_ps(_mm512_set1_epi32(0x7FFFFFFF));
-    for (int i = 0; i < m; i++) {
-        const float* row = x + static_cast<size_t>(i) * ldx;
+    // amax of x[k0, min(k1, k)): max(|x|, amax), so a NaN never wins.
+    auto span_max = [&](const float* row, int k0, int k1) {
         __m512 vmax = _mm512_setzero_ps();
-        for (int kk = 0; kk < k; kk += 16) {
+        for (int kk = k0; kk < k1 && kk < k; kk += 16) {
             const __mmask16 mk = Avx512Vnni::mask(k - kk);
             const __m512 v = _mm512_and_ps(_mm512_maskz_loadu_ps(mk, row + kk), abs_mask);
             vmax = _mm512_max_ps(v, vmax);
         }
-        const float amax = _mm512_reduce_max_ps(vmax);
-        out->scale[i] = amax / 127.0f;
-        const __m512 inv = _mm512_set1_ps(amax > 0.0f ? 127.0f / amax : 0.0f);
+        return _mm512_reduce_max_ps(vmax);
+    };
+    const bool blocks = out->block != 0;
+    for (int i = 0; i < m; i++) {
+        const float* row = x + static_cast<size_t>(i) * ldx;
+        __m512 inv = _mm512_setzero_ps();
+        if (!blocks) {
+            const float amax = span_max(row, 0, k);
+            out->scale[i] = amax / 127.0f;
+            inv = _mm512_set1_ps(amax > 0.0f ? 127.0f / amax : 0.0f);
+        }
         const __m512 lo = _mm512_set1_ps(-127.0f), hi = _mm512_set1_ps(127.0f);
         int8_t* q = out->q + static_cast<size_t>(i) * k_pad;
         int32_t* sum = out->sum + static_cast<size_t>(i) * (k_pad / kInt8SumBlock);
         for (int kk = 0; kk < k_pad; kk += kInt8SumBlock) {
+            if (blocks) {  // this block's own scale (kInt8ActBlock = kInt8SumBlock)
+                const float amax = span_max(row, kk, kk + kInt8SumBlock);
+                out->scale[static_cast<size_t>(i) * (k_pad / kInt8ActBlock) + kk / kInt8ActBlock] = amax / 127.0f;
+                inv = _mm512_set1_ps(amax > 0.0f ? 127.0f / amax : 0.0f);
+            }
             __m512i s32 = _mm512_setzero_si512();
             for (int h = 0; h < kInt8SumBlock; h += 16) {
                 const __m512 v = _mm512_maskz_loadu_ps(Avx512Vnni::mask(k - kk - h), row + kk + h);

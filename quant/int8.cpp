@@ -18,6 +18,10 @@ const char* scheme_name(Scheme s) {
         case Scheme::kInt8G32: return "int8-g32";
         case Scheme::kInt8G64: return "int8-g64";
         case Scheme::kInt8G128: return "int8-g128";
+        case Scheme::kInt8A32: return "int8-a32";
+        case Scheme::kInt8G32A32: return "int8-g32-a32";
+        case Scheme::kInt8G64A32: return "int8-g64-a32";
+        case Scheme::kInt8G128A32: return "int8-g128-a32";
     }
     return "?";
 }
@@ -25,7 +29,9 @@ const char* scheme_name(Scheme s) {
 Result<Scheme> parse_scheme(const char* name) {
     for (int i = 0; i < kSchemeCount; i++)
         if (std::strcmp(name, scheme_name(static_cast<Scheme>(i))) == 0) return static_cast<Scheme>(i);
-    return Error::make(ErrorCode::kInvalidArgument, "unknown quantisation '%s' (f32, int8, int8-g32, int8-g64, int8-g128)",
+    return Error::make(ErrorCode::kInvalidArgument,
+                       "unknown quantisation '%s' (f32, int8, int8-g32, int8-g64, int8-g128; with activations per 32 inputs: "
+                       "int8-a32, int8-g32-a32, int8-g64-a32, int8-g128-a32)",
                        name);
 }
 
@@ -36,13 +42,31 @@ int scheme_group(Scheme s) {
         case Scheme::kInt8G32: return 32;
         case Scheme::kInt8G64: return 64;
         case Scheme::kInt8G128: return 128;
+        case Scheme::kInt8A32: return 0;
+        case Scheme::kInt8G32A32: return 32;
+        case Scheme::kInt8G64A32: return 64;
+        case Scheme::kInt8G128A32: return 128;
     }
     return -1;
 }
 
-Result<Scheme> scheme_for_group(int group) {
+int scheme_activation_block(Scheme s) {
+    switch (s) {
+        case Scheme::kInt8A32:
+        case Scheme::kInt8G32A32:
+        case Scheme::kInt8G64A32:
+        case Scheme::kInt8G128A32: return kernels::kInt8ActBlock;
+        default: return 0;
+    }
+}
+
+Result<Scheme> scheme_for_group(int group, int activation_block) {
     for (int i = 1; i < kSchemeCount; i++)
-        if (scheme_group(static_cast<Scheme>(i)) == group) return static_cast<Scheme>(i);
+        if (scheme_group(static_cast<Scheme>(i)) == group && scheme_activation_block(static_cast<Scheme>(i)) == activation_block)
+            return static_cast<Scheme>(i);
+    if (!kernels::int8_act_block_ok(activation_block))
+        return Error::make(ErrorCode::kUnsupported, "int8 activation block of %d (svla has per-row (0) and %d)", activation_block,
+                           kernels::kInt8ActBlock);
     return Error::make(ErrorCode::kUnsupported, "int8 group size %d (svla has per-channel (0), 32, 64, 128)", group);
 }
 
@@ -247,12 +271,15 @@ constexpr size_t align64(size_t v) { return (v + 63) & ~static_cast<size_t>(63);
 
 size_t int8_rows_bytes(int max_m, int k) {
     const int k_pad = kernels::int8_rows_k_pad(k);
-    return align64(kernels::int8_rows_q_bytes(max_m, k_pad)) + align64(sizeof(float) * max_m) +
+    return align64(kernels::int8_rows_q_bytes(max_m, k_pad)) + align64(sizeof(float) * max_m * (k_pad / kernels::kInt8ActBlock)) +
            align64(sizeof(int32_t) * kernels::int8_rows_sum_count(max_m, k_pad)) + 64;
 }
 
-Result<kernels::Int8Rows> bind_int8_rows(void* memory, size_t bytes, int max_m, int k) {
+Result<kernels::Int8Rows> bind_int8_rows(void* memory, size_t bytes, int max_m, int k, int block) {
     if (max_m <= 0 || k <= 0) return Error::make(ErrorCode::kInvalidArgument, "int8 rows %d×%d", max_m, k);
+    if (!kernels::int8_act_block_ok(block))
+        return Error::make(ErrorCode::kInvalidArgument, "int8 activation block of %d (0: one scale per row, or %d)", block,
+                           kernels::kInt8ActBlock);
     if (bytes < int8_rows_bytes(max_m, k))
         return Error::make(ErrorCode::kOutOfMemory, "int8 rows %d×%d need %zu bytes, have %zu", max_m, k,
                            int8_rows_bytes(max_m, k), bytes);
@@ -262,11 +289,12 @@ Result<kernels::Int8Rows> bind_int8_rows(void* memory, size_t bytes, int max_m, 
     r.q = reinterpret_cast<int8_t*>(p);
     p += align64(kernels::int8_rows_q_bytes(max_m, k_pad));
     r.scale = reinterpret_cast<float*>(p);
-    p += align64(sizeof(float) * max_m);
+    p += align64(sizeof(float) * max_m * (k_pad / kernels::kInt8ActBlock));
     r.sum = reinterpret_cast<int32_t*>(p);
     r.m = 0;
     r.k = k;
     r.k_pad = k_pad;
+    r.block = block;
     return r;
 }
 

@@ -20,13 +20,20 @@ enum class Scheme : uint8_t {
     kInt8G32 = 2,   // int8, one scale per 32 inputs of each channel (what GGUF Q8_0 holds)
     kInt8G64 = 3,
     kInt8G128 = 4,
+    // The same weights with activations quantised per block of 32 inputs (ggml's Q8_0 × Q8_0 for
+    // -g32-a32) instead of one scale per row: metadata quant.activation_block = 32.
+    kInt8A32 = 5,
+    kInt8G32A32 = 6,
+    kInt8G64A32 = 7,
+    kInt8G128A32 = 8,
 };
-constexpr int kSchemeCount = 5;
+constexpr int kSchemeCount = 9;
 
-const char* scheme_name(Scheme s);                 // "f32", "int8", "int8-g32", …
+const char* scheme_name(Scheme s);                 // "f32", "int8", "int8-g32", …, "int8-g32-a32"
 Result<Scheme> parse_scheme(const char* name);     // the inverse; lists the choices on error
 int scheme_group(Scheme s);                        // 0 for per-channel; 32/64/128; -1 for f32
-Result<Scheme> scheme_for_group(int group);        // 0 → kInt8, 32 → kInt8G32, …
+int scheme_activation_block(Scheme s);             // 0: one activation scale per row; 32: per 32 inputs
+Result<Scheme> scheme_for_group(int group, int activation_block = 0);  // (0, 0) → kInt8, (32, 32) → kInt8G32A32, …
 
 // Where a packed matrix's two arrays go, and how big they are.
 struct Int8Shape {
@@ -74,9 +81,10 @@ size_t panel_scale_count(const Int8Shape& shape);
 // w[j][k] ≈ scale · q as fp32, row-major [n][k] (for accuracy checks and tests).
 void dequantize_weights(const kernels::Int8Weights& w, float* out);
 
-// Activation rows in caller memory: the bytes an Int8Rows of up to max_m rows of k needs, and a
-// view of that memory (64-byte aligned inside). quantize_rows_s8 fills it.
+// Activation rows in caller memory: the bytes an Int8Rows of up to max_m rows of k needs (room for
+// either activation block), and a view of that memory (64-byte aligned inside) whose rows are
+// quantised per row (block 0) or per block of 32 k (kernels::kInt8ActBlock). quantize_rows_s8 fills it.
 size_t int8_rows_bytes(int max_m, int k);
-Result<kernels::Int8Rows> bind_int8_rows(void* memory, size_t bytes, int max_m, int k);
+Result<kernels::Int8Rows> bind_int8_rows(void* memory, size_t bytes, int max_m, int k, int block = 0);
 
 }  // namespace svla::quant

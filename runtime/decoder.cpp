@@ -193,6 +193,17 @@ static bool has_int8_weights(const ModelImage& img) {
     return false;
 }
 
+// The image's int8 activation scheme: metadata quant.activation_block (svla-convert --quant int8…-a32
+// writes 32), absent in images quantised with one scale per row (0).
+static Result<int> int8_activation_block(const ModelImage& img) {
+    if (!img.has(keys::kActivationBlock)) return 0;
+    SVLA_ASSIGN_OR_RETURN(const int32_t block, img.get_i32(keys::kActivationBlock));
+    if (!kernels::int8_act_block_ok(block))
+        return Error::make(ErrorCode::kInvalidArgument, "metadata %s = %d: svla quantises activations per row (0) or per block of %d",
+                           keys::kActivationBlock, block, kernels::kInt8ActBlock);
+    return static_cast<int>(block);
+}
+
 static int64_t dequant_floats_needed(const ModelImage& img) {
     int64_t most = 0;
     for (const TensorView& t : img.tensors())
@@ -220,7 +231,7 @@ Status Decoder::reserve_memory() {
         uint8_t* at = q8.ptr;
         auto bind = [&](int k, kernels::Int8Rows* rows) -> Status {
             const uint64_t bytes = align64(quant::int8_rows_bytes(plan_.max_batch, k));
-            SVLA_ASSIGN_OR_RETURN(*rows, quant::bind_int8_rows(at, bytes, plan_.max_batch, k));
+            SVLA_ASSIGN_OR_RETURN(*rows, quant::bind_int8_rows(at, bytes, plan_.max_batch, k, int8_block_));
             at += bytes;
             return {};
         };
@@ -254,6 +265,7 @@ Result<Decoder> Decoder::create(const ModelImage& image, const DecoderOptions& o
     SVLA_TRY(d.bind_weights(image));
     d.dequant_floats_needed_ = dequant_floats_needed(image);
     d.int8_ = has_int8_weights(image);
+    SVLA_ASSIGN_OR_RETURN(d.int8_block_, int8_activation_block(image));
     SVLA_ASSIGN_OR_RETURN(d.plan_, make_plan(d.config_, options, image.tensor_bytes(), d.dequant_floats_needed_, d.int8_));
     SVLA_TRY(d.reserve_memory());
     d.linear_.parallel = options.parallel;

@@ -162,6 +162,7 @@ private:
         kernels::Int8Rows attn_in, attn_out, ffn_in, gate;
     };
     bool int8_ = false;
+    int int8_block_ = 0;  // activations: one scale per row (0) or per 32 k (quant.activation_block)
     Int8Inputs q8_{};
     int int8_region_ = -1;
     int pos_ = 0;

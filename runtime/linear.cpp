@@ -67,7 +67,7 @@ void quantize_rows_task(void* arg, int begin, int end, int) {
     const QuantizeTask& t = *static_cast<const QuantizeTask*>(arg);
     kernels::Int8Rows slice = *t.rows;
     slice.q += static_cast<size_t>(begin) * slice.k_pad;
-    slice.scale += begin;
+    slice.scale += static_cast<size_t>(begin) * slice.scales_per_row();
     slice.sum += static_cast<size_t>(begin) * slice.sum_blocks();
     t.k->quantize_rows_s8(&slice, t.x + static_cast<size_t>(begin) * t.cols, t.cols, end - begin, t.cols);
 }
@@ -100,7 +100,7 @@ void int8_columns(void* arg, int begin, int end, int) {
         for (int i = 0; i < t.rows->m; i++) {
             kernels::Int8Rows row = *t.rows;
             row.q += static_cast<size_t>(i) * row.k_pad;
-            row.scale += i;
+            row.scale += static_cast<size_t>(i) * row.scales_per_row();
             row.sum += static_cast<size_t>(i) * row.sum_blocks();
             row.m = 1;
             t.k->gemv_s8(tmp, row, one, 0, one.n);

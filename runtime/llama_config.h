@@ -45,6 +45,10 @@ inline constexpr char kEosId[] = "vocab.eos_id";  // [i32] end of sequence
 inline constexpr char kUnkId[] = "vocab.unk_id";  // [i32] optional
 inline constexpr char kPadId[] = "vocab.pad_id";  // [i32] optional
 
+inline constexpr char kQuantScheme[] = "quant.scheme";  // [string] svla-convert --quant's name (informative)
+// [i32] int8 activations: 0 (or absent) one scale per row, 32 one per block of 32 inputs (--quant …-a32)
+inline constexpr char kActivationBlock[] = "quant.activation_block";
+
 inline constexpr char kTokenizerKind[] = "tokenizer.kind";  // [string] "llama2c" (blob tokenizer.llama2c)
 inline constexpr char kLlama2cTokenizerBlob[] = "tokenizer.llama2c";  // blob name: a llama2.c tokenizer.bin
 }  // namespace keys

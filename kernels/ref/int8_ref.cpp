@@ -13,20 +13,26 @@ void quantize_rows_s8(Int8Rows* out, const float* x, int ldx, int m, int k) {
     out->m = m;
     out->k = k;
     out->k_pad = k_pad;
+    // One scale per row, or per block of 32 k: amax over the span (NaN never wins, as with
+    // max_ps(|x|, amax)), scale = amax / 127, q = nearbyint(clamp(x · 127/amax)).
+    const int span = out->block == 0 ? k_pad : kInt8ActBlock;
     for (int i = 0; i < m; i++) {
         const float* row = x + static_cast<size_t>(i) * ldx;
-        float amax = 0.0f;
-        for (int kk = 0; kk < k; kk++) {
-            const float a = std::fabs(row[kk]);
-            if (a > amax) amax = a;  // NaN never wins, as with max_ps(|x|, amax)
-        }
-        out->scale[i] = amax / 127.0f;
-        const float inv = amax > 0.0f ? 127.0f / amax : 0.0f;
         int8_t* q = out->q + static_cast<size_t>(i) * k_pad;
-        for (int kk = 0; kk < k_pad; kk++) {
-            float v = kk < k ? row[kk] * inv : 0.0f;
-            v = std::fmin(std::fmax(v, -127.0f), 127.0f);  // NaN → -127, like max_ps then min_ps
-            q[kk] = static_cast<int8_t>(std::nearbyint(v));
+        float* scale = out->scale + static_cast<size_t>(i) * out->scales_per_row();
+        for (int s0 = 0; s0 < k_pad; s0 += span) {
+            float amax = 0.0f;
+            for (int kk = s0; kk < s0 + span && kk < k; kk++) {
+                const float a = std::fabs(row[kk]);
+                if (a > amax) amax = a;
+            }
+            scale[s0 / span] = amax / 127.0f;
+            const float inv = amax > 0.0f ? 127.0f / amax : 0.0f;
+            for (int kk = s0; kk < s0 + span; kk++) {
+                float v = kk < k ? row[kk] * inv : 0.0f;
+                v = std::fmin(std::fmax(v, -127.0f), 127.0f);  // NaN → -127, like max_ps then min_ps
+                q[kk] = static_cast<int8_t>(std::nearbyint(v));
+            }
         }
         int32_t* sum = out->sum + static_cast<size_t>(i) * (k_pad / kInt8SumBlock);
         for (int b = 0; b < k_pad / kInt8SumBlock; b++) {
@@ -39,10 +45,10 @@ void quantize_rows_s8(Int8Rows* out, const float* x, int ldx, int m, int k) {
 
 namespace {
 
-// acc[g] = Σ_{k ∈ group g} a.q[i][k] · w[j][k] for every group of channel j.
+// acc[g] = Σ_{k ∈ g} a.q[i][k] · w[j][k] for every accumulation g of channel j (int8_product_groups).
 void accumulate(int32_t* acc, const Int8Rows& a, int i, const Int8Weights& w, int j) {
-    const int groups = w.groups();
-    const int group_k = w.group == 0 ? w.k_pad : w.group;
+    const int groups = int8_product_groups(a, w);
+    const int group_k = w.k_pad / groups;
     const int8_t* q = a.q + static_cast<size_t>(i) * a.k_pad;
     for (int g = 0; g < groups; g++) {
         int32_t s = 0;
@@ -52,6 +58,13 @@ void accumulate(int32_t* acc, const Int8Rows& a, int i, const Int8Weights& w, in
 }
 
 float finish(const int32_t* acc, const Int8Rows& a, int i, const Int8Weights& w, int j) {
+    if (a.block != 0) {  // per-block activations: one fused multiply-add per block, the scales' product first
+        const float* as = a.scale + static_cast<size_t>(i) * a.scales_per_row();
+        float s = 0.0f;
+        for (int b = 0; b < int8_product_groups(a, w); b++)
+            s = std::fma(static_cast<float>(acc[b]), int8_scale_at(w, j, int8_weight_group_of(a, w, b)) * as[b], s);
+        return s;
+    }
     if (w.group == 0) return static_cast<float>(acc[0]) * w.scale[j] * a.scale[i];
     float s = 0.0f;
     for (int g = 0; g < w.groups(); g++) s = std::fma(static_cast<float>(acc[g]), int8_scale_at(w, j, g), s);
@@ -80,13 +93,13 @@ void gemv_s8(float* y, const Int8Rows& a, const Int8Weights& w, int n0, int n1) 
 }
 
 void gemm_s8_s32(int32_t* acc, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
-    const int groups = w.groups();
+    const int groups = int8_product_groups(a, w);
     for (int i = 0; i < a.m; i++)
         for (int j = n0; j < n1; j++) accumulate(acc + (static_cast<size_t>(i) * w.n + j) * groups, a, i, w, j);
 }
 
 void gemv_s8_s32(int32_t* acc, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
-    for (int j = n0; j < n1; j++) accumulate(acc + static_cast<size_t>(j) * w.groups(), a, 0, w, j);
+    for (int j = n0; j < n1; j++) accumulate(acc + static_cast<size_t>(j) * int8_product_groups(a, w), a, 0, w, j);
 }
 
 }  // namespace svla::kernels::ref

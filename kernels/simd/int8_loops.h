@@ -13,6 +13,7 @@
 //   load_s32 / store_s32      int32 lanes, the first `count` of 16
 //   finish_channel            y[c] = (float(acc[c]) · ws[c]) · as for c < count (per-channel epilogue)
 //   fma_group / load_f / store_f / scale_f     the group-wise epilogue
+//   fma_group_scaled          fma(float(acc), ws · as, prev): the per-block-activation epilogue
 //   tile<MR, NP>              (optional) the inner step loop, for ISAs whose dot is not per panel
 //
 // Everything here has internal linkage: each ISA file compiles its own copy with its own flags, so
@@ -43,6 +44,12 @@ struct Int8Dst {
     int32_t* acc = nullptr;
     int n = 0;
 };
+
+// The weight scales of panel j0 / 16 in weight group wg (per-channel: the panel's channel scales).
+inline const float* panel_scales(const Int8Weights& w, int j0, int wg) {
+    if (w.group == 0) return w.scale + j0;
+    return w.scale + (static_cast<size_t>(j0 / kInt8PanelCols) * w.groups() + wg) * kInt8PanelCols;
+}
 
 // 128 · Σ a over sum blocks [b0, b0 + nb) of row i: what vpdpbusd's +128 on the weights added.
 template <class T>
@@ -77,13 +84,14 @@ template <class T, Int8Out kOut>
 void gemv_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
     using Acc = typename T::Acc;
     const int steps = w.k_pad / kInt8StepK;
-    const int groups = w.groups();
+    const int groups = int8_product_groups(a, w);    // accumulations per output
+    const bool grouped = w.group != 0 || a.block != 0;  // an fp32 epilogue per accumulation
     const int group_steps = steps / groups;          // a multiple of 8
     const int group_blocks = group_steps * kInt8StepK / kInt8SumBlock;
     const size_t panel_bytes = static_cast<size_t>(w.k_pad) * kInt8PanelCols;
     const int8_t* aq = a.q;
     int32_t offset_total = 0;
-    if (w.group == 0) offset_total = offset_term<T>(a, 0, 0, group_blocks);
+    if (!grouped) offset_total = offset_term<T>(a, 0, 0, group_blocks);
 
     for (int j0 = n0; j0 < n1; j0 += kInt8PanelCols) {
         const int count = n1 - j0 < kInt8PanelCols ? n1 - j0 : kInt8PanelCols;
@@ -102,7 +110,7 @@ void gemv_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int 
                 acc3 = T::dot(acc3, T::load_step(p + 192), T::load_a4(aq + s * 4 + 12));
             }
             Acc acc = T::add(T::add(acc0, acc1), T::add(acc2, acc3));
-            if (w.group == 0) {
+            if (!grouped) {
                 acc = sub_offset<T>(acc, offset_total);
                 if constexpr (kOut == Int8Out::kF32)
                     T::finish_channel(dst.y + j0, acc, w.scale + j0, a.scale[0], count);
@@ -110,14 +118,15 @@ void gemv_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int 
                     T::store_s32(dst.acc + j0, acc, count);
             } else {
                 acc = sub_offset<T>(acc, offset_term<T>(a, 0, g * group_blocks, group_blocks));
-                if constexpr (kOut == Int8Out::kF32)
-                    fsum = T::fma_group(acc, w.scale + (static_cast<size_t>(j0 / kInt8PanelCols) * groups + g) * kInt8PanelCols, fsum);
-                else
+                if constexpr (kOut == Int8Out::kF32) {
+                    const float* ws = panel_scales(w, j0, int8_weight_group_of(a, w, g));
+                    fsum = a.block != 0 ? T::fma_group_scaled(acc, ws, a.scale[g], fsum) : T::fma_group(acc, ws, fsum);
+                } else
                     store_s32_strided<T>(dst.acc + static_cast<size_t>(j0) * groups + g, groups, acc, count);
             }
         }
         if constexpr (kOut == Int8Out::kF32)
-            if (w.group != 0) T::store_f(dst.y + j0, T::scale_f(fsum, a.scale[0]), count);
+            if (grouped) T::store_f(dst.y + j0, a.block != 0 ? fsum : T::scale_f(fsum, a.scale[0]), count);
     }
 }
 
@@ -160,7 +169,8 @@ inline void generic_tile_steps(typename T::Acc (&acc)[MR][NP], const int8_t* a, 
 template <class T, Int8Out kOut, int MR, int NP>
 void gemm_tile(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, const TileArgs& t) {
     using Acc = typename T::Acc;
-    const int groups = w.groups();
+    const int groups = int8_product_groups(a, w);
+    const bool grouped = w.group != 0 || a.block != 0;
     Acc acc[MR][NP];
     // int32 partial sums between K blocks (per-channel only): in y, or in the int32 destination.
     auto partial = [&](int r, int p) -> int32_t* {
@@ -173,7 +183,7 @@ void gemm_tile(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, cons
     for (int r = 0; r < MR; r++)
 #pragma GCC unroll 8
         for (int p = 0; p < NP; p++)
-            acc[r][p] = t.first || w.group != 0 ? T::zero() : T::load_s32(partial(r, p), count_of(p));
+            acc[r][p] = t.first || grouped ? T::zero() : T::load_s32(partial(r, p), count_of(p));
 
     T::template tile_steps<MR, NP>(acc, t.a, t.lda, t.b, t.panel_bytes, t.steps);
 
@@ -183,7 +193,7 @@ void gemm_tile(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, cons
 #pragma GCC unroll 8
         for (int p = 0; p < NP; p++) {
             const int j = t.j0 + p * kInt8PanelCols, count = count_of(p);
-            if (w.group == 0) {
+            if (!grouped) {
                 if (!t.last) {
                     T::store_s32(partial(r, p), acc[r][p], count);
                     continue;
@@ -195,9 +205,15 @@ void gemm_tile(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, cons
                 const Acc v = sub_offset<T>(acc[r][p], t.offset[r]);
                 if constexpr (kOut == Int8Out::kF32) {
                     float* y = dst.y + i * dst.ldy + j;
-                    const float* ws = w.scale + (static_cast<size_t>(j / kInt8PanelCols) * groups + t.group) * kInt8PanelCols;
-                    typename T::F f = T::fma_group(v, ws, t.first ? T::zero_f() : T::load_f(y, count));
-                    if (t.last) f = T::scale_f(f, a.scale[i]);
+                    const float* ws = panel_scales(w, j, int8_weight_group_of(a, w, t.group));
+                    const typename T::F prev = t.first ? T::zero_f() : T::load_f(y, count);
+                    typename T::F f;
+                    if (a.block != 0) {
+                        f = T::fma_group_scaled(v, ws, a.scale[i * a.scales_per_row() + t.group], prev);
+                    } else {
+                        f = T::fma_group(v, ws, prev);
+                        if (t.last) f = T::scale_f(f, a.scale[i]);
+                    }
                     T::store_f(y, f, count);
                 } else {
                     store_s32_strided<T>(dst.acc + (i * dst.n + j) * groups + t.group, groups, v, count);
@@ -221,17 +237,18 @@ void gemm_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int 
     static_assert(T::kMR <= 8, "TileArgs::offset holds 8 rows");
     static constexpr auto kTiles = make_tiles<T, kOut>(std::make_index_sequence<T::kMR * T::kNP>{});
     const int steps = w.k_pad / kInt8StepK;
-    const int groups = w.groups();
+    const int groups = int8_product_groups(a, w);
+    const bool grouped = w.group != 0 || a.block != 0;
     const int group_steps = steps / groups;
     const int group_blocks = group_steps * kInt8StepK / kInt8SumBlock;
     // Per-channel: a whole-K pass when A is a single row tile (nothing to reuse the block for).
-    const int kc = w.group != 0 ? group_steps : (a.m <= T::kMR ? steps : T::kKcSteps);
+    const int kc = grouped ? group_steps : (a.m <= T::kMR ? steps : T::kKcSteps);
     TileArgs t{};
     t.lda = a.k_pad;
     // Per-channel: each row's offset term once per call, not once per strip and tile.
     constexpr int kOffsetRows = 4096;
     int32_t row_offset[T::kBiased ? kOffsetRows : 1];
-    const bool offsets_ready = T::kBiased && w.group == 0 && a.m <= kOffsetRows;
+    const bool offsets_ready = T::kBiased && !grouped && a.m <= kOffsetRows;
     if (offsets_ready)
         for (int i = 0; i < a.m; i++) row_offset[i] = offset_term<T>(a, i, 0, group_blocks);
     t.panel_bytes = static_cast<size_t>(w.k_pad) * kInt8PanelCols;
@@ -243,16 +260,16 @@ void gemm_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int 
         if (t.count_last > kInt8PanelCols) t.count_last = kInt8PanelCols;
         for (int s0 = 0; s0 < steps; s0 += kc) {
             t.steps = steps - s0 < kc ? steps - s0 : kc;
-            t.group = w.group != 0 ? s0 / group_steps : 0;
-            t.first = w.group != 0 ? t.group == 0 : s0 == 0;
-            t.last = w.group != 0 ? t.group == groups - 1 : s0 + t.steps == steps;
+            t.group = grouped ? s0 / group_steps : 0;
+            t.first = grouped ? t.group == 0 : s0 == 0;
+            t.last = grouped ? t.group == groups - 1 : s0 + t.steps == steps;
             t.b = w.q + static_cast<size_t>(j0 / kInt8PanelCols) * t.panel_bytes + static_cast<size_t>(s0) * kInt8StepBytes;
             for (int i0 = 0; i0 < a.m; i0 += T::kMR) {
                 const int mr = a.m - i0 < T::kMR ? a.m - i0 : T::kMR;
                 t.i0 = i0;
                 t.a = a.q + static_cast<size_t>(i0) * a.k_pad + s0 * kInt8StepK;
                 // The offset is needed where the accumulation ends: per-channel, after the last block.
-                if (t.last || w.group != 0)
+                if (t.last || grouped)
                     for (int r = 0; r < mr; r++)
                         t.offset[r] = offsets_ready ? row_offset[i0 + r] : offset_term<T>(a, i0 + r, t.group * group_blocks, group_blocks);
                 kTiles[(mr - 1) * T::kNP + np - 1](dst, a, w, t);

@@ -92,6 +92,11 @@ struct NeonInt8Base {
         for (int i = 0; i < 4; i++) f.v[i] = vfmaq_f32(prev.v[i], vcvtq_f32_s32(acc.v[i]), vld1q_f32(ws + 4 * i));
         return f;
     }
+    static F fma_group_scaled(const Acc& acc, const float* ws, float as, const F& prev) {
+        F f;
+        for (int i = 0; i < 4; i++) f.v[i] = vfmaq_f32(prev.v[i], vcvtq_f32_s32(acc.v[i]), vmulq_n_f32(vld1q_f32(ws + 4 * i), as));
+        return f;
+    }
     static F scale_f(const F& v, float s) {
         F f;
         for (int i = 0; i < 4; i++) f.v[i] = vmulq_n_f32(v.v[i], s);
@@ -111,18 +116,29 @@ inline void quantize_rows_neon(Int8Rows* out, const float* x, int ldx, int m, in
         std::memcpy(tmp, p, sizeof(float) * (count > 0 ? count : 0));
         return vld1q_f32(tmp);
     };
+    const bool blocks = out->block != 0;
     for (int i = 0; i < m; i++) {
         const float* row = x + static_cast<size_t>(i) * ldx;
-        float32x4_t vmax = vdupq_n_f32(0.0f);
-        // vmaxnmq: a NaN lane loses to the number, as in the reference.
-        for (int kk = 0; kk < k; kk += 4) vmax = vmaxnmq_f32(vabsq_f32(load4(row + kk, k - kk)), vmax);
-        const float amax = vmaxnmvq_f32(vmax);
-        out->scale[i] = amax / 127.0f;
-        const float32x4_t inv = vdupq_n_f32(amax > 0.0f ? 127.0f / amax : 0.0f);
+        float32x4_t inv = vdupq_n_f32(0.0f);
+        if (!blocks) {
+            float32x4_t vmax = vdupq_n_f32(0.0f);
+            // vmaxnmq: a NaN lane loses to the number, as in the reference.
+            for (int kk = 0; kk < k; kk += 4) vmax = vmaxnmq_f32(vabsq_f32(load4(row + kk, k - kk)), vmax);
+            const float amax = vmaxnmvq_f32(vmax);
+            out->scale[i] = amax / 127.0f;
+            inv = vdupq_n_f32(amax > 0.0f ? 127.0f / amax : 0.0f);
+        }
         const float32x4_t lo = vdupq_n_f32(-127.0f), hi = vdupq_n_f32(127.0f);
         int8_t* q = out->q + static_cast<size_t>(i) * k_pad;
         int32_t* sum = out->sum + static_cast<size_t>(i) * (k_pad / kInt8SumBlock);
         for (int kk = 0; kk < k_pad; kk += kInt8SumBlock) {
+            if (blocks) {  // this block's own scale (kInt8ActBlock = kInt8SumBlock)
+                float32x4_t vmax = vdupq_n_f32(0.0f);
+                for (int at = kk; at < kk + kInt8SumBlock && at < k; at += 4) vmax = vmaxnmq_f32(vabsq_f32(load4(row + at, k - at)), vmax);
+                const float amax = vmaxnmvq_f32(vmax);
+                out->scale[static_cast<size_t>(i) * (k_pad / kInt8ActBlock) + kk / kInt8ActBlock] = amax / 127.0f;
+                inv = vdupq_n_f32(amax > 0.0f ? 127.0f / amax : 0.0f);
+            }
             int32x4_t s = vdupq_n_s32(0);
             for (int h = 0; h < kInt8SumBlock; h += 8) {
                 int32x4_t qi[2];

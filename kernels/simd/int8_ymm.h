@@ -85,6 +85,11 @@ struct YmmInt8Base {
         return {_mm256_fmadd_ps(_mm256_cvtepi32_ps(acc.lo), _mm256_loadu_ps(ws), prev.lo),
                 _mm256_fmadd_ps(_mm256_cvtepi32_ps(acc.hi), _mm256_loadu_ps(ws + 8), prev.hi)};
     }
+    static F fma_group_scaled(Acc acc, const float* ws, float as, F prev) {
+        const __m256 b = _mm256_set1_ps(as);
+        return {_mm256_fmadd_ps(_mm256_cvtepi32_ps(acc.lo), _mm256_mul_ps(_mm256_loadu_ps(ws), b), prev.lo),
+                _mm256_fmadd_ps(_mm256_cvtepi32_ps(acc.hi), _mm256_mul_ps(_mm256_loadu_ps(ws + 8), b), prev.hi)};
+    }
     static F scale_f(F v, float s) {
         const __m256 b = _mm256_set1_ps(s);
         return {_mm256_mul_ps(v.lo, b), _mm256_mul_ps(v.hi, b)};
@@ -108,20 +113,35 @@ inline void quantize_rows_ymm(Int8Rows* out, const float* x, int ldx, int m, int
         if (count >= 8) return _mm256_loadu_ps(p);
         return _mm256_maskload_ps(p, _mm256_cmpgt_epi32(_mm256_set1_epi32(count), iota));
     };
-    for (int i = 0; i < m; i++) {
-        const float* row = x + static_cast<size_t>(i) * ldx;
-        __m256 vmax = _mm256_setzero_ps();
-        for (int kk = 0; kk < k; kk += 8) vmax = _mm256_max_ps(_mm256_and_ps(load(row + kk, k - kk), abs_mask), vmax);
+    auto hmax = [](__m256 vmax) {
         __m128 h = _mm_max_ps(_mm256_castps256_ps128(vmax), _mm256_extractf128_ps(vmax, 1));
         h = _mm_max_ps(h, _mm_movehl_ps(h, h));
         h = _mm_max_ss(h, _mm_movehdup_ps(h));
-        const float amax = _mm_cvtss_f32(h);
-        out->scale[i] = amax / 127.0f;
-        const __m256 inv = _mm256_set1_ps(amax > 0.0f ? 127.0f / amax : 0.0f);
+        return _mm_cvtss_f32(h);
+    };
+    const bool blocks = out->block != 0;
+    for (int i = 0; i < m; i++) {
+        const float* row = x + static_cast<size_t>(i) * ldx;
+        __m256 inv = _mm256_setzero_ps();
+        if (!blocks) {
+            __m256 vmax = _mm256_setzero_ps();
+            for (int kk = 0; kk < k; kk += 8) vmax = _mm256_max_ps(_mm256_and_ps(load(row + kk, k - kk), abs_mask), vmax);
+            const float amax = hmax(vmax);
+            out->scale[i] = amax / 127.0f;
+            inv = _mm256_set1_ps(amax > 0.0f ? 127.0f / amax : 0.0f);
+        }
         const __m256 lo = _mm256_set1_ps(-127.0f), hi = _mm256_set1_ps(127.0f);
         int8_t* q = out->q + static_cast<size_t>(i) * k_pad;
         int32_t* sum = out->sum + static_cast<size_t>(i) * (k_pad / kInt8SumBlock);
         for (int kk = 0; kk < k_pad; kk += kInt8SumBlock) {
+            if (blocks) {  // this block's own scale (kInt8ActBlock = kInt8SumBlock)
+                __m256 vmax = _mm256_setzero_ps();
+                for (int at = kk; at < kk + kInt8SumBlock && at < k; at += 8)
+                    vmax = _mm256_max_ps(_mm256_and_ps(load(row + at, k - at), abs_mask), vmax);
+                const float amax = hmax(vmax);
+                out->scale[static_cast<size_t>(i) * (k_pad / kInt8ActBlock) + kk / kInt8ActBlock] = amax / 127.0f;
+                inv = _mm256_set1_ps(amax > 0.0f ? 127.0f / amax : 0.0f);
+            }
             __m256i s32 = _mm256_setzero_si256();
             __m256i qi[4];
             for (int h8 = 0; h8 < 4; h8++) {

@@ -65,6 +65,9 @@ struct Options {
     std::string decode_model;
     int decode_tokens = 8, decode_context = 64;
     svla::runtime::Residency residency = svla::runtime::Residency::kHugePages;
+    // --schemes: the int8 schemes the GEMV/GEMM shapes run (docs/kernels.md §1); the first is recorded
+    // as gemv_s8 / gemm_s8, every other as gemv_s8:<scheme> / gemm_s8:<scheme>.
+    std::vector<svla::quant::Scheme> schemes{svla::quant::Scheme::kInt8};
 };
 
 // One measured kernel configuration.
@@ -136,8 +139,10 @@ struct SvlaInt8 : Fixture {
     std::vector<kernels::Int8Weights> w;
     int next = 0;
 
-    SvlaInt8(const kernels::Table* t, int m_, int k_, int n_, bool huge) : table(t), m(m_), k(k_), n(n_) {
-        const quant::Int8Shape s = *quant::int8_shape(n, k, 0);
+    SvlaInt8(const kernels::Table* t, int m_, int k_, int n_, bool huge, quant::Scheme scheme = quant::Scheme::kInt8)
+        : table(t), m(m_), k(k_), n(n_) {
+        const int group = quant::scheme_group(scheme);
+        const quant::Int8Shape s = *quant::int8_shape(n, k, group);
         const int copies = m == 1 ? cold_copies(s.q_bytes) : 1;
         scales = Buffer(sizeof(float) * s.scale_count, huge);
         float* sc = reinterpret_cast<float*>(scales.data());
@@ -152,11 +157,11 @@ struct SvlaInt8 : Fixture {
             wt.n = n;
             wt.k = k;
             wt.k_pad = s.k_pad;
-            wt.group = 0;
+            wt.group = group;
             w.push_back(wt);
         }
         rows_mem = Buffer(quant::int8_rows_bytes(m, k), huge);
-        rows = *quant::bind_int8_rows(rows_mem.data(), rows_mem.size(), m, k);
+        rows = *quant::bind_int8_rows(rows_mem.data(), rows_mem.size(), m, k, quant::scheme_activation_block(scheme));
         const std::vector<float> x = random_floats(static_cast<size_t>(m) * k, 2);
         table->quantize_rows_s8(&rows, x.data(), k, m, k);
         y = Buffer(sizeof(float) * static_cast<size_t>(m) * n, huge);
@@ -363,11 +368,13 @@ void register_kernels(const Options& opt) {
             });
     for (const Shape& s : shapes)
         for (int m : ms) {
-            const quant::Int8Shape q = *quant::int8_shape(s.n, s.k, 0);
+            for (const quant::Scheme scheme : opt.schemes)
             for (const kernels::Table* table : tables)
                 each_thread_count([&](int t) {
+                    const quant::Int8Shape q = *quant::int8_shape(s.n, s.k, quant::scheme_group(scheme));
                     Result r;
                     r.kernel = m == 1 ? "gemv_s8" : "gemm_s8";
+                    if (scheme != opt.schemes[0]) r.kernel += std::string(":") + quant::scheme_name(scheme);
                     r.isa = kernels::isa_name(table->isa);
                     r.limit = m == 1 ? "read_gbs" : "int8_gops";
                     r.m = m, r.k = s.k, r.n = s.n, r.threads = t;
@@ -376,7 +383,7 @@ void register_kernels(const Options& opt) {
                     r.bytes = static_cast<double>(q.q_bytes) + 4.0 * q.scale_count +
                               static_cast<double>(m) * kernels::int8_rows_k_pad(s.k) + 4.0 * m * s.n;
                     const bool huge = opt.huge;
-                    add_benchmark(opt, r, [=] { return std::make_unique<SvlaInt8>(table, m, s.k, s.n, huge); });
+                    add_benchmark(opt, r, [=] { return std::make_unique<SvlaInt8>(table, m, s.k, s.n, huge, scheme); });
                 });
             if (opt.peers) {
                 each_thread_count([&](int t) {
@@ -477,6 +484,7 @@ int usage() {
                  "  --policy-layers MODEL  per-layer prefill/decode figures and rooflines (e.g. --synthetic libero-8b)\n"
                  "  --policy-only          skip the kernel benchmarks\n"
                  "  --no-layer             skip the full-width layer's prefill/decode (layer_prefill, layer_decode)\n"
+                 "  --schemes LIST         int8 schemes of the GEMV/GEMM shapes (default int8; e.g. int8,int8-g32,int8-g32-a32)\n"
                  "  --data DIR             the camera frames of tests/data (default: ./tests/data)\n");
     return 2;
 }
@@ -488,7 +496,7 @@ int main(int argc, char** argv) {
     using namespace svla::tools::bench;
     Options opt;
     std::vector<char*> rest{argv[0]};
-    std::string residency;
+    std::string residency, schemes;
     svla::Args a(argc, argv);
     while (a.more()) {
         if (a.flag("help") || std::strcmp(a.peek(), "-h") == 0) return usage();
@@ -514,6 +522,20 @@ int main(int argc, char** argv) {
             opt.residency = *r;
         }
         else if (a.option("decode-tokens", &opt.decode_tokens)) {}
+        else if (a.option("schemes", &schemes)) {
+            opt.schemes.clear();
+            size_t at = 0;
+            while (at <= schemes.size()) {
+                const size_t comma = std::min(schemes.find(',', at), schemes.size());
+                auto parsed = svla::quant::parse_scheme(schemes.substr(at, comma - at).c_str());
+                if (!parsed.ok() || *parsed == svla::quant::Scheme::kF32) {
+                    std::fprintf(stderr, "svla-bench: --schemes: %s\n", parsed.ok() ? "int8 schemes only" : parsed.message());
+                    return 2;
+                }
+                opt.schemes.push_back(*parsed);
+                at = comma + 1;
+            }
+        }
         else if (a.option("decode-context", &opt.decode_context)) {}
         else if (a.option_name().rfind("benchmark_", 0) == 0) rest.push_back(const_cast<char*>(a.next()));  // argv's own
         else (void)a.unexpected();  // recorded: a.ok() is false now

@@ -20,7 +20,7 @@ LlamaImageBuilder::LlamaImageBuilder(const LlamaConfig& config, const ConvertOpt
     config_.write_to(writer_);
     writer_.set_string(keys::kConverter, "svla-convert 1");
     if (options_.int8_group >= 0)
-        writer_.set_string("quant.scheme", quant::scheme_name(*quant::scheme_for_group(options_.int8_group)));
+        set_quant_metadata(writer_, *quant::scheme_for_group(options_.int8_group, options_.int8_activation_block));
 }
 
 namespace {

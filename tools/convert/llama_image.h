@@ -29,6 +29,8 @@ struct ConvertOptions {
     // for the int8 kernels, with this group along the inputs (0: one scale per output channel).
     // Q8_0 sources with group 32 keep their values and scales exactly. -1: keep the dtypes.
     int int8_group = -1;
+    // --quant int8…-a32: the image's activations per block of 32 inputs (quant.activation_block), else 0.
+    int int8_activation_block = 0;
     // --hf only: a PEFT LoRA adapter folder merged into the base weights first (tools/convert/lora.h).
     std::string lora_dir;
     // --hf only: the inference-time override of config.max_position_embeddings, as an eval wrapper

@@ -21,7 +21,7 @@
 namespace {
 // SmoothQuant (tools/int8/smooth.h) calibrated on a prompt file, then int8.
 svla::Status smooth_then_quantize(const svla::runtime::ModelImage& src, const std::string& prompts, float alpha, int group,
-                                  const std::string& path) {
+                                  int activation_block, const std::string& path) {
     SVLA_ASSIGN_OR_RETURN(auto calib, svla::tools::read_prompts(prompts, src));
     SVLA_ASSIGN_OR_RETURN(auto ranges, svla::tools::calibrate(src, calib, 64, {}));
     svla::runtime::ModelImageWriter smoothed;
@@ -29,7 +29,7 @@ svla::Status smooth_then_quantize(const svla::runtime::ModelImage& src, const st
     SVLA_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, smoothed.write_to_memory());
     SVLA_ASSIGN_OR_RETURN(auto img, svla::runtime::ModelImage::from_memory(bytes.data(), bytes.size()));
     svla::runtime::ModelImageWriter out;
-    SVLA_TRY(svla::tools::requantize_image(img, group, &out));
+    SVLA_TRY(svla::tools::requantize_image(img, group, &out, activation_block));
     return out.write(path);  // while the smoothed bytes the writer reads from are alive
 }
 
@@ -51,7 +51,7 @@ void usage() {
                  "       svla-convert --synthetic PRESET [--seed N] [--data DIR] [--vq-decoder] -o OUT.svm   (random weights; presets: %s,\n"
                  "                   and policy presets %s with the real vocabulary, tokenizers from DIR (tests/data))\n"
                  "  options: --f32   widen every weight matrix to f32 (default: keep f32/f16/bf16/q8_0 as stored)\n"
-                 "           --quant f32|int8|int8-g32|int8-g64|int8-g128\n"
+                 "           --quant f32|int8|int8-g32|int8-g64|int8-g128, or any int8 one with -a32 (activations per 32 inputs)\n"
                  "                   int8: every matrix as int8 for the int8 kernels, one scale per output channel;\n"
                  "                   int8-gN: one scale per N inputs of a channel (a GGUF Q8_0 source with int8-g32\n"
                  "                   keeps its values and scales exactly); f32: as --f32. Synthetic default: int8\n",
@@ -201,12 +201,15 @@ int main(int argc, char** argv) {
         }
         scheme = *parsed;
         if (scheme == svla::quant::Scheme::kF32) options.weights_to_f32 = true;
-        else options.int8_group = svla::quant::scheme_group(scheme);
+        else {
+            options.int8_group = svla::quant::scheme_group(scheme);
+            options.int8_activation_block = svla::quant::scheme_activation_block(scheme);
+        }
     }
     svla::Status s;
     if (!image.empty()) {
         if (options.int8_group < 0) {
-            std::fprintf(stderr, "svla-convert: --image needs --quant int8|int8-g32|int8-g64|int8-g128\n");
+            std::fprintf(stderr, "svla-convert: --image needs --quant int8|int8-g32|int8-g64|int8-g128 (optionally -a32)\n");
             return 2;
         }
         auto src = svla::runtime::ModelImage::open(image);
@@ -216,10 +219,10 @@ int main(int argc, char** argv) {
         }
         if (smooth.empty()) {
             svla::runtime::ModelImageWriter w;
-            s = svla::tools::requantize_image(*src, options.int8_group, &w);
+            s = svla::tools::requantize_image(*src, options.int8_group, &w, options.int8_activation_block);
             if (s.ok()) s = w.write(out);
         } else {
-            s = smooth_then_quantize(*src, smooth, alpha, options.int8_group, out);
+            s = smooth_then_quantize(*src, smooth, alpha, options.int8_group, options.int8_activation_block, out);
         }
     } else if (svla::tools::is_policy_preset(synthetic)) {
         overrides.with_vq_decoder = with_vq_decoder;

@@ -114,7 +114,8 @@ Result<AccuracyReport> measure_accuracy(const ModelImage& reference, const std::
         const int group = quant::scheme_group(scheme);
         if (group < 0) return Error::make(ErrorCode::kInvalidArgument, "accuracy: compare int8 schemes, not %s", quant::scheme_name(scheme));
         ModelImageWriter w;
-        SVLA_TRY(requantize_image(options.quantize_from ? *options.quantize_from : reference, group, &w));
+        SVLA_TRY(requantize_image(options.quantize_from ? *options.quantize_from : reference, group, &w,
+                                  quant::scheme_activation_block(scheme)));
         SVLA_ASSIGN_OR_RETURN(std::vector<uint8_t> bytes, w.write_to_memory());
         SVLA_ASSIGN_OR_RETURN(ModelImage img, ModelImage::from_memory(bytes.data(), bytes.size()));
         SVLA_ASSIGN_OR_RETURN(Decoder d, make_decoder(img, context, options.parallel));

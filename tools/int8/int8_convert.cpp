@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "kernels/int8.h"
+#include "runtime/llama_config.h"
 
 namespace svla::tools {
 
@@ -115,10 +116,17 @@ Status copy_metadata_and_blobs(const ModelImage& src, ModelImageWriter* out) {
     return {};
 }
 
-Status requantize_image(const ModelImage& src, int group, ModelImageWriter* out) {
+void set_quant_metadata(ModelImageWriter& w, quant::Scheme scheme) {
+    w.set_string(runtime::keys::kQuantScheme, quant::scheme_name(scheme));
+    if (const int block = quant::scheme_activation_block(scheme); block != 0) w.set_i32(runtime::keys::kActivationBlock, block);
+}
+
+Status requantize_image(const ModelImage& src, int group, ModelImageWriter* out, int activation_block) {
     SVLA_TRY(copy_metadata_and_blobs(src, out));
-    SVLA_ASSIGN_OR_RETURN(const quant::Scheme scheme, quant::scheme_for_group(group));
-    out->set_string("quant.scheme", quant::scheme_name(scheme));
+    SVLA_ASSIGN_OR_RETURN(const quant::Scheme scheme, quant::scheme_for_group(group, activation_block));
+    set_quant_metadata(*out, scheme);
+    // A source quantised per block, re-quantised per row: its key must not survive the copy.
+    if (activation_block == 0 && src.has(runtime::keys::kActivationBlock)) out->set_i32(runtime::keys::kActivationBlock, 0);
     for (const TensorView& t : src.tensors()) {
         const std::string name(t.name);
         // The VQ encoder's tensors ("vq.*", f32 by design: runtime/vq) are copied, not quantised.

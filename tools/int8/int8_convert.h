@@ -30,9 +30,14 @@ Status add_int8_tensor_from(runtime::ModelImageWriter& w, const std::string& nam
 // Every metadata entry and blob of src, into out.
 Status copy_metadata_and_blobs(const runtime::ModelImage& src, runtime::ModelImageWriter* out);
 
+// The image's quant.scheme and, for activations per block of 32 inputs, quant.activation_block (the
+// decoder quantises its product inputs as that key says; absent: one scale per row).
+void set_quant_metadata(runtime::ModelImageWriter& w, quant::Scheme scheme);
+
 // An image's contents re-written into `out` with every 2-D tensor as packed int8 of this group (0: per
 // channel) and everything else (metadata, blobs, norm weights, the VQ encoder's "vq.*" tensors) copied: svla-convert --image, and the
-// accuracy report's int8 twins of an fp32 model. `src` must outlive the write.
-Status requantize_image(const runtime::ModelImage& src, int group, runtime::ModelImageWriter* out);
+// accuracy report's int8 twins of an fp32 model. activation_block: 0 or 32 (quant.activation_block).
+// `src` must outlive the write.
+Status requantize_image(const runtime::ModelImage& src, int group, runtime::ModelImageWriter* out, int activation_block = 0);
 
 }  // namespace svla::tools

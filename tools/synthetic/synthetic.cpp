@@ -123,7 +123,7 @@ Status write_synthetic(const SyntheticModel& m, const std::string& path) {
     w.set_string(keys::kConverter, "svla-convert 1");
     w.set_string(keys::kName, "synthetic " + m.preset);
     w.set_string(keys::kSource, "svla-convert --synthetic " + m.preset + " --seed " + std::to_string(m.seed) + " (random weights)");
-    w.set_string("quant.scheme", quant::scheme_name(m.scheme));
+    set_quant_metadata(w, m.scheme);
     if (m.extend) SVLA_TRY(m.extend(w));
     const LlamaConfig& c = m.config;
     uint64_t index = 0;
