@@ -223,8 +223,96 @@ void gemm_tile(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, cons
     }
 }
 
+// Group-wise weights or per-block activations: the whole of K in one call, group after group, the
+// fp32 sums in registers (no round trip through y per group). Half the panels of the per-channel
+// tile (the fp32 sums need as many registers as the int32 ones). The epilogue is the same sequence
+// of operations as the scalar reference's (fma per group in order, from 0), so the bits are the same.
+template <class T>
+constexpr int grouped_np() { return T::kNP > 1 ? T::kNP / 2 : 1; }
+
+template <class T, Int8Out kOut, int MR, int NP>
+void gemm_tile_grouped(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, const TileArgs& t) {
+    using Acc = typename T::Acc;
+    using F = typename T::F;
+    const int groups = int8_product_groups(a, w);
+    const int group_steps = w.k_pad / kInt8StepK / groups;
+    const int group_blocks = group_steps * kInt8StepK / kInt8SumBlock;
+    auto count_of = [&](int p) { return p == NP - 1 ? t.count_last : kInt8PanelCols; };
+    F f[MR][NP];
+#pragma GCC unroll 8
+    for (int r = 0; r < MR; r++)
+#pragma GCC unroll 8
+        for (int p = 0; p < NP; p++) f[r][p] = T::zero_f();
+    for (int g = 0; g < groups; g++) {
+        Acc acc[MR][NP];
+#pragma GCC unroll 8
+        for (int r = 0; r < MR; r++)
+#pragma GCC unroll 8
+            for (int p = 0; p < NP; p++) acc[r][p] = T::zero();
+        T::template tile_steps<MR, NP>(acc, t.a + g * group_steps * kInt8StepK, t.lda,
+                                       t.b + static_cast<size_t>(g) * group_steps * kInt8StepBytes, t.panel_bytes, group_steps);
+        const int wg = int8_weight_group_of(a, w, g);
+#pragma GCC unroll 8
+        for (int r = 0; r < MR; r++) {
+            const size_t i = static_cast<size_t>(t.i0 + r);
+            const Acc* row = acc[r];
+            const int32_t offset = offset_term<T>(a, t.i0 + r, g * group_blocks, group_blocks);
+#pragma GCC unroll 8
+            for (int p = 0; p < NP; p++) {
+                const int j = t.j0 + p * kInt8PanelCols;
+                const Acc v = sub_offset<T>(row[p], offset);
+                if constexpr (kOut == Int8Out::kF32) {
+                    const float* ws = panel_scales(w, j, wg);
+                    f[r][p] = a.block != 0 ? T::fma_group_scaled(v, ws, a.scale[i * a.scales_per_row() + g], f[r][p])
+                                           : T::fma_group(v, ws, f[r][p]);
+                } else {
+                    store_s32_strided<T>(dst.acc + (i * dst.n + j) * groups + g, groups, v, count_of(p));
+                }
+            }
+        }
+    }
+    if constexpr (kOut == Int8Out::kF32)
+#pragma GCC unroll 8
+        for (int r = 0; r < MR; r++) {
+            const size_t i = static_cast<size_t>(t.i0 + r);
+#pragma GCC unroll 8
+            for (int p = 0; p < NP; p++)
+                T::store_f(dst.y + i * dst.ldy + t.j0 + p * kInt8PanelCols, a.block != 0 ? f[r][p] : T::scale_f(f[r][p], a.scale[i]),
+                           count_of(p));
+        }
+}
+
 template <class T, Int8Out kOut>
 using TileFn = void (*)(const Int8Dst&, const Int8Rows&, const Int8Weights&, const TileArgs&);
+
+template <class T, Int8Out kOut, size_t... I>
+constexpr std::array<TileFn<T, kOut>, sizeof...(I)> make_grouped_tiles(std::index_sequence<I...>) {
+    return {&gemm_tile_grouped<T, kOut, static_cast<int>(I) / grouped_np<T>() + 1, static_cast<int>(I) % grouped_np<T>() + 1>...};
+}
+
+// The grouped GEMM: strips of grouped_np panels, row tiles of kMR, all of K per tile.
+template <class T, Int8Out kOut>
+void gemm_grouped(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
+    constexpr int kNP = grouped_np<T>();
+    static constexpr auto kTiles = make_grouped_tiles<T, kOut>(std::make_index_sequence<T::kMR * kNP>{});
+    TileArgs t{};
+    t.lda = a.k_pad;
+    t.panel_bytes = static_cast<size_t>(w.k_pad) * kInt8PanelCols;
+    for (int j0 = n0; j0 < n1; j0 += kNP * kInt8PanelCols) {
+        const int panels = (n1 - j0 + kInt8PanelCols - 1) / kInt8PanelCols;
+        const int np = panels < kNP ? panels : kNP;
+        t.j0 = j0;
+        t.count_last = n1 - (j0 + (np - 1) * kInt8PanelCols);
+        if (t.count_last > kInt8PanelCols) t.count_last = kInt8PanelCols;
+        t.b = w.q + static_cast<size_t>(j0 / kInt8PanelCols) * t.panel_bytes;
+        for (int i0 = 0; i0 < a.m; i0 += T::kMR) {
+            const int mr = a.m - i0 < T::kMR ? a.m - i0 : T::kMR;
+            t.i0 = i0;
+            t.a = a.q + static_cast<size_t>(i0) * a.k_pad;
+            kTiles[(mr - 1) * kNP + np - 1](dst, a, w, t);
+        }
+    }
+}
 
 // Every tile shape (1..kMR rows × 1..kNP panels), indexed [(rows − 1) · kNP + panels − 1].
 template <class T, Int8Out kOut, size_t... I>
@@ -236,9 +324,13 @@ template <class T, Int8Out kOut>
 void gemm_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
     static_assert(T::kMR <= 8, "TileArgs::offset holds 8 rows");
     static constexpr auto kTiles = make_tiles<T, kOut>(std::make_index_sequence<T::kMR * T::kNP>{});
+    if (w.group != 0 || a.block != 0) {
+        gemm_grouped<T, kOut>(dst, a, w, n0, n1);
+        return;
+    }
     const int steps = w.k_pad / kInt8StepK;
     const int groups = int8_product_groups(a, w);
-    const bool grouped = w.group != 0 || a.block != 0;
+    const bool grouped = false;
     const int group_steps = steps / groups;
     const int group_blocks = group_steps * kInt8StepK / kInt8SumBlock;
     // Per-channel: a whole-K pass when A is a single row tile (nothing to reuse the block for).

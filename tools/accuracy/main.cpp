@@ -28,7 +28,7 @@ namespace {
 
 int usage() {
     std::fprintf(stderr,
-                 "usage: svla-accuracy --model FILE.svm --prompts FILE [--steps N] [--schemes int8,int8-g32,int8-g64,int8-g128]\n"
+                 "usage: svla-accuracy --model FILE.svm --prompts FILE [--steps N] [--schemes int8,int8-g32,…,int8-g32-a32,…]\n"
                  "                     [--threads N] [--isa NAME] [--json OUT] [--show-text] [--smooth CALIBRATION_PROMPTS [--alpha A]]\n");
     return 2;
 }
@@ -149,14 +149,14 @@ int main(int argc, char** argv) {
     };
     std::printf("%s: %zu prompts × %d greedy steps, kernels %s\n", model.c_str(), prompts->size(), options.steps,
                 kernels::isa_name(kernels::active().isa));
-    std::printf("%-10s %10s %8s %12s %12s %12s %12s %14s %10s\n", "scheme", "bytes", "top-1", "max|dlogit|", "mean|dlogit|",
+    std::printf("%-14s %10s %8s %12s %12s %12s %12s %14s %10s\n", "scheme", "bytes", "top-1", "max|dlogit|", "mean|dlogit|",
                 "mean KL", "max KL", "free-run same", "min prefix");
     nlohmann::json out = {{"model", model}, {"prompts", prompts->size()}, {"steps", options.steps}, {"smooth", smooth_path},
                           {"smooth_alpha", smooth_path.empty() ? 0.0 : static_cast<double>(alpha)},
                           {"isa", kernels::isa_name(kernels::active().isa)}, {"schemes", nlohmann::json::array()}};
     for (const tools::SchemeAccuracy& s : report->schemes) {
         const double same = static_cast<double>(s.free_identical) / static_cast<double>(s.free_tokens);
-        std::printf("%-10s %10llu %7.2f%% %12.4f %12.5f %12.3e %12.3e %13.1f%% %10d\n", quant::scheme_name(s.scheme),
+        std::printf("%-14s %10llu %7.2f%% %12.4f %12.5f %12.3e %12.3e %13.1f%% %10d\n", quant::scheme_name(s.scheme),
                     static_cast<unsigned long long>(s.image_bytes), 100 * s.logits.top1_agreement(), s.logits.max_abs_error,
                     s.logits.mean_abs_error(), s.logits.mean_kl(), s.logits.max_kl, 100 * same, s.shortest_common_prefix);
         nlohmann::json j = {{"scheme", quant::scheme_name(s.scheme)}, {"image_bytes", s.image_bytes},
