@@ -127,7 +127,7 @@ std::string MemoryPlan::describe(const std::vector<Arena::Region>* used) const {
                   format_bytes(activation_unshared_bytes).c_str());
     add("activations", activation_bytes, note, 1);
     add("scratch", scratch_bytes, "attention scores and dequantised weight rows, per worker", 2);
-    if (int8_activation_bytes) add("int8_activations", int8_activation_bytes, "product inputs quantised per row, for int8 weights", 3);
+    if (int8_activation_bytes) add("int8_activations", int8_activation_bytes, "product inputs quantised (per row or per 32 inputs), for int8 weights", 3);
     add("arena total", arena_bytes, "reserved once at start-up", -1);
     out += "  activation buffers (offset, size, live steps):\n";
     for (const PlannedBuffer& b : activations) {

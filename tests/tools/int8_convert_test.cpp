@@ -136,6 +136,66 @@ TEST(Int8Convert, RequantisingAnImageEqualsConvertingDirectly) {
         EXPECT_EQ(t.spec.packing == Packing::kInt8Panel16x4, t.spec.shape.n_dims == 2) << t.name;
 }
 
+// --quant int8-g32-a32: the same weights as int8-g32, the image says quant.activation_block = 32, and
+// the decoder quantises its product inputs per block (its logits differ from the per-row image's and
+// equal the scalar reference's path); re-quantising it per row clears the key.
+TEST(Int8Convert, BlockActivationSchemeIsRecordedAndDecoded) {
+    const std::string f32 = tmp("b_f32.svm"), direct = tmp("b_a32.svm"), again = tmp("b_re.svm");
+    ConvertOptions o;
+    o.weights_to_f32 = true;
+    ASSERT_TRUE(convert_llama2c(test::data_path("stories260K/stories260K.bin"), test::data_path("stories260K/tok512.bin"), f32, o).ok());
+    ConvertOptions q;
+    q.int8_group = 32;
+    q.int8_activation_block = 32;
+    ASSERT_TRUE(convert_llama2c(test::data_path("stories260K/stories260K.bin"), test::data_path("stories260K/tok512.bin"), direct, q).ok());
+    auto src = ModelImage::open(f32);
+    ASSERT_TRUE(src.ok());
+    ModelImageWriter w;
+    ASSERT_TRUE(requantize_image(*src, 32, &w, 32).ok());
+    ASSERT_TRUE(w.write(again).ok());
+    EXPECT_EQ(read_bytes(direct), read_bytes(again));
+    auto a32 = ModelImage::open(direct);
+    ASSERT_TRUE(a32.ok());
+    EXPECT_EQ(*a32->get_string("quant.scheme"), "int8-g32-a32");
+    EXPECT_EQ(*a32->get_i32("quant.activation_block"), 32);
+    ModelImageWriter per_row;
+    ASSERT_TRUE(requantize_image(*a32, 32, &per_row).ok());
+    auto bytes = per_row.write_to_memory();
+    ASSERT_TRUE(bytes.ok());
+    auto g32 = ModelImage::from_memory(bytes->data(), bytes->size());
+    ASSERT_TRUE(g32.ok());
+    EXPECT_EQ(*g32->get_string("quant.scheme"), "int8-g32");
+    EXPECT_EQ(*g32->get_i32("quant.activation_block"), 0);
+    const int32_t prompt[] = {1, 403, 407, 261, 378};
+    auto logits_of = [&](const ModelImage& img) {
+        auto d = Decoder::create(img);
+        EXPECT_TRUE(d.ok()) << d.message();
+        auto l = d->prefill(prompt, 5);
+        EXPECT_TRUE(l.ok()) << l.message();
+        return std::vector<float>(*l, *l + d->vocab_size());
+    };
+    const std::vector<float> la = logits_of(*a32), lr = logits_of(*g32);
+    ASSERT_EQ(la.size(), lr.size());
+    double diff = 0;
+    for (size_t i = 0; i < la.size(); i++) {
+        ASSERT_TRUE(std::isfinite(la[i]));
+        diff = std::max(diff, static_cast<double>(std::fabs(la[i] - lr[i])));
+    }
+    EXPECT_GT(diff, 0.0) << "the decoder ignored quant.activation_block";
+    EXPECT_LT(diff, 2.0);
+    // A malformed key is refused with a message, not run.
+    ModelImageWriter bad;
+    ASSERT_TRUE(requantize_image(*src, 0, &bad).ok());
+    bad.set_i32("quant.activation_block", 16);
+    auto bad_bytes = bad.write_to_memory();
+    ASSERT_TRUE(bad_bytes.ok());
+    auto bad_img = ModelImage::from_memory(bad_bytes->data(), bad_bytes->size());
+    ASSERT_TRUE(bad_img.ok());
+    auto d = Decoder::create(*bad_img);
+    ASSERT_FALSE(d.ok());
+    EXPECT_NE(std::string(d.message()).find("quant.activation_block"), std::string::npos) << d.message();
+}
+
 TEST(Synthetic, TinyPresetIsReproducibleLoadsAndRuns) {
     auto config = synthetic_preset("tiny");
     ASSERT_TRUE(config.ok());
