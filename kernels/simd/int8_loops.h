@@ -134,8 +134,8 @@ void gemv_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int 
 // GEMM: strips of kNP panels; K in blocks of kKcSteps (the strip's block of weights then stays in L1
 // while every row tile of A passes over it); rows in tiles of kMR. With per-channel scales the
 // int32 accumulators run over all of K: between K blocks they rest, as int32, in the output itself
-// (y as int32; or the int32 destination). Group-wise: one K block per group, converted to fp32 and
-// accumulated in y.
+// (y as int32; or the int32 destination). Group-wise weights or per-block activations:
+// gemm_grouped below (the fp32 sums in registers over all of K).
 
 struct TileArgs {
     const int8_t* a;          // row i0, at k = 4 · s0
@@ -145,7 +145,6 @@ struct TileArgs {
     int steps;                // steps of this K block
     int i0, j0, count_last;   // first row, first column, channels of the last panel
     bool first, last;         // first / last K block of the accumulation
-    int group;                // group index (group-wise)
     int32_t offset[8];        // per row of the tile: the vpdpbusd offset of this accumulation
 };
 
@@ -166,11 +165,10 @@ inline void generic_tile_steps(typename T::Acc (&acc)[MR][NP], const int8_t* a, 
     }
 }
 
+// The per-channel tile (one int32 accumulation over all of K; groups: gemm_tile_grouped below).
 template <class T, Int8Out kOut, int MR, int NP>
 void gemm_tile(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, const TileArgs& t) {
     using Acc = typename T::Acc;
-    const int groups = int8_product_groups(a, w);
-    const bool grouped = w.group != 0 || a.block != 0;
     Acc acc[MR][NP];
     // int32 partial sums between K blocks (per-channel only): in y, or in the int32 destination.
     auto partial = [&](int r, int p) -> int32_t* {
@@ -183,7 +181,7 @@ void gemm_tile(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, cons
     for (int r = 0; r < MR; r++)
 #pragma GCC unroll 8
         for (int p = 0; p < NP; p++)
-            acc[r][p] = t.first || grouped ? T::zero() : T::load_s32(partial(r, p), count_of(p));
+            acc[r][p] = t.first ? T::zero() : T::load_s32(partial(r, p), count_of(p));
 
     T::template tile_steps<MR, NP>(acc, t.a, t.lda, t.b, t.panel_bytes, t.steps);
 
@@ -193,32 +191,13 @@ void gemm_tile(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, cons
 #pragma GCC unroll 8
         for (int p = 0; p < NP; p++) {
             const int j = t.j0 + p * kInt8PanelCols, count = count_of(p);
-            if (!grouped) {
-                if (!t.last) {
-                    T::store_s32(partial(r, p), acc[r][p], count);
-                    continue;
-                }
-                const Acc v = sub_offset<T>(acc[r][p], t.offset[r]);
-                if constexpr (kOut == Int8Out::kF32) T::finish_channel(dst.y + i * dst.ldy + j, v, w.scale + j, a.scale[i], count);
-                else T::store_s32(partial(r, p), v, count);
-            } else {
-                const Acc v = sub_offset<T>(acc[r][p], t.offset[r]);
-                if constexpr (kOut == Int8Out::kF32) {
-                    float* y = dst.y + i * dst.ldy + j;
-                    const float* ws = panel_scales(w, j, int8_weight_group_of(a, w, t.group));
-                    const typename T::F prev = t.first ? T::zero_f() : T::load_f(y, count);
-                    typename T::F f;
-                    if (a.block != 0) {
-                        f = T::fma_group_scaled(v, ws, a.scale[i * a.scales_per_row() + t.group], prev);
-                    } else {
-                        f = T::fma_group(v, ws, prev);
-                        if (t.last) f = T::scale_f(f, a.scale[i]);
-                    }
-                    T::store_f(y, f, count);
-                } else {
-                    store_s32_strided<T>(dst.acc + (i * dst.n + j) * groups + t.group, groups, v, count);
-                }
+            if (!t.last) {
+                T::store_s32(partial(r, p), acc[r][p], count);
+                continue;
             }
+            const Acc v = sub_offset<T>(acc[r][p], t.offset[r]);
+            if constexpr (kOut == Int8Out::kF32) T::finish_channel(dst.y + i * dst.ldy + j, v, w.scale + j, a.scale[i], count);
+            else T::store_s32(partial(r, p), v, count);
         }
     }
 }
@@ -329,20 +308,17 @@ void gemm_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int 
         return;
     }
     const int steps = w.k_pad / kInt8StepK;
-    const int groups = int8_product_groups(a, w);
-    const bool grouped = false;
-    const int group_steps = steps / groups;
-    const int group_blocks = group_steps * kInt8StepK / kInt8SumBlock;
-    // Per-channel: a whole-K pass when A is a single row tile (nothing to reuse the block for).
-    const int kc = grouped ? group_steps : (a.m <= T::kMR ? steps : T::kKcSteps);
+    const int sum_blocks = steps * kInt8StepK / kInt8SumBlock;
+    // A whole-K pass when A is a single row tile (nothing to reuse the block for).
+    const int kc = a.m <= T::kMR ? steps : T::kKcSteps;
     TileArgs t{};
     t.lda = a.k_pad;
     // Per-channel: each row's offset term once per call, not once per strip and tile.
     constexpr int kOffsetRows = 4096;
     int32_t row_offset[T::kBiased ? kOffsetRows : 1];
-    const bool offsets_ready = T::kBiased && !grouped && a.m <= kOffsetRows;
+    const bool offsets_ready = T::kBiased && a.m <= kOffsetRows;
     if (offsets_ready)
-        for (int i = 0; i < a.m; i++) row_offset[i] = offset_term<T>(a, i, 0, group_blocks);
+        for (int i = 0; i < a.m; i++) row_offset[i] = offset_term<T>(a, i, 0, sum_blocks);
     t.panel_bytes = static_cast<size_t>(w.k_pad) * kInt8PanelCols;
     for (int j0 = n0; j0 < n1; j0 += T::kNP * kInt8PanelCols) {
         const int panels = (n1 - j0 + kInt8PanelCols - 1) / kInt8PanelCols;
@@ -352,18 +328,16 @@ void gemm_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int 
         if (t.count_last > kInt8PanelCols) t.count_last = kInt8PanelCols;
         for (int s0 = 0; s0 < steps; s0 += kc) {
             t.steps = steps - s0 < kc ? steps - s0 : kc;
-            t.group = grouped ? s0 / group_steps : 0;
-            t.first = grouped ? t.group == 0 : s0 == 0;
-            t.last = grouped ? t.group == groups - 1 : s0 + t.steps == steps;
+            t.first = s0 == 0;
+            t.last = s0 + t.steps == steps;
             t.b = w.q + static_cast<size_t>(j0 / kInt8PanelCols) * t.panel_bytes + static_cast<size_t>(s0) * kInt8StepBytes;
             for (int i0 = 0; i0 < a.m; i0 += T::kMR) {
                 const int mr = a.m - i0 < T::kMR ? a.m - i0 : T::kMR;
                 t.i0 = i0;
                 t.a = a.q + static_cast<size_t>(i0) * a.k_pad + s0 * kInt8StepK;
-                // The offset is needed where the accumulation ends: per-channel, after the last block.
-                if (t.last || grouped)
-                    for (int r = 0; r < mr; r++)
-                        t.offset[r] = offsets_ready ? row_offset[i0 + r] : offset_term<T>(a, i0 + r, t.group * group_blocks, group_blocks);
+                // The offset is needed where the accumulation ends, after the last K block.
+                if (t.last)
+                    for (int r = 0; r < mr; r++) t.offset[r] = offsets_ready ? row_offset[i0 + r] : offset_term<T>(a, i0 + r, 0, sum_blocks);
                 kTiles[(mr - 1) * T::kNP + np - 1](dst, a, w, t);
             }
         }
