@@ -13,6 +13,7 @@
 //   load_s32 / store_s32      int32 lanes, the first `count` of 16
 //   finish_channel            y[c] = (float(acc[c]) · ws[c]) · as for c < count (per-channel epilogue)
 //   fma_group / load_f / store_f / scale_f     the group-wise epilogue
+//   fma_group_scaled          fma(float(acc), ws · as, prev): the per-block-activation epilogue
 //   tile<MR, NP>              (optional) the inner step loop, for ISAs whose dot is not per panel
 //
 // Everything here has internal linkage: each ISA file compiles its own copy with its own flags, so
@@ -43,6 +44,12 @@ struct Int8Dst {
     int32_t* acc = nullptr;
     int n = 0;
 };
+
+// The weight scales of panel j0 / 16 in weight group wg (per-channel: the panel's channel scales).
+inline const float* panel_scales(const Int8Weights& w, int j0, int wg) {
+    if (w.group == 0) return w.scale + j0;
+    return w.scale + (static_cast<size_t>(j0 / kInt8PanelCols) * w.groups() + wg) * kInt8PanelCols;
+}
 
 // 128 · Σ a over sum blocks [b0, b0 + nb) of row i: what vpdpbusd's +128 on the weights added.
 template <class T>
@@ -77,13 +84,14 @@ template <class T, Int8Out kOut>
 void gemv_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
     using Acc = typename T::Acc;
     const int steps = w.k_pad / kInt8StepK;
-    const int groups = w.groups();
+    const int groups = int8_product_groups(a, w);    // accumulations per output
+    const bool grouped = w.group != 0 || a.block != 0;  // an fp32 epilogue per accumulation
     const int group_steps = steps / groups;          // a multiple of 8
     const int group_blocks = group_steps * kInt8StepK / kInt8SumBlock;
     const size_t panel_bytes = static_cast<size_t>(w.k_pad) * kInt8PanelCols;
     const int8_t* aq = a.q;
     int32_t offset_total = 0;
-    if (w.group == 0) offset_total = offset_term<T>(a, 0, 0, group_blocks);
+    if (!grouped) offset_total = offset_term<T>(a, 0, 0, group_blocks);
 
     for (int j0 = n0; j0 < n1; j0 += kInt8PanelCols) {
         const int count = n1 - j0 < kInt8PanelCols ? n1 - j0 : kInt8PanelCols;
@@ -102,7 +110,7 @@ void gemv_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int 
                 acc3 = T::dot(acc3, T::load_step(p + 192), T::load_a4(aq + s * 4 + 12));
             }
             Acc acc = T::add(T::add(acc0, acc1), T::add(acc2, acc3));
-            if (w.group == 0) {
+            if (!grouped) {
                 acc = sub_offset<T>(acc, offset_total);
                 if constexpr (kOut == Int8Out::kF32)
                     T::finish_channel(dst.y + j0, acc, w.scale + j0, a.scale[0], count);
@@ -110,14 +118,15 @@ void gemv_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int 
                     T::store_s32(dst.acc + j0, acc, count);
             } else {
                 acc = sub_offset<T>(acc, offset_term<T>(a, 0, g * group_blocks, group_blocks));
-                if constexpr (kOut == Int8Out::kF32)
-                    fsum = T::fma_group(acc, w.scale + (static_cast<size_t>(j0 / kInt8PanelCols) * groups + g) * kInt8PanelCols, fsum);
-                else
+                if constexpr (kOut == Int8Out::kF32) {
+                    const float* ws = panel_scales(w, j0, int8_weight_group_of(a, w, g));
+                    fsum = a.block != 0 ? T::fma_group_scaled(acc, ws, a.scale[g], fsum) : T::fma_group(acc, ws, fsum);
+                } else
                     store_s32_strided<T>(dst.acc + static_cast<size_t>(j0) * groups + g, groups, acc, count);
             }
         }
         if constexpr (kOut == Int8Out::kF32)
-            if (w.group != 0) T::store_f(dst.y + j0, T::scale_f(fsum, a.scale[0]), count);
+            if (grouped) T::store_f(dst.y + j0, a.block != 0 ? fsum : T::scale_f(fsum, a.scale[0]), count);
     }
 }
 
@@ -125,8 +134,8 @@ void gemv_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int 
 // GEMM: strips of kNP panels; K in blocks of kKcSteps (the strip's block of weights then stays in L1
 // while every row tile of A passes over it); rows in tiles of kMR. With per-channel scales the
 // int32 accumulators run over all of K: between K blocks they rest, as int32, in the output itself
-// (y as int32; or the int32 destination). Group-wise: one K block per group, converted to fp32 and
-// accumulated in y.
+// (y as int32; or the int32 destination). Group-wise weights or per-block activations:
+// gemm_grouped below (the fp32 sums in registers over all of K).
 
 struct TileArgs {
     const int8_t* a;          // row i0, at k = 4 · s0
@@ -136,7 +145,6 @@ struct TileArgs {
     int steps;                // steps of this K block
     int i0, j0, count_last;   // first row, first column, channels of the last panel
     bool first, last;         // first / last K block of the accumulation
-    int group;                // group index (group-wise)
     int32_t offset[8];        // per row of the tile: the vpdpbusd offset of this accumulation
 };
 
@@ -157,10 +165,10 @@ inline void generic_tile_steps(typename T::Acc (&acc)[MR][NP], const int8_t* a, 
     }
 }
 
+// The per-channel tile (one int32 accumulation over all of K; groups: gemm_tile_grouped below).
 template <class T, Int8Out kOut, int MR, int NP>
 void gemm_tile(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, const TileArgs& t) {
     using Acc = typename T::Acc;
-    const int groups = w.groups();
     Acc acc[MR][NP];
     // int32 partial sums between K blocks (per-channel only): in y, or in the int32 destination.
     auto partial = [&](int r, int p) -> int32_t* {
@@ -173,7 +181,7 @@ void gemm_tile(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, cons
     for (int r = 0; r < MR; r++)
 #pragma GCC unroll 8
         for (int p = 0; p < NP; p++)
-            acc[r][p] = t.first || w.group != 0 ? T::zero() : T::load_s32(partial(r, p), count_of(p));
+            acc[r][p] = t.first ? T::zero() : T::load_s32(partial(r, p), count_of(p));
 
     T::template tile_steps<MR, NP>(acc, t.a, t.lda, t.b, t.panel_bytes, t.steps);
 
@@ -183,32 +191,107 @@ void gemm_tile(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, cons
 #pragma GCC unroll 8
         for (int p = 0; p < NP; p++) {
             const int j = t.j0 + p * kInt8PanelCols, count = count_of(p);
-            if (w.group == 0) {
-                if (!t.last) {
-                    T::store_s32(partial(r, p), acc[r][p], count);
-                    continue;
-                }
-                const Acc v = sub_offset<T>(acc[r][p], t.offset[r]);
-                if constexpr (kOut == Int8Out::kF32) T::finish_channel(dst.y + i * dst.ldy + j, v, w.scale + j, a.scale[i], count);
-                else T::store_s32(partial(r, p), v, count);
-            } else {
-                const Acc v = sub_offset<T>(acc[r][p], t.offset[r]);
-                if constexpr (kOut == Int8Out::kF32) {
-                    float* y = dst.y + i * dst.ldy + j;
-                    const float* ws = w.scale + (static_cast<size_t>(j / kInt8PanelCols) * groups + t.group) * kInt8PanelCols;
-                    typename T::F f = T::fma_group(v, ws, t.first ? T::zero_f() : T::load_f(y, count));
-                    if (t.last) f = T::scale_f(f, a.scale[i]);
-                    T::store_f(y, f, count);
-                } else {
-                    store_s32_strided<T>(dst.acc + (i * dst.n + j) * groups + t.group, groups, v, count);
-                }
+            if (!t.last) {
+                T::store_s32(partial(r, p), acc[r][p], count);
+                continue;
             }
+            const Acc v = sub_offset<T>(acc[r][p], t.offset[r]);
+            if constexpr (kOut == Int8Out::kF32) T::finish_channel(dst.y + i * dst.ldy + j, v, w.scale + j, a.scale[i], count);
+            else T::store_s32(partial(r, p), v, count);
         }
     }
 }
 
+// Group-wise weights or per-block activations: the whole of K in one call, group after group, the
+// fp32 sums in registers (no round trip through y per group). Half the panels of the per-channel
+// tile (the fp32 sums need as many registers as the int32 ones). The epilogue is the same sequence
+// of operations as the scalar reference's (fma per group in order, from 0), so the bits are the same.
+template <class T>
+constexpr int grouped_np() { return T::kNP > 1 ? T::kNP / 2 : 1; }
+
+template <class T, Int8Out kOut, int MR, int NP>
+void gemm_tile_grouped(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, const TileArgs& t) {
+    using Acc = typename T::Acc;
+    using F = typename T::F;
+    const int groups = int8_product_groups(a, w);
+    const int group_steps = w.k_pad / kInt8StepK / groups;
+    const int group_blocks = group_steps * kInt8StepK / kInt8SumBlock;
+    auto count_of = [&](int p) { return p == NP - 1 ? t.count_last : kInt8PanelCols; };
+    F f[MR][NP];
+#pragma GCC unroll 8
+    for (int r = 0; r < MR; r++)
+#pragma GCC unroll 8
+        for (int p = 0; p < NP; p++) f[r][p] = T::zero_f();
+    for (int g = 0; g < groups; g++) {
+        Acc acc[MR][NP];
+#pragma GCC unroll 8
+        for (int r = 0; r < MR; r++)
+#pragma GCC unroll 8
+            for (int p = 0; p < NP; p++) acc[r][p] = T::zero();
+        T::template tile_steps<MR, NP>(acc, t.a + g * group_steps * kInt8StepK, t.lda,
+                                       t.b + static_cast<size_t>(g) * group_steps * kInt8StepBytes, t.panel_bytes, group_steps);
+        const int wg = int8_weight_group_of(a, w, g);
+#pragma GCC unroll 8
+        for (int r = 0; r < MR; r++) {
+            const size_t i = static_cast<size_t>(t.i0 + r);
+            const Acc* row = acc[r];
+            const int32_t offset = offset_term<T>(a, t.i0 + r, g * group_blocks, group_blocks);
+#pragma GCC unroll 8
+            for (int p = 0; p < NP; p++) {
+                const int j = t.j0 + p * kInt8PanelCols;
+                const Acc v = sub_offset<T>(row[p], offset);
+                if constexpr (kOut == Int8Out::kF32) {
+                    const float* ws = panel_scales(w, j, wg);
+                    f[r][p] = a.block != 0 ? T::fma_group_scaled(v, ws, a.scale[i * a.scales_per_row() + g], f[r][p])
+                                           : T::fma_group(v, ws, f[r][p]);
+                } else {
+                    store_s32_strided<T>(dst.acc + (i * dst.n + j) * groups + g, groups, v, count_of(p));
+                }
+            }
+        }
+    }
+    if constexpr (kOut == Int8Out::kF32)
+#pragma GCC unroll 8
+        for (int r = 0; r < MR; r++) {
+            const size_t i = static_cast<size_t>(t.i0 + r);
+#pragma GCC unroll 8
+            for (int p = 0; p < NP; p++)
+                T::store_f(dst.y + i * dst.ldy + t.j0 + p * kInt8PanelCols, a.block != 0 ? f[r][p] : T::scale_f(f[r][p], a.scale[i]),
+                           count_of(p));
+        }
+}
+
 template <class T, Int8Out kOut>
 using TileFn = void (*)(const Int8Dst&, const Int8Rows&, const Int8Weights&, const TileArgs&);
+
+template <class T, Int8Out kOut, size_t... I>
+constexpr std::array<TileFn<T, kOut>, sizeof...(I)> make_grouped_tiles(std::index_sequence<I...>) {
+    return {&gemm_tile_grouped<T, kOut, static_cast<int>(I) / grouped_np<T>() + 1, static_cast<int>(I) % grouped_np<T>() + 1>...};
+}
+
+// The grouped GEMM: strips of grouped_np panels, row tiles of kMR, all of K per tile.
+template <class T, Int8Out kOut>
+void gemm_grouped(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
+    constexpr int kNP = grouped_np<T>();
+    static constexpr auto kTiles = make_grouped_tiles<T, kOut>(std::make_index_sequence<T::kMR * kNP>{});
+    TileArgs t{};
+    t.lda = a.k_pad;
+    t.panel_bytes = static_cast<size_t>(w.k_pad) * kInt8PanelCols;
+    for (int j0 = n0; j0 < n1; j0 += kNP * kInt8PanelCols) {
+        const int panels = (n1 - j0 + kInt8PanelCols - 1) / kInt8PanelCols;
+        const int np = panels < kNP ? panels : kNP;
+        t.j0 = j0;
+        t.count_last = n1 - (j0 + (np - 1) * kInt8PanelCols);
+        if (t.count_last > kInt8PanelCols) t.count_last = kInt8PanelCols;
+        t.b = w.q + static_cast<size_t>(j0 / kInt8PanelCols) * t.panel_bytes;
+        for (int i0 = 0; i0 < a.m; i0 += T::kMR) {
+            const int mr = a.m - i0 < T::kMR ? a.m - i0 : T::kMR;
+            t.i0 = i0;
+            t.a = a.q + static_cast<size_t>(i0) * a.k_pad;
+            kTiles[(mr - 1) * kNP + np - 1](dst, a, w, t);
+        }
+    }
+}
 
 // Every tile shape (1..kMR rows × 1..kNP panels), indexed [(rows − 1) · kNP + panels − 1].
 template <class T, Int8Out kOut, size_t... I>
@@ -220,20 +303,22 @@ template <class T, Int8Out kOut>
 void gemm_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int n0, int n1) {
     static_assert(T::kMR <= 8, "TileArgs::offset holds 8 rows");
     static constexpr auto kTiles = make_tiles<T, kOut>(std::make_index_sequence<T::kMR * T::kNP>{});
+    if (w.group != 0 || a.block != 0) {
+        gemm_grouped<T, kOut>(dst, a, w, n0, n1);
+        return;
+    }
     const int steps = w.k_pad / kInt8StepK;
-    const int groups = w.groups();
-    const int group_steps = steps / groups;
-    const int group_blocks = group_steps * kInt8StepK / kInt8SumBlock;
-    // Per-channel: a whole-K pass when A is a single row tile (nothing to reuse the block for).
-    const int kc = w.group != 0 ? group_steps : (a.m <= T::kMR ? steps : T::kKcSteps);
+    const int sum_blocks = steps * kInt8StepK / kInt8SumBlock;
+    // A whole-K pass when A is a single row tile (nothing to reuse the block for).
+    const int kc = a.m <= T::kMR ? steps : T::kKcSteps;
     TileArgs t{};
     t.lda = a.k_pad;
     // Per-channel: each row's offset term once per call, not once per strip and tile.
     constexpr int kOffsetRows = 4096;
     int32_t row_offset[T::kBiased ? kOffsetRows : 1];
-    const bool offsets_ready = T::kBiased && w.group == 0 && a.m <= kOffsetRows;
+    const bool offsets_ready = T::kBiased && a.m <= kOffsetRows;
     if (offsets_ready)
-        for (int i = 0; i < a.m; i++) row_offset[i] = offset_term<T>(a, i, 0, group_blocks);
+        for (int i = 0; i < a.m; i++) row_offset[i] = offset_term<T>(a, i, 0, sum_blocks);
     t.panel_bytes = static_cast<size_t>(w.k_pad) * kInt8PanelCols;
     for (int j0 = n0; j0 < n1; j0 += T::kNP * kInt8PanelCols) {
         const int panels = (n1 - j0 + kInt8PanelCols - 1) / kInt8PanelCols;
@@ -243,18 +328,16 @@ void gemm_impl(const Int8Dst& dst, const Int8Rows& a, const Int8Weights& w, int 
         if (t.count_last > kInt8PanelCols) t.count_last = kInt8PanelCols;
         for (int s0 = 0; s0 < steps; s0 += kc) {
             t.steps = steps - s0 < kc ? steps - s0 : kc;
-            t.group = w.group != 0 ? s0 / group_steps : 0;
-            t.first = w.group != 0 ? t.group == 0 : s0 == 0;
-            t.last = w.group != 0 ? t.group == groups - 1 : s0 + t.steps == steps;
+            t.first = s0 == 0;
+            t.last = s0 + t.steps == steps;
             t.b = w.q + static_cast<size_t>(j0 / kInt8PanelCols) * t.panel_bytes + static_cast<size_t>(s0) * kInt8StepBytes;
             for (int i0 = 0; i0 < a.m; i0 += T::kMR) {
                 const int mr = a.m - i0 < T::kMR ? a.m - i0 : T::kMR;
                 t.i0 = i0;
                 t.a = a.q + static_cast<size_t>(i0) * a.k_pad + s0 * kInt8StepK;
-                // The offset is needed where the accumulation ends: per-channel, after the last block.
-                if (t.last || w.group != 0)
-                    for (int r = 0; r < mr; r++)
-                        t.offset[r] = offsets_ready ? row_offset[i0 + r] : offset_term<T>(a, i0 + r, t.group * group_blocks, group_blocks);
+                // The offset is needed where the accumulation ends, after the last K block.
+                if (t.last)
+                    for (int r = 0; r < mr; r++) t.offset[r] = offsets_ready ? row_offset[i0 + r] : offset_term<T>(a, i0 + r, 0, sum_blocks);
                 kTiles[(mr - 1) * T::kNP + np - 1](dst, a, w, t);
             }
         }
