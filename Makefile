@@ -87,8 +87,12 @@ ifeq ($(MODE),debug)
 else
   CXXFLAGS += -O2 -g1
 endif
+# Sanitizer builds: -O1 with full debug information, but ThreadSanitizer's with line tables and
+# function names only (-g1: its reports are stacks of file:line, no variables), which halves the
+# compile time of its build (firmware/executive.cpp: 15 CPU-s at -g, 8 at -g1), a CI step.
 ifneq ($(SAN),)
-  CXXFLAGS += -O1 -g -fsanitize=$(SAN) -fno-omit-frame-pointer -fno-sanitize-recover=all
+  SAN_DEBUG := $(if $(filter build/tsan,$(BUILD)),-g1,-g)
+  CXXFLAGS += -O1 $(SAN_DEBUG) -fsanitize=$(SAN) -fno-omit-frame-pointer -fno-sanitize-recover=all
   LDFLAGS  += -fsanitize=$(SAN)
 endif
 ifneq ($(FUZZ),)
@@ -277,7 +281,13 @@ ifeq ($(BUILD),build/tsan)
 # local_policy_test runs to make its model, is a single-threaded offline tool: the host build's, not
 # instrumented. tests/run.sh runs these binaries only (no scripts) with TSAN_OPTIONS naming
 # tools/tsan/suppressions.txt (third-party frames only: Fast DDS is not instrumented).
-TSAN_TEST_SRCS := $(filter tests/firmware/% tests/hal/% tests/peers/dds_%,$(TEST_SRCS))
+# tests/firmware/safety_property_test is left out: it drives the executive in simulated time
+# (Executive::step_simulated on the test's own thread; no control, camera, worker or robot thread is
+# started, ArmHal starts its robot thread only in real time), so it has one thread and cannot race,
+# and under TSan its 200 s of simulated commands took more than 12 min. Its code paths run threaded
+# in the real-time executive tests, which stay in (alloc_test's real-time part, dds_executive_test's svla-run).
+TSAN_SINGLE_THREADED := tests/firmware/safety_property_test.cpp
+TSAN_TEST_SRCS := $(filter-out $(TSAN_SINGLE_THREADED),$(filter tests/firmware/% tests/hal/% tests/peers/dds_%,$(TEST_SRCS)))
 TSAN_TEST_BINS := $(patsubst tests/%.cpp,$(TST)/%,$(TSAN_TEST_SRCS))
 $(TSAN_TEST_BINS): $(TST)/%: $(OBJ)/tests/%.o $(TEST_SUPPORT_OBJS) $(RUN_LIB_FILES)
 	@mkdir -p $(@D)

@@ -155,10 +155,13 @@ void run_property(hal::arm::RobotModel model, double rate_hz, double seconds, st
 }
 
 // Simulated seconds per arm and rate (25 s: the four rates together take about as long as the 100 s
-// at 1 kHz this test ran before it covered other rates).
+// at 1 kHz this test ran before it covered other rates). Under emulation (tests/run.sh's cross runs
+// set SVLA_TOOL_PREFIX: qemu-user, where the full length took 3.5 min) 6 s per arm and rate: the
+// same checks on every command of the target's arithmetic, without the tally of which adversary
+// kinds occurred, which needs the full length and which the host run keeps.
 double property_seconds() {
     if (const char* n = std::getenv("SVLA_PROPERTY_SECONDS")) return std::atof(n);
-    return 25.0;
+    return std::getenv("SVLA_TOOL_PREFIX") ? 6.0 : 25.0;
 }
 
 // Every arm at 250, 500, 1000 and 2000 Hz; then the adversary was really there: each kind of

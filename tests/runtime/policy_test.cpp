@@ -1,3 +1,6 @@
+// svla-test: cross-first-cpu (long under qemu, 3 min per CPU model: whole policy steps of a synthetic
+// model; the kernels they run are tested per CPU model by tests/kernels, tests/quant and
+// tests/runtime/decoder_test, policy_parts_test)
 // The policy step on synthetic StructVLA images (real vocabulary, tokenizers, norm stats; random
 // weights) and real camera JPEGs: the chunk's shape and bounds, the prompt window, KV-cache reuse
 // against full re-prefill, explicit errors for every kind of bad token sequence and bad input,

@@ -1,3 +1,5 @@
+// svla-test: cross-first-cpu (the command line end to end, ~70 s per CPU model under qemu; the kernels
+// it runs are tested per CPU model elsewhere)
 // svla-convert --synthetic libero-tiny and svla-policy end to end, as a user runs them (through
 // tool_command, so also under qemu in a cross build): one step on real JPEGs prints a 10 × 7 chunk,
 // --dump-tokens adds the prompt, and failures (StructVLA's decoding of a random model, a corrupt

@@ -46,8 +46,13 @@ LATCHING = [
 ]
 LATCH_AT_S = 10.0       # after boot: homing and the first chunks are done by then
 LATCH_RUN_S = 15.0
-# The long run's cycle of faults it must ride through: (kind, duration s, settle s).
+# The long run's cycle of faults it must ride through: (kind, duration s, least settle s). The settle
+# actually used follows the policy step measured in the latching runs (settle_times below).
 RIDE_THROUGH = [("policy_late", 3.0, 8.0), ("policy_dead", 3.0, 8.0), ("frames_corrupt", 3.0, 8.0)]
+# The step bound used for the settle: the slowest step of the latching runs times this margin (the
+# load of a shared host changes within minutes; 1.5 covered every step of the runs in docs/executive.md §8b).
+STEP_MARGIN = 1.5
+SETTLE_SLACK_S = 2.0    # the frame period, the worker's retry and the report's own cycle
 LONG_FIRST_AT_S = 10.0
 GAP_S = 1.0
 WARMUP_S = 60.0
@@ -159,6 +164,36 @@ def fresh_chunk_between(events, t0, t1):
     return False
 
 
+def policy_latency_max_s(lines):
+    """The slowest policy step of a run (svla-run's summary), in seconds, or None."""
+    for line in lines:
+        m = re.search(r"^policy .*latency p50 [0-9.]+ ms, p99 [0-9.]+ ms, max ([0-9.]+) ms", line)
+        if m:
+            return float(m.group(1)) / 1000.0
+    return None
+
+
+def chunk_max_age_s():
+    """soak.yaml's safety.chunk_max_age_ms, in seconds: policy_late makes each step that much + 0.5 s late."""
+    with open(CONFIG) as f:
+        m = re.search(r"^\s*chunk_max_age_ms:\s*([0-9.]+)", f.read(), re.M)
+    return float(m.group(1)) / 1000.0 if m else 1.5
+
+
+def settle_times(step_s, late_s):
+    """kind -> settle (s) for a policy whose step takes up to step_s: how long after a fault is cleared
+    the first fresh chunk can take to reach the controller, with sync stepping (one step at a time).
+      policy_late     a late step begun just before the clear still runs (late_s + step_s) and its chunk
+                      is stale; the step after it (step_s) gives the first fresh chunk
+      policy_dead     a dead step fails at once, so none is in flight: the worker's next step (step_s)
+      frames_corrupt  corrupt sets are refused before a step: the next whole set (a frame period,
+                      in the slack) and its step (step_s)
+    plus SETTLE_SLACK_S, and never below RIDE_THROUGH's settle (the schedule as designed for an
+    unloaded host)."""
+    need = {"policy_late": late_s + 2 * step_s, "policy_dead": step_s, "frames_corrupt": step_s}
+    return {kind: max(least, round(need[kind] + SETTLE_SLACK_S, 1)) for kind, _, least in RIDE_THROUGH}
+
+
 def summary_counts(lines):
     """(violations, refused by the arm) from the summary's safety line."""
     for line in lines:
@@ -250,6 +285,8 @@ def main():
     t_offset = 0.0
     violations = 0
     previous = None
+    step_max_s = 0.0      # the slowest policy step of the latching runs
+    load_start = os.getloadavg()
 
     # --- Latching faults, one run each; each run is also the recovery from the one before.
     for i, (kind, extra, want, want_rc) in enumerate(LATCHING):
@@ -263,6 +300,7 @@ def main():
         faults = fault_records(events)
         f = faults.get(0, {})
         counts = summary_counts(lines)
+        step_max_s = max(step_max_s, policy_latency_max_s(lines) or 0.0)
         if counts:
             violations += counts[0] + counts[1]
         else:
@@ -281,13 +319,18 @@ def main():
 
     # --- The long run: faults it must ride through, on a cycle.
     seconds = a.minutes * 60.0
+    late_s = chunk_max_age_s() + 0.5
+    step_bound_s = STEP_MARGIN * step_max_s
+    settle_by_kind = settle_times(step_bound_s, late_s)
+    print(f"soak: policy step max {step_max_s:.2f} s in the latching runs (load {os.getloadavg()[0]:.1f}); settle for a step of "
+          f"{step_bound_s:.2f} s: " + ", ".join(f"{k} {v:g} s" for k, v in settle_by_kind.items()), flush=True)
     schedule = []
     at = LONG_FIRST_AT_S
     while True:
         cycle = []
-        for kind, dur, settle in RIDE_THROUGH:
-            cycle.append((at, kind, dur, settle))
-            at += dur + settle + 1.0
+        for kind, dur, _ in RIDE_THROUGH:
+            cycle.append((at, kind, dur, settle_by_kind[kind]))
+            at += dur + settle_by_kind[kind] + GAP_S
         if at + 2.0 > seconds:
             break
         schedule.extend(cycle)
@@ -347,6 +390,9 @@ def main():
         table.append(f"long run: RSS {min(rss) / 1024:.1f}..{max(rss) / 1024:.1f} MiB, fds {min(s[4] for s in long_samples)}.."
                      f"{max(s[4] for s in long_samples)}, threads {min(s[5] for s in long_samples)}..{max(s[5] for s in long_samples)}; "
                      f"growth after {WARMUP_S:.0f} s: rss +{rss_growth} KiB, fds +{fds_growth}, threads +{threads_growth}")
+    table.append(f"policy step max {step_max_s:.2f} s (latching runs), in the long run {policy_latency_max_s(lines) or 0:.2f} s "
+                 f"(late steps included); settle " + ", ".join(f"{k} {v:g} s" for k, v in settle_by_kind.items()))
+    table.append(f"load average {load_start[0]:.1f} at the start, {os.getloadavg()[0]:.1f} at the end")
     table.append(f"violations (safety filter) + commands refused by the arm, all runs: {violations}")
     table.append(f"samples {os.path.join(out, 'samples.csv')}, plot {os.path.join(out, 'soak.svg')}, logs {out}/*.log")
     last = (f"soak: {a.minutes:g} min, {injected} faults injected, {right} ended right, {violations} violations, "
