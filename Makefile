@@ -289,7 +289,13 @@ ifeq ($(BUILD),build/tsan)
 TSAN_SINGLE_THREADED := tests/firmware/safety_property_test.cpp
 TSAN_TEST_SRCS := $(filter-out $(TSAN_SINGLE_THREADED),$(filter tests/firmware/% tests/hal/% tests/peers/dds_%,$(TEST_SRCS)))
 TSAN_TEST_BINS := $(patsubst tests/%.cpp,$(TST)/%,$(TSAN_TEST_SRCS))
-$(TSAN_TEST_BINS): $(TST)/%: $(OBJ)/tests/%.o $(TEST_SUPPORT_OBJS) $(RUN_LIB_FILES)
+# Every TSan binary carries tools/tsan/clocklock.cpp: TSan's view of pthread_mutex_clocklock, which
+# Fast DDS's timed mutexes use and g++ 12's libtsan does not intercept (the file says why).
+# And they keep their std:: template instances to themselves (tools/tsan/exports.map says why).
+TSAN_SHIM := $(OBJ)/tools/tsan/clocklock.o
+LDFLAGS += -Wl,--version-script=tools/tsan/exports.map
+$(BIN)/svla-run: $(TSAN_SHIM) | tools/tsan/exports.map
+$(TSAN_TEST_BINS): $(TST)/%: $(OBJ)/tests/%.o $(TEST_SUPPORT_OBJS) $(TSAN_SHIM) $(RUN_LIB_FILES) | tools/tsan/exports.map
 	@mkdir -p $(@D)
 	@echo "  LD      $@"
 	$(Q)$(CXX) $(LDFLAGS) $^ $(EXT_LIBS_TEST) $(EXT_LIBS) -o $@
