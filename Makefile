@@ -10,7 +10,8 @@
 #   make CROSS=aarch64-linux-gnu-        the same tree for aarch64 into build/aarch64/
 #   make test-aarch64         cross build, then the tests under qemu-aarch64-static
 #   make SAN=address,undefined test      sanitizer build into build/san/
-#   make SAN=thread test      ThreadSanitizer build into build/tsan/ (tests/run.sh sets TSAN_OPTIONS)
+#   make SAN=thread test      ThreadSanitizer build into build/tsan/ (tests/run.sh sets TSAN_OPTIONS);
+#                             make SAN=thread tsan-bins builds it without running the tests
 #   make MODE=debug           -O0 -g build into build/debug/
 #
 # Sources are found by folder: every .cpp under a library folder belongs to its library, every
@@ -304,6 +305,10 @@ $(BIN)/svla-convert: FORCE
 	$(Q)$(MAKE) SAN= MODE=release build/bin/svla-convert
 	@mkdir -p $(@D) && ln -sf $(CURDIR)/build/bin/svla-convert $@
 
+# The build alone: .ci/run builds it while the soak runs (wall-clock bound, ~half a core), then runs
+# the tests on a quieter machine.
+.PHONY: tsan-bins
+tsan-bins: $(TSAN_TEST_BINS) $(BIN)/svla-run $(BIN)/svla-convert
 test: $(TSAN_TEST_BINS) $(BIN)/svla-run $(BIN)/svla-convert $(TEST_DEPS_STAMP) $(BUILD)/.arch
 	@tests/run.sh $(BUILD) --gtest-only --only firmware/ --only hal/ --only peers/dds_
 else
