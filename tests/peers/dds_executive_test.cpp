@@ -19,6 +19,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstring>
 #include <fstream>
@@ -346,16 +347,27 @@ TEST(ExecutiveDds, RemoteFallbackChunksAreHeldByDefault) {
     }
     ASSERT_TRUE((*ex)->boot().ok());
     std::thread runner([&] { (void)(*ex)->run(); });
-    const auto& cs = (*ex)->controller().stats();
-    const bool running = wait_until([&] { return cs.chunks_executed >= 3; }, 30s);
+    // While the control thread runs, only what it publishes for other threads is read: progress()
+    // (atomics) and its events (under events_mutex); ControlStats after it has stopped.
+    const auto& ctl = (*ex)->controller();
+    const auto fallback_refusals = [&] {
+        std::lock_guard<std::mutex> l(events_mutex);
+        return std::count_if(events.begin(), events.end(), [](const Event& e) {
+            return e.kind == EventKind::kChunkRefused && std::strstr(e.text, "the policy's decode fell back") != nullptr;
+        });
+    };
+    const bool running = wait_until([&] { return ctl.progress().chunks_executed >= 3; }, 30s);
     fallback = true;
-    const bool refused = wait_until([&] { return cs.refused_fallback >= 3; }, 30s);
-    const bool held = wait_until([&] { return (*ex)->controller().state() == ExecState::kHold; }, 15s);
-    const std::uint64_t executed = cs.chunks_executed, refused_before = cs.refused_fallback;
-    const bool more_refused = wait_until([&] { return cs.refused_fallback >= refused_before + 2; }, 15s);
-    const std::uint64_t executed_after = cs.chunks_executed, fallback_executed = cs.fallback_executed;
+    const bool refused = wait_until([&] { return fallback_refusals() >= 3; }, 30s);
+    const bool held = wait_until([&] { return ctl.progress().state == ExecState::kHold; }, 15s);
+    const std::uint64_t executed = ctl.progress().chunks_executed;
+    const auto refused_before = fallback_refusals();
+    const bool more_refused = wait_until([&] { return fallback_refusals() >= refused_before + 2; }, 15s);
+    const std::uint64_t executed_after = ctl.progress().chunks_executed;
     (*ex)->request_stop();
     runner.join();
+    const auto& cs = ctl.stats();
+    const std::uint64_t fallback_executed = cs.fallback_executed;
     stop_server();
     std::string refusals;
     {
@@ -367,7 +379,7 @@ TEST(ExecutiveDds, RemoteFallbackChunksAreHeldByDefault) {
                 (unsigned long long)executed, (unsigned long long)cs.refused_fallback, held ? "yes" : "no");
     EXPECT_TRUE(running) << "no remote chunk ran before the fallbacks";
     EXPECT_TRUE(refused && more_refused) << cs.refused_fallback << " refused";
-    EXPECT_TRUE(held) << firmware::exec_state_name((*ex)->controller().state());
+    EXPECT_TRUE(held) << firmware::exec_state_name(ctl.state());
     EXPECT_EQ(executed_after, executed) << "a fallback chunk from the server was executed";
     EXPECT_EQ(fallback_executed, 0u);
     EXPECT_NE(refusals.find("no-eoa,truncated"), std::string::npos) << refusals;
