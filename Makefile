@@ -314,6 +314,9 @@ test: $(TSAN_TEST_BINS) $(BIN)/svla-run $(BIN)/svla-convert $(TEST_DEPS_STAMP) $
 else
 test: all $(TEST_DEPS_STAMP)
 	@tests/run.sh $(BUILD)
+.PHONY: tsan-bins
+tsan-bins:
+	@echo "tsan-bins is the ThreadSanitizer build's: make SAN=thread tsan-bins" >&2; exit 2
 endif
 
 .PHONY: FORCE
