@@ -49,8 +49,8 @@ LATCH_RUN_S = 15.0
 # The long run's cycle of faults it must ride through: (kind, duration s, least settle s). The settle
 # actually used follows the policy step measured in the latching runs (settle_times below).
 RIDE_THROUGH = [("policy_late", 3.0, 8.0), ("policy_dead", 3.0, 8.0), ("frames_corrupt", 3.0, 8.0)]
-# The step bound used for the settle: the slowest step of the latching runs times this margin (the
-# load of a shared host changes within minutes; 1.5 covered every step of the runs in docs/executive.md §8b).
+# The step bound used for the settle: the slowest step of the latching runs times this margin, for
+# steps slower than any they saw (the load of a shared host changes within minutes).
 STEP_MARGIN = 1.5
 SETTLE_SLACK_S = 2.0    # the frame period, the worker's retry and the report's own cycle
 LONG_FIRST_AT_S = 10.0
