@@ -10,7 +10,8 @@
 #   make CROSS=aarch64-linux-gnu-        the same tree for aarch64 into build/aarch64/
 #   make test-aarch64         cross build, then the tests under qemu-aarch64-static
 #   make SAN=address,undefined test      sanitizer build into build/san/
-#   make SAN=thread test      ThreadSanitizer build into build/tsan/ (tests/run.sh sets TSAN_OPTIONS)
+#   make SAN=thread test      ThreadSanitizer build into build/tsan/ (tests/run.sh sets TSAN_OPTIONS);
+#                             make SAN=thread tsan-bins builds it without running the tests
 #   make MODE=debug           -O0 -g build into build/debug/
 #
 # Sources are found by folder: every .cpp under a library folder belongs to its library, every
@@ -87,8 +88,12 @@ ifeq ($(MODE),debug)
 else
   CXXFLAGS += -O2 -g1
 endif
+# Sanitizer builds: -O1 with full debug information, but ThreadSanitizer's with line tables and
+# function names only (-g1: its reports are stacks of file:line, no variables), which halves the
+# compile time of its build (firmware/executive.cpp: 15 CPU-s at -g, 8 at -g1), a CI step.
 ifneq ($(SAN),)
-  CXXFLAGS += -O1 -g -fsanitize=$(SAN) -fno-omit-frame-pointer -fno-sanitize-recover=all
+  SAN_DEBUG := $(if $(filter build/tsan,$(BUILD)),-g1,-g)
+  CXXFLAGS += -O1 $(SAN_DEBUG) -fsanitize=$(SAN) -fno-omit-frame-pointer -fno-sanitize-recover=all
   LDFLAGS  += -fsanitize=$(SAN)
 endif
 ifneq ($(FUZZ),)
@@ -277,9 +282,21 @@ ifeq ($(BUILD),build/tsan)
 # local_policy_test runs to make its model, is a single-threaded offline tool: the host build's, not
 # instrumented. tests/run.sh runs these binaries only (no scripts) with TSAN_OPTIONS naming
 # tools/tsan/suppressions.txt (third-party frames only: Fast DDS is not instrumented).
-TSAN_TEST_SRCS := $(filter tests/firmware/% tests/hal/% tests/peers/dds_%,$(TEST_SRCS))
+# tests/firmware/safety_property_test is left out: it drives the executive in simulated time
+# (Executive::step_simulated on the test's own thread; no control, camera, worker or robot thread is
+# started, ArmHal starts its robot thread only in real time), so it has one thread and cannot race,
+# and under TSan its 200 s of simulated commands took more than 12 min. Its code paths run threaded
+# in the real-time executive tests, which stay in (alloc_test's real-time part, dds_executive_test's svla-run).
+TSAN_SINGLE_THREADED := tests/firmware/safety_property_test.cpp
+TSAN_TEST_SRCS := $(filter-out $(TSAN_SINGLE_THREADED),$(filter tests/firmware/% tests/hal/% tests/peers/dds_%,$(TEST_SRCS)))
 TSAN_TEST_BINS := $(patsubst tests/%.cpp,$(TST)/%,$(TSAN_TEST_SRCS))
-$(TSAN_TEST_BINS): $(TST)/%: $(OBJ)/tests/%.o $(TEST_SUPPORT_OBJS) $(RUN_LIB_FILES)
+# Every TSan binary carries tools/tsan/clocklock.cpp: TSan's view of pthread_mutex_clocklock, which
+# Fast DDS's timed mutexes use and g++ 12's libtsan does not intercept (the file says why).
+# And they keep their std:: template instances to themselves (tools/tsan/exports.map says why).
+TSAN_SHIM := $(OBJ)/tools/tsan/clocklock.o
+LDFLAGS += -Wl,--version-script=tools/tsan/exports.map
+$(BIN)/svla-run: $(TSAN_SHIM) | tools/tsan/exports.map
+$(TSAN_TEST_BINS): $(TST)/%: $(OBJ)/tests/%.o $(TEST_SUPPORT_OBJS) $(TSAN_SHIM) $(RUN_LIB_FILES) | tools/tsan/exports.map
 	@mkdir -p $(@D)
 	@echo "  LD      $@"
 	$(Q)$(CXX) $(LDFLAGS) $^ $(EXT_LIBS_TEST) $(EXT_LIBS) -o $@
@@ -288,11 +305,18 @@ $(BIN)/svla-convert: FORCE
 	$(Q)$(MAKE) SAN= MODE=release build/bin/svla-convert
 	@mkdir -p $(@D) && ln -sf $(CURDIR)/build/bin/svla-convert $@
 
+# The build alone: .ci/run builds it while the soak runs (wall-clock bound, ~half a core), then runs
+# the tests on a quieter machine.
+.PHONY: tsan-bins
+tsan-bins: $(TSAN_TEST_BINS) $(BIN)/svla-run $(BIN)/svla-convert
 test: $(TSAN_TEST_BINS) $(BIN)/svla-run $(BIN)/svla-convert $(TEST_DEPS_STAMP) $(BUILD)/.arch
 	@tests/run.sh $(BUILD) --gtest-only --only firmware/ --only hal/ --only peers/dds_
 else
 test: all $(TEST_DEPS_STAMP)
 	@tests/run.sh $(BUILD)
+.PHONY: tsan-bins
+tsan-bins:
+	@echo "tsan-bins is the ThreadSanitizer build's: make SAN=thread tsan-bins" >&2; exit 2
 endif
 
 .PHONY: FORCE
