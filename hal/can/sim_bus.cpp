@@ -10,13 +10,14 @@
 #include <cerrno>
 #include <climits>
 #include <cstring>
+#include <type_traits>
 #include <new>
 
 namespace svla::hal::can {
 
 namespace {
 constexpr uint64_t kMagic = 0x53564c4153494d42ull;  // "SVLASIMB"
-constexpr uint32_t kVersion = 1;
+constexpr uint32_t kVersion = 2;  // 2: slot payloads as atomic words
 
 struct alignas(64) EndpointShared {
     std::atomic<uint32_t> in_use;
@@ -30,13 +31,38 @@ struct alignas(64) EndpointShared {
     LinkFault faults[SimBus::kMaxFaults];
 };
 
-struct alignas(64) Slot {
-    std::atomic<uint64_t> seq;  // 2*pos+2 once frame `pos` is in; odd while it is being written
+// What a slot carries: one frame on the wire and who may see it when.
+struct SlotPayload {
     int64_t visible_ns;
     int32_t sender;  // endpoint index, -1 for injected frames
     int32_t target;  // endpoint index, -1 for everybody
     CanFrame frame;
 };
+constexpr size_t kPayloadWords = (sizeof(SlotPayload) + 7) / 8;
+
+// A seqlock slot. The payload is held in relaxed atomic words, not plain fields: a reader may copy
+// a slot while a writer that lapped the ring overwrites it (it then sees seq change and drops the
+// copy), and with plain memory that overlap is a data race — undefined behaviour, and what
+// ThreadSanitizer reported (SimBus::publish against SimBusEndpoint::peek).
+struct alignas(64) Slot {
+    std::atomic<uint64_t> seq;  // 2*pos+2 once frame `pos` is in; odd while it is being written
+    std::atomic<uint64_t> words[kPayloadWords];
+
+    void store(const SlotPayload& p) {
+        uint64_t w[kPayloadWords] = {};
+        std::memcpy(w, &p, sizeof p);
+        for (size_t i = 0; i < kPayloadWords; ++i) words[i].store(w[i], std::memory_order_relaxed);
+    }
+    SlotPayload load() const {
+        uint64_t w[kPayloadWords];
+        for (size_t i = 0; i < kPayloadWords; ++i) w[i] = words[i].load(std::memory_order_relaxed);
+        SlotPayload p;
+        std::memcpy(&p, w, sizeof p);
+        return p;
+    }
+};
+static_assert(std::is_trivially_copyable_v<SlotPayload>, "a slot's payload is copied as words");
+static_assert(std::atomic<uint64_t>::is_always_lock_free, "slots live in shared memory");
 
 // splitmix64: small, fast, good enough for fault injection.
 uint64_t next_random(uint64_t& s) {
@@ -236,10 +262,7 @@ void SimBus::publish(const CanFrame& f, int64_t visible_ns, int sender, int targ
     Slot& slot = s.ring()[pos & (s.slots - 1)];
     slot.seq.store(2 * pos + 1, std::memory_order_relaxed);
     std::atomic_thread_fence(std::memory_order_release);
-    slot.visible_ns = visible_ns;
-    slot.sender = sender;
-    slot.target = target;
-    slot.frame = f;
+    slot.store(SlotPayload{visible_ns, sender, target, f});
     slot.seq.store(2 * pos + 2, std::memory_order_release);
     wake_readers();
 }
@@ -476,9 +499,10 @@ int SimBusEndpoint::peek(CanFrame& f, int64_t now, int64_t& next_visible_ns, boo
         read_++;
         return -2;
     }
-    const int64_t visible = slot.visible_ns;
-    const int sender = slot.sender, target = slot.target;
-    f = slot.frame;
+    const SlotPayload copy = slot.load();
+    const int64_t visible = copy.visible_ns;
+    const int sender = copy.sender, target = copy.target;
+    f = copy.frame;
     std::atomic_thread_fence(std::memory_order_acquire);
     if (slot.seq.load(std::memory_order_relaxed) != seq) {  // overwritten while we copied
         overruns_++;
