@@ -272,6 +272,21 @@ TEST_P(DdsRequestReply, AcrossProcessesWithDeadlines) {
     request.history_().resize(1);
     request.history_()[0].actions_().assign(14, 0.5f);
     InferPolicyResponseMsg reply, expected;
+    // Ready when the replier has answered once: wait_for_service() sees our side of discovery only,
+    // and its settle time is too short when the other process is slow to match our endpoints (under
+    // ThreadSanitizer a first request was lost that way). A ping request, retried, is the readiness
+    // check that holds on any host; the counted calls come after it.
+    request.request_id_(999);
+    for (int v = 0; v < 2; ++v) {
+        request.frames_()[v].format_("jpeg");
+        request.frames_()[v].data_() = frames[v % frames.size()];
+    }
+    bool ready = false;
+    for (auto until = std::chrono::steady_clock::now() + 20s; !ready && std::chrono::steady_clock::now() < until;) {
+        request.deadline_(to_ros_time(std::chrono::system_clock::now() + 2s));
+        ready = (*requester)->call(request, &reply, 1s).ok();
+    }
+    ASSERT_TRUE(ready) << "the replier answered no ping within 20 s";
     constexpr int kCalls = 30;
     int answered = 0, correct = 0;
     for (int k = 0; k < kCalls; ++k) {
