@@ -27,7 +27,6 @@ from PIL import Image
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
 from reference_policy import BridgeReference, CachedLM  # noqa: E402
-from emu3_lm import rms_norm  # noqa: E402
 
 
 def fake_quant(x, mode):
@@ -64,44 +63,11 @@ class QuantLM(CachedLM):
         self.w["lm_head.weight"] = fake_quant(self.w["lm_head.weight"], self.hw)
         self.w["model.embed_tokens.weight"] = fake_quant(self.w["model.embed_tokens.weight"], self.eq)
 
-    def _layer(self, i, x, pos):
-        c, w, p = self.c, self.w, f"model.layers.{i}."
-        import math
-        nh, nkv, hd = c["num_attention_heads"], c["num_key_value_heads"], c["head_dim"]
-        n = x.shape[0]
-        h = fake_quant(rms_norm(x, w[p + "input_layernorm.weight"], c["rms_norm_eps"]), self.aq)
-        q = (h @ w[p + "self_attn.q_proj.weight"].t()).view(n, nh, hd).transpose(0, 1)
-        k = (h @ w[p + "self_attn.k_proj.weight"].t()).view(n, nkv, hd).transpose(0, 1)
-        v = (h @ w[p + "self_attn.v_proj.weight"].t()).view(n, nkv, hd).transpose(0, 1)
-        cos, sin = self.cos[pos], self.sin[pos]
-        rot = lambda t: torch.cat((-t[..., hd // 2:], t[..., :hd // 2]), dim=-1)  # noqa: E731
-        q, k = q * cos + rot(q) * sin, k * cos + rot(k) * sin
-        ck, cv = self.cache[i]
-        k = k if ck is None else torch.cat([ck, k], dim=1)
-        v = v if cv is None else torch.cat([cv, v], dim=1)
-        self.cache[i] = [k, v]
-        rep = nh // nkv
-        kk, vv = k.repeat_interleave(rep, dim=0), v.repeat_interleave(rep, dim=0)
-        att = (q @ kk.transpose(-1, -2)) / math.sqrt(hd)
-        total = kk.shape[1]
-        mask = torch.full((n, total), float("-inf")).triu(total - n + 1)
-        att = torch.softmax(att + mask, dim=-1)
-        o = fake_quant((att @ vv).transpose(0, 1).reshape(n, nh * hd), self.aq)
-        x = x + o @ w[p + "self_attn.o_proj.weight"].t()
-        h = fake_quant(rms_norm(x, w[p + "post_attention_layernorm.weight"], c["rms_norm_eps"]), self.aq)
-        g = h @ w[p + "mlp.gate_proj.weight"].t()
-        u = h @ w[p + "mlp.up_proj.weight"].t()
-        return x + fake_quant(torch.nn.functional.silu(g) * u, self.aq) @ w[p + "mlp.down_proj.weight"].t()
+    def product_input(self, h):
+        return fake_quant(h, self.aq)
 
-    @torch.no_grad()
-    def feed(self, ids):
-        x = self.w["model.embed_tokens.weight"][torch.tensor(ids)]
-        pos = torch.arange(self.n, self.n + len(ids))
-        for i in range(self.c["num_hidden_layers"]):
-            x = self._layer(i, x, pos)
-        self.n += len(ids)
-        h = fake_quant(rms_norm(x[-1], self.w["model.norm.weight"], self.c["rms_norm_eps"]), self.ha)
-        return self.w["lm_head.weight"] @ h
+    def head_input(self, h):
+        return fake_quant(h, self.ha)
 
 
 class FastReference(BridgeReference):

@@ -58,11 +58,19 @@ class CachedLM:
         self.cache = [[None, None] for _ in range(self.c["num_hidden_layers"])]
         self.n = 0
 
+    # The inputs of the matrix products, as they are: a simulation of another arithmetic (quant_sim.py)
+    # rounds them here, and nowhere else.
+    def product_input(self, h):
+        return h
+
+    def head_input(self, h):
+        return h
+
     def _layer(self, i, x, pos):
         c, w, p = self.c, self.w, f"model.layers.{i}."
         nh, nkv, hd = c["num_attention_heads"], c["num_key_value_heads"], c["head_dim"]
         n = x.shape[0]
-        h = rms_norm(x, w[p + "input_layernorm.weight"], c["rms_norm_eps"])
+        h = self.product_input(rms_norm(x, w[p + "input_layernorm.weight"], c["rms_norm_eps"]))
         q = (h @ w[p + "self_attn.q_proj.weight"].t()).view(n, nh, hd).transpose(0, 1)
         k = (h @ w[p + "self_attn.k_proj.weight"].t()).view(n, nkv, hd).transpose(0, 1)
         v = (h @ w[p + "self_attn.v_proj.weight"].t()).view(n, nkv, hd).transpose(0, 1)
@@ -79,12 +87,12 @@ class CachedLM:
         total = kk.shape[1]
         mask = torch.full((n, total), float("-inf")).triu(total - n + 1)
         att = torch.softmax(att + mask, dim=-1)
-        o = (att @ vv).transpose(0, 1).reshape(n, nh * hd)
+        o = self.product_input((att @ vv).transpose(0, 1).reshape(n, nh * hd))
         x = x + o @ w[p + "self_attn.o_proj.weight"].t()
-        h = rms_norm(x, w[p + "post_attention_layernorm.weight"], c["rms_norm_eps"])
+        h = self.product_input(rms_norm(x, w[p + "post_attention_layernorm.weight"], c["rms_norm_eps"]))
         g = h @ w[p + "mlp.gate_proj.weight"].t()
         u = h @ w[p + "mlp.up_proj.weight"].t()
-        return x + (torch.nn.functional.silu(g) * u) @ w[p + "mlp.down_proj.weight"].t()
+        return x + self.product_input(torch.nn.functional.silu(g) * u) @ w[p + "mlp.down_proj.weight"].t()
 
     @torch.no_grad()
     def feed(self, ids):
@@ -94,7 +102,7 @@ class CachedLM:
         for i in range(self.c["num_hidden_layers"]):
             x = self._layer(i, x, pos)
         self.n += len(ids)
-        h = rms_norm(x[-1], self.w["model.norm.weight"], self.c["rms_norm_eps"])
+        h = self.head_input(rms_norm(x[-1], self.w["model.norm.weight"], self.c["rms_norm_eps"]))
         return self.w["lm_head.weight"] @ h
 
 
