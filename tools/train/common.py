@@ -1,8 +1,6 @@
 """Shared pieces of svla's miniature StructVLA training (tools/train): paths, the Bridge episodes, the
 Emu3 image pre-processing, safetensors files, determinism."""
-import glob
 import json
-import os
 import random
 import struct
 
@@ -10,6 +8,7 @@ import numpy as np
 import torch
 from PIL import Image
 
+import episodes as episodes_module  # noqa: E402
 from paths import BRIDGE, DATA, FAST_DIR, FRAMES, HERE, PEERS, ROOT  # noqa: F401  (re-exported)
 
 # The miniature's one camera view. The Bridge wrapper resizes to image_size = (256, 256) and then lets the
@@ -28,17 +27,8 @@ def seed_everything(seed):
 
 
 def episodes():
-    """The 25 episodes, in record order: dicts with instruction, action [10, 7], frame paths."""
-    meta = json.load(open(os.path.join(BRIDGE, "episodes.json")))["episodes"]
-    out = []
-    for ep in meta:
-        files = [os.path.join(BRIDGE, f) if not os.path.isabs(f) else f for f in ep["image_0_files"]]
-        if not all(os.path.exists(f) for f in files):
-            files = sorted(glob.glob(os.path.join(FRAMES, f"ep{ep['record_index']:02d}_*", "image_0_t*.jpg")))
-        out.append({"record": ep["record_index"], "instruction": ep["language_instruction"],
-                    "action": np.array(ep["action"], dtype=np.float64), "frames": files,
-                    "name": os.path.basename(os.path.dirname(files[0]))})
-    return out
+    """The 25 episodes, in record order (episodes.py), with each action as a [10, 7] float64 array."""
+    return [dict(ep, action=np.array(ep["action"], dtype=np.float64)) for ep in episodes_module.episodes()]
 
 
 def preprocess(img, size=IMAGE_SIZE):

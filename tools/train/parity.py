@@ -17,8 +17,6 @@ identical and the skill through svla on every step, its token-identical share re
 import argparse
 import json
 import os
-import shutil
-import subprocess
 import sys
 import tempfile
 
@@ -27,20 +25,8 @@ from PIL import Image
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common  # noqa: E402
+from episodes import svla_policy_episode  # noqa: E402
 from reference_policy import BridgeReference  # noqa: E402
-
-
-def svla_episode(bin_dir, model, ep, work, relaxed=False):
-    hist = os.path.join(work, "history")
-    shutil.rmtree(hist, ignore_errors=True)
-    os.makedirs(hist)
-    for f in ep["frames"][:-1]:
-        shutil.copy(f, hist)
-    cmd = [os.path.join(bin_dir, "svla-policy"), "--model", model, "--instruction", ep["instruction"], "--front", ep["frames"][-1],
-           "--history", hist, "--dump-tokens", "--threads", "1"] + (["--relaxed"] if relaxed else [])
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    out = json.loads(r.stdout) if r.stdout.strip().startswith("{") else {"error": r.stderr}
-    return out
 
 
 def skill(first_actions, eps):
@@ -92,7 +78,7 @@ def main():
             codes_same = prompts_same = tokens_same = n = 0
             errors, max_diff, first, clipped, completed = [], 0.0, [], 0, 0
             for ep, rsteps in zip(eps, ref_steps):
-                out = svla_episode(args.bin, model, ep, work, args.relaxed)
+                out = svla_policy_episode(args.bin, model, ep, work, ["--dump-tokens"] + (["--relaxed"] if args.relaxed else []))
                 if "steps" not in out:
                     errors.append(f"{ep['name']}: {out.get('error', '')[:300]}")
                     continue

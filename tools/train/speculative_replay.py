@@ -15,42 +15,17 @@ Last line: "N passed, N failed" (a check per image: every step's ids identical).
 Needs only the standard library (no torch).
 """
 import argparse
-import glob
 import json
 import os
-import shutil
-import subprocess
 import sys
 import tempfile
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-BRIDGE = os.path.join(os.path.dirname(os.path.dirname(HERE)), "tests", "data", "bridge_v1_octo_debug")
-
-
-def episodes():
-    """The 25 episodes in record order, as tools/train/common.py reads them: instruction, frame paths."""
-    meta = json.load(open(os.path.join(BRIDGE, "episodes.json")))["episodes"]
-    out = []
-    for ep in meta:
-        files = [os.path.join(BRIDGE, f) if not os.path.isabs(f) else f for f in ep["image_0_files"]]
-        if not all(os.path.exists(f) for f in files):
-            files = sorted(glob.glob(os.path.join(BRIDGE, "frames", f"ep{ep['record_index']:02d}_*", "image_0_t*.jpg")))
-        out.append({"instruction": ep["language_instruction"], "frames": files})
-    return out
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from episodes import episodes, svla_policy_episode  # noqa: E402
 
 
 def run_episode(bin_dir, model, ep, work, speculative, draft, extra=()):
-    hist = os.path.join(work, "history")
-    shutil.rmtree(hist, ignore_errors=True)
-    os.makedirs(hist)
-    for f in ep["frames"][:-1]:
-        shutil.copy(f, hist)
-    cmd = [os.path.join(bin_dir, "svla-policy"), "--model", model, "--instruction", ep["instruction"], "--front", ep["frames"][-1],
-           "--history", hist, "--threads", "1", "--speculative", speculative, "--draft", str(draft)] + list(extra)
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    if not r.stdout.strip().startswith("{"):
-        return {"error": r.stderr.strip()}
-    return json.loads(r.stdout)
+    return svla_policy_episode(bin_dir, model, ep, work, ["--speculative", speculative, "--draft", str(draft), *extra])
 
 
 def main():
