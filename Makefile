@@ -368,8 +368,7 @@ MINI_SHIP  := tools/train/mini-bridge
 MINI_HF    := $(BUILD)/models/mini-bridge-hf
 MINI_PLAN_HF := $(BUILD)/models/mini-bridge-planner-hf
 MINI_TRAIN := build/mini-train
-MINI_CONVERT = $(BUILD)/bin/svla-convert --policy bridge --vq $(MINI_SHIP)/vq \
-               --norm-stats $(MINI_SHIP)/norm_stats.json --view-size 80x80
+MINI_CONVERT = tools/train/convert-mini.sh $(BUILD)/bin/svla-convert
 
 mini-model: $(BUILD)/bin/svla-convert
 	@mkdir -p $(MINI_HF) $(MINI_PLAN_HF)
@@ -377,9 +376,9 @@ mini-model: $(BUILD)/bin/svla-convert
 	gzip -dc $(MINI_SHIP)/lm/model.safetensors.gz > $(MINI_HF)/model.safetensors
 	cp $(MINI_SHIP)/planner-lm/config.json $(MINI_SHIP)/planner-lm/generation_config.json $(MINI_PLAN_HF)/
 	gzip -dc $(MINI_SHIP)/planner-lm/model.safetensors.gz > $(MINI_PLAN_HF)/model.safetensors
-	$(MINI_CONVERT) --hf $(MINI_HF) --quant int8 -o $(BUILD)/models/mini-bridge.svm
-	$(MINI_CONVERT) --hf $(MINI_HF) --quant f32 -o $(BUILD)/models/mini-bridge-f32.svm
-	$(MINI_CONVERT) --hf $(MINI_PLAN_HF) --vq-decoder --quant f32 -o $(BUILD)/models/mini-bridge-planner.svm
+	$(MINI_CONVERT) $(MINI_HF) --quant int8 -o $(BUILD)/models/mini-bridge.svm
+	$(MINI_CONVERT) $(MINI_HF) --quant f32 -o $(BUILD)/models/mini-bridge-f32.svm
+	$(MINI_CONVERT) $(MINI_PLAN_HF) --vq-decoder --quant f32 -o $(BUILD)/models/mini-bridge-planner.svm
 
 train-mini: $(BUILD)/bin/svla-keysteps
 	/usr/bin/python3 tools/train/train_vq.py --out $(MINI_TRAIN)/vq $(VQ_ARGS)

@@ -23,8 +23,7 @@ mkdir -p "$work/hf"
 cp "$ship/lm/config.json" "$work/hf/"
 gzip -dc "$ship/lm/model.safetensors.gz" > "$work/hf/model.safetensors"
 for q in f32 int8; do
-    "$build/bin/svla-convert" --hf "$work/hf" --policy bridge --vq "$ship/vq" --norm-stats "$ship/norm_stats.json" \
-        --view-size 80x80 --quant $q -o "$work/mini-bridge-$q.svm" 2>/dev/null || { echo "svla-convert --quant $q failed"; exit 1; }
+    "$root/tools/train/convert-mini.sh" "$build/bin/svla-convert" "$work/hf" --quant $q -o "$work/mini-bridge-$q.svm" 2>/dev/null || { echo "svla-convert --quant $q failed"; exit 1; }
 done
 # A malformed --view-size is refused (usage error), not guessed.
 "$build/bin/svla-convert" --hf "$work/hf" --policy bridge --vq "$ship/vq" --norm-stats "$ship/norm_stats.json" \

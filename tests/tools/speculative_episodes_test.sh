@@ -15,8 +15,7 @@ mkdir -p "$out/hf"
 cp "$ship/lm/config.json" "$out/hf/"
 gzip -dc "$ship/lm/model.safetensors.gz" > "$out/hf/model.safetensors"
 for q in int8 f32; do
-    "$build/bin/svla-convert" --hf "$out/hf" --policy bridge --vq "$ship/vq" --norm-stats "$ship/norm_stats.json" \
-        --view-size 80x80 --quant $q -o "$out/mini-$q.svm" > /dev/null 2>&1 || { echo "svla-convert --quant $q failed"; exit 1; }
+    "$root/tools/train/convert-mini.sh" "$build/bin/svla-convert" "$out/hf" --quant $q -o "$out/mini-$q.svm" > /dev/null 2>&1 || { echo "svla-convert --quant $q failed"; exit 1; }
 done
 episodes=${SVLA_SPEC_EPISODES:-4}
 replay() {  # draft setting...

@@ -71,8 +71,7 @@ convert_mini() {  # hf svm log extra-args...
     source=$(cd "$hf" && pwd)
     if [[ ! -s $svm || $hf/model.safetensors -nt $svm || $(cat "$svm.source" 2>/dev/null) != "$source" ]]; then
         echo "run-demo.sh: converting $hf -> $svm"
-        "$convert" --hf "$hf" --policy bridge --vq "$ship/vq" --norm-stats "$ship/norm_stats.json" --view-size 80x80 "$@" \
-            -o "$svm.tmp" > "$log" 2>&1 || { echo "run-demo.sh: svla-convert failed (see $log)" >&2; return 1; }
+        "$root/tools/train/convert-mini.sh" "$convert" "$hf" "$@" -o "$svm.tmp" > "$log" 2>&1 || { echo "run-demo.sh: svla-convert failed (see $log)" >&2; return 1; }
         mv "$svm.tmp" "$svm"
         echo "$source" > "$svm.source"  # which checkpoint it was made from (another one is converted anew)
     fi
