@@ -32,7 +32,7 @@ def executed_actions(trace):
 def recorded_actions(episodes, frames):
     name = os.path.basename(os.path.normpath(frames))
     for ep in json.load(open(episodes))["episodes"]:
-        if any(f"/{name}/" in p or p.startswith(f"{name}/") or f"frames/{name}/" in p for p in ep["image_0_files"]):
+        if any(f"/{name}/" in p or p.startswith(f"{name}/") for p in ep["image_0_files"]):
             return ep["action"], ep["language_instruction"]
     raise SystemExit(f"follow_check.py: no episode of {episodes} has its frames in {name}")
 
